@@ -1,0 +1,1 @@
+//! Where to fly: A* around blocked legs, then the paper's corner cutting. (Filled in by the route work.)

@@ -1,0 +1,152 @@
+//! What the world is: obstacles, vulnerable points, start and end, the flight volume and the margin.
+//! These serde types are also the API's wire types for scenes.
+
+pub mod collision;
+pub mod quay_crane;
+
+use crate::math::{Vec3, v3};
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+/// A scene: one or more cranes (as obstacles) and the points to inspect.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// A name for people.
+    #[serde(default)]
+    pub name: Option<String>,
+    pub obstacles: Vec<Obstacle>,
+    pub vulnerable_points: Vec<VulnerablePoint>,
+    /// Take-off point [x, y, z] in metres.
+    pub start: [f64; 3],
+    /// Landing point [x, y, z] in metres.
+    pub end: [f64; 3],
+    /// The inspection order as vulnerable-point ids. Omitted: the order of `vulnerable_points`.
+    #[serde(default)]
+    pub expert_order: Option<Vec<String>>,
+    pub volume: FlightVolume,
+    /// Minimum distance the vehicle keeps from every obstacle, in metres.
+    pub safety_margin_m: f64,
+}
+
+/// The box the vehicle may fly in. The ground is z = 0 (`min[2]` is usually 0).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FlightVolume {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+/// A solid obstacle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Obstacle {
+    /// An oriented box. Rotation: `yaw_deg` about +z, or a unit quaternion `[x, y, z, w]`; not both.
+    Box {
+        #[serde(default)]
+        name: Option<String>,
+        center: [f64; 3],
+        half_extents: [f64; 3],
+        #[serde(default)]
+        yaw_deg: Option<f64>,
+        #[serde(default)]
+        quaternion: Option<[f64; 4]>,
+    },
+    /// A right circular cylinder from `base_center` along `axis` (any length, normalised) for `height`.
+    Cylinder {
+        #[serde(default)]
+        name: Option<String>,
+        base_center: [f64; 3],
+        axis: [f64; 3],
+        radius: f64,
+        height: f64,
+    },
+    /// All points within `radius` of the segment `a`-`b` (stays, cables, struts).
+    Capsule {
+        #[serde(default)]
+        name: Option<String>,
+        a: [f64; 3],
+        b: [f64; 3],
+        radius: f64,
+    },
+    /// A triangle mesh (closed or not); triangles index into `vertices`.
+    Mesh {
+        #[serde(default)]
+        name: Option<String>,
+        vertices: Vec<[f64; 3]>,
+        triangles: Vec<[u32; 3]>,
+    },
+}
+
+impl Obstacle {
+    pub fn name(&self) -> Option<&str> {
+        match self {
+            Obstacle::Box { name, .. }
+            | Obstacle::Cylinder { name, .. }
+            | Obstacle::Capsule { name, .. }
+            | Obstacle::Mesh { name, .. } => name.as_deref(),
+        }
+    }
+}
+
+/// A point of the structure that experts want inspected.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct VulnerablePoint {
+    /// Such as "L7" or "R12".
+    pub id: String,
+    /// The point on the structure, [x, y, z] in metres.
+    pub position: [f64; 3],
+    /// Outward unit normal of the structure there (normalised on use).
+    #[serde(default)]
+    pub normal: Option<[f64; 3]>,
+    /// How far out along the normal to inspect from, in metres.
+    #[serde(default)]
+    pub standoff_m: Option<f64>,
+}
+
+impl VulnerablePoint {
+    /// Where the vehicle flies to inspect this point: `position + standoff * normal`, or `position`.
+    pub fn inspection_point(&self) -> Vec3 {
+        let p = v3(self.position);
+        match (self.normal, self.standoff_m) {
+            (Some(n), Some(s)) => {
+                let n = v3(n);
+                let len = n.norm();
+                if len > 0.0 && len.is_finite() {
+                    p + n * (s / len)
+                } else {
+                    p
+                }
+            }
+            _ => p,
+        }
+    }
+}
+
+impl Scene {
+    /// The inspection points in flight order, labelled by id: start, the points, end.
+    /// Fails with the id that `expert_order` names but the scene lacks.
+    pub fn mission(&self) -> Result<Vec<(String, Vec3)>, String> {
+        let mut out = vec![("start".to_string(), v3(self.start))];
+        match &self.expert_order {
+            Some(order) => {
+                for id in order {
+                    let vp = self
+                        .vulnerable_points
+                        .iter()
+                        .find(|p| &p.id == id)
+                        .ok_or_else(|| id.clone())?;
+                    out.push((vp.id.clone(), vp.inspection_point()));
+                }
+            }
+            None => {
+                for vp in &self.vulnerable_points {
+                    out.push((vp.id.clone(), vp.inspection_point()));
+                }
+            }
+        }
+        out.push(("end".to_string(), v3(self.end)));
+        Ok(out)
+    }
+}
