@@ -82,3 +82,47 @@ pub struct PlanResult {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tracking: Option<Tracking>,
 }
+
+/// Averages or maxima of the paper's four columns (Table 3) plus ours, over a method's trials.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Summary {
+    pub collisions_detected: f64,
+    pub mean_deviation_m: f64,
+    pub max_deviation_m: f64,
+    pub length_m: f64,
+    pub duration_s: f64,
+    pub min_clearance_m: f64,
+    /// Share of samples in the first histogram bin (0-5 m by default).
+    pub share_first_bin: f64,
+}
+
+/// One trial of one method in a comparison.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Trial {
+    pub seed: u64,
+    /// Present when the trial planned.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub metrics: Option<Metrics>,
+    /// Present when it failed: why.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+/// Every trial of one method, with its average and maximum (over successful trials).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct MethodComparison {
+    pub method: Method,
+    pub trials: Vec<Trial>,
+    pub average: Summary,
+    pub maximum: Summary,
+}
+
+/// The result of `quayplan compare` and `POST /v1/comparisons`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct ComparisonResult {
+    pub trials: u32,
+    /// Trial k uses seed + k.
+    pub seed: u64,
+    pub params: PlanParams,
+    pub methods: Vec<MethodComparison>,
+}
