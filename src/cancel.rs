@@ -32,6 +32,14 @@ impl Cancel {
         }
     }
 
+    /// The same flag (cancelling one cancels both), plus a deadline.
+    pub fn and_deadline(&self, deadline: Instant) -> Self {
+        Self {
+            flag: self.flag.clone(),
+            deadline: Some(deadline),
+        }
+    }
+
     pub fn cancel(&self) {
         self.flag.store(true, Ordering::Relaxed);
     }

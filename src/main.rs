@@ -1,3 +1,448 @@
-fn main() {
-    println!("quayplan");
+//! The `quayplan` command: thin, it parses and dispatches to the library.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use quayplan::pipeline::{self, Method, PlanResult};
+use quayplan::request::{CompareRequest, ParamsInput, PlanRequest, SceneInput};
+use quayplan::scene::Scene;
+use quayplan::service::{self, ServiceConfig};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(
+    name = "quayplan",
+    version,
+    about = "UAV inspection trajectories around ship-to-shore quay cranes",
+    long_about = "quayplan plans UAV inspection flights around quay cranes: an A* route through the inspection \
+points, then a joint minimum-snap trajectory kept inside a corridor around the route, checked for collisions, \
+evaluated against the route and optionally flown by a quadrotor model. It runs as an HTTP service (serve) or \
+from the command line (plan, compare)."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the HTTP service (default crane built in).
+    Serve(ServeArgs),
+    /// Plan one flight and print the result.
+    Plan(PlanArgs),
+    /// Run every method over N trials and print tables shaped like the paper's Tables 2, 3 and 5.
+    Compare(CompareArgs),
+    /// Write the built-in default scene as JSON.
+    Scene {
+        /// Output file (default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Benchmarks: the trajectory engine or the whole plan.
+    Bench {
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
+    /// Exit 0 when a running server answers /healthz (for container health checks).
+    Healthcheck {
+        #[arg(long, default_value = "http://127.0.0.1:8080/healthz")]
+        url: String,
+        /// Seconds to wait for the answer.
+        #[arg(long, default_value_t = 3.0)]
+        timeout_s: f64,
+    },
+    /// Print the OpenAPI document (or write it with --out; CI checks it is in step).
+    Openapi {
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(Args)]
+struct ServeArgs {
+    /// Address to listen on.
+    #[arg(long, env = "QUAYPLAN_ADDR", default_value = "0.0.0.0:8080")]
+    addr: String,
+    /// Worker threads for planning jobs (default: available cores).
+    #[arg(long, env = "QUAYPLAN_WORKERS")]
+    workers: Option<usize>,
+    /// Jobs that may wait for a worker before new ones get 429.
+    #[arg(long, env = "QUAYPLAN_QUEUE", default_value_t = 64)]
+    queue: usize,
+    /// Per-job time limit in seconds.
+    #[arg(long, env = "QUAYPLAN_JOB_TIMEOUT_S", default_value_t = 60.0)]
+    job_timeout_s: f64,
+    /// How long finished jobs are kept, in seconds.
+    #[arg(long, env = "QUAYPLAN_RESULT_TTL_S", default_value_t = 900.0)]
+    result_ttl_s: f64,
+    /// Finished jobs kept at most (oldest evicted first).
+    #[arg(long, env = "QUAYPLAN_MAX_RESULTS", default_value_t = 1000)]
+    max_results: usize,
+    /// Largest request body in bytes.
+    #[arg(long, env = "QUAYPLAN_MAX_BODY_BYTES", default_value_t = 8 * 1024 * 1024)]
+    max_body_bytes: usize,
+    /// Seconds running jobs get to finish after SIGTERM.
+    #[arg(long, env = "QUAYPLAN_SHUTDOWN_GRACE_S", default_value_t = 20.0)]
+    shutdown_grace_s: f64,
+    /// Log format.
+    #[arg(long, env = "QUAYPLAN_LOG", value_enum, default_value_t = LogFormat::Text)]
+    log: LogFormat,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LogFormat {
+    Text,
+    Json,
+}
+
+#[derive(Args, Clone)]
+struct CommonPlanArgs {
+    /// A scene JSON file (default: the built-in crane).
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Seed for the random parts (time allocation). Trial k of a comparison uses seed + k.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Corridor half-width in metres.
+    #[arg(long)]
+    corridor_width_m: Option<f64>,
+    /// Speed limit in m/s.
+    #[arg(long)]
+    vmax_mps: Option<f64>,
+    /// Acceleration limit in m/s^2.
+    #[arg(long)]
+    amax_mps2: Option<f64>,
+    /// Print JSON instead of a summary.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct PlanArgs {
+    #[command(flatten)]
+    common: CommonPlanArgs,
+    /// The planner.
+    #[arg(long, value_enum, default_value_t = MethodArg::Quayplan)]
+    method: MethodArg,
+    /// Also fly the plan with the quadrotor model.
+    #[arg(long)]
+    simulate: bool,
+    /// A full request JSON file (overrides the other flags).
+    #[arg(long)]
+    request: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct CompareArgs {
+    #[command(flatten)]
+    common: CommonPlanArgs,
+    /// Trials per method.
+    #[arg(long, default_value_t = 5)]
+    trials: u32,
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// The unconstrained minimum-snap solve of N random segments (3 axes).
+    Traj {
+        #[arg(long, default_value_t = 10_000)]
+        segments: usize,
+        #[arg(long, value_enum, default_value_t = SolverArg::Banded)]
+        solver: SolverArg,
+        #[arg(long, default_value_t = 7)]
+        repeats: usize,
+        #[arg(long)]
+        json: bool,
+    },
+    /// The whole default-scene plan (route, preprocessing, optimization, collision loop, evaluation).
+    Plan {
+        #[arg(long, value_enum, default_value_t = MethodArg::Quayplan)]
+        method: MethodArg,
+        #[arg(long, default_value_t = 21)]
+        repeats: usize,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum MethodArg {
+    Quayplan,
+    Corridor,
+    Uqp,
+}
+
+impl From<MethodArg> for Method {
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::Quayplan => Method::Quayplan,
+            MethodArg::Corridor => Method::Corridor,
+            MethodArg::Uqp => Method::Uqp,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SolverArg {
+    Banded,
+    Dense,
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &PathBuf) -> Result<T, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn scene_input(c: &CommonPlanArgs) -> Result<Option<SceneInput>, String> {
+    match &c.scene {
+        None => Ok(None),
+        Some(p) => Ok(Some(SceneInput::Full(Box::new(read_json::<Scene>(p)?)))),
+    }
+}
+
+fn params_input(c: &CommonPlanArgs) -> Option<ParamsInput> {
+    Some(ParamsInput {
+        seed: c.seed,
+        corridor_width_m: c.corridor_width_m,
+        vmax_mps: c.vmax_mps,
+        amax_mps2: c.amax_mps2,
+        ..Default::default()
+    })
+}
+
+fn print_plan_summary(r: &PlanResult) {
+    let m = &r.metrics;
+    println!("method                 {}", r.method.as_str());
+    println!("segments               {}", m.segments);
+    println!("collisions detected    {}", m.collisions_detected);
+    println!("mean deviation (dF)    {:.3} m", m.mean_deviation_m);
+    println!(
+        "mean perpendicular     {:.3} m",
+        m.mean_perpendicular_deviation_m
+    );
+    println!("max deviation          {:.3} m", m.max_deviation_m);
+    println!(
+        "length                 {:.2} m (route {:.2} m)",
+        m.length_m, m.route_length_m
+    );
+    println!("duration               {:.2} s", m.duration_s);
+    println!("min clearance          {:.3} m", m.min_clearance_m);
+    println!(
+        "max speed / accel      {:.3} m/s, {:.3} m/s^2",
+        m.max_speed_mps, m.max_accel_mps2
+    );
+    let bins: Vec<String> = m
+        .deviation_histogram
+        .iter()
+        .map(|b| match b.hi_m {
+            Some(h) => format!("{}-{} m: {:.2}%", b.lo_m, h, 100.0 * b.share),
+            None => format!(">{} m: {:.2}%", b.lo_m, 100.0 * b.share),
+        })
+        .collect();
+    println!("histogram              {}", bins.join(", "));
+    println!(
+        "time                   {:.1} ms",
+        r.timing_ms.get("total").copied().unwrap_or(0.0)
+    );
+    if let Some(t) = &r.tracking {
+        println!(
+            "tracking               max {:.3} m (x {:.3}, y {:.3}, z {:.3}), rms {:.3} m, yaw {:.4} rad",
+            t.max_position_error_m,
+            t.max_abs_error_m.x,
+            t.max_abs_error_m.y,
+            t.max_abs_error_m.z,
+            t.rms_position_error_m,
+            t.max_yaw_error_rad
+        );
+    }
+}
+
+fn cmd_plan(a: PlanArgs) -> Result<(), String> {
+    let req = match &a.request {
+        Some(p) => read_json::<PlanRequest>(p)?,
+        None => PlanRequest {
+            scene: scene_input(&a.common)?,
+            waypoints: None,
+            method: Some(a.method.into()),
+            params: params_input(&a.common),
+            simulate: Some(a.simulate),
+        },
+    };
+    let cancel = quayplan::cancel::Cancel::new();
+    let r = pipeline::plan(&req, &|_, _| {}, &cancel).map_err(|e| e.to_string())?;
+    if a.common.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?
+        );
+    } else {
+        print_plan_summary(&r);
+    }
+    Ok(())
+}
+
+fn cmd_compare(a: CompareArgs) -> Result<(), String> {
+    let req = CompareRequest {
+        scene: scene_input(&a.common)?,
+        waypoints: None,
+        methods: None,
+        trials: Some(a.trials),
+        params: params_input(&a.common),
+    };
+    let prepared = pipeline::prepare_compare(&req).map_err(|e| e.to_string())?;
+    let r = pipeline::run_compare(&prepared, &|_, _| {}, &quayplan::cancel::Cancel::new())
+        .map_err(|e| e.to_string())?;
+    if a.common.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?
+        );
+    } else {
+        print!("{}", quayplan::report::comparison_tables(&r));
+    }
+    Ok(())
+}
+
+fn cmd_bench(what: BenchCommand) -> Result<(), String> {
+    match what {
+        BenchCommand::Traj {
+            segments,
+            solver,
+            repeats,
+            json,
+        } => {
+            let solver = match solver {
+                SolverArg::Banded => quayplan::traj::Solver::Banded,
+                SolverArg::Dense => quayplan::traj::Solver::Dense,
+            };
+            let r = quayplan::traj::bench::uqp(segments, solver, repeats.max(1), 1);
+            if json {
+                println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
+            } else {
+                println!(
+                    "{} segments, {:?}: {:.6} s median, {:.3} us per segment",
+                    r.segments, r.solver, r.seconds, r.us_per_segment
+                );
+            }
+        }
+        BenchCommand::Plan {
+            method,
+            repeats,
+            json,
+        } => {
+            let r = quayplan::report::bench_plan(method.into(), repeats.max(1))?;
+            if json {
+                println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
+            } else {
+                println!(
+                    "{}: median {:.2} ms over {} runs (min {:.2}, max {:.2})",
+                    r.method, r.median_ms, r.runs, r.min_ms, r.max_ms
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn cmd_healthcheck(url: &str, timeout_s: f64) -> Result<(), String> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| e.to_string())?;
+    let fut = quayplan::report::http_get_status(url);
+    let status = rt
+        .block_on(async {
+            tokio::time::timeout(Duration::from_secs_f64(timeout_s.clamp(0.1, 60.0)), fut).await
+        })
+        .map_err(|_| format!("{url}: no answer within {timeout_s} s"))??;
+    if status == 200 {
+        Ok(())
+    } else {
+        Err(format!("{url}: HTTP {status}"))
+    }
+}
+
+fn init_logs(format: LogFormat) {
+    let filter =
+        tracing_subscriber::EnvFilter::try_from_env("RUST_LOG").unwrap_or_else(|_| "info".into());
+    let b = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    match format {
+        LogFormat::Text => b.init(),
+        LogFormat::Json => b.json().flatten_event(true).with_current_span(true).init(),
+    }
+}
+
+fn cmd_serve(a: ServeArgs) -> Result<(), String> {
+    init_logs(a.log);
+    let secs = |v: f64, name: &str| {
+        if v.is_finite() && v > 0.0 {
+            Ok(Duration::from_secs_f64(v))
+        } else {
+            Err(format!("{name} must be a positive number of seconds"))
+        }
+    };
+    let mut cfg = ServiceConfig {
+        queue: a.queue.max(1),
+        job_timeout: secs(a.job_timeout_s, "--job-timeout-s")?,
+        result_ttl: secs(a.result_ttl_s, "--result-ttl-s")?,
+        max_finished: a.max_results.max(1),
+        max_body_bytes: a.max_body_bytes.max(1024),
+        shutdown_grace: secs(a.shutdown_grace_s, "--shutdown-grace-s")?,
+        ..ServiceConfig::default()
+    };
+    if let Some(w) = a.workers {
+        cfg.workers = w.max(1);
+    }
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| e.to_string())?;
+    rt.block_on(service::serve(&a.addr, cfg))
+        .map_err(|e| format!("{}: {e}", a.addr))
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Command::Serve(a) => cmd_serve(a),
+        Command::Plan(a) => cmd_plan(a),
+        Command::Compare(a) => cmd_compare(a),
+        Command::Scene { out } => {
+            let s = serde_json::to_string_pretty(&quayplan::scene::quay_crane::default_scene())
+                .unwrap_or_default();
+            match out {
+                Some(p) => {
+                    std::fs::write(&p, s + "\n").map_err(|e| format!("{}: {e}", p.display()))
+                }
+                None => {
+                    println!("{s}");
+                    Ok(())
+                }
+            }
+        }
+        Command::Bench { what } => cmd_bench(what),
+        Command::Healthcheck { url, timeout_s } => cmd_healthcheck(&url, timeout_s),
+        Command::Openapi { out } => {
+            let s = quayplan::service::openapi()
+                .to_pretty_json()
+                .unwrap_or_default()
+                + "\n";
+            match out {
+                Some(p) => std::fs::write(&p, s).map_err(|e| format!("{}: {e}", p.display())),
+                None => {
+                    print!("{s}");
+                    Ok(())
+                }
+            }
+        }
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("quayplan: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }

@@ -126,3 +126,648 @@ pub struct ComparisonResult {
     pub params: PlanParams,
     pub methods: Vec<MethodComparison>,
 }
+
+use crate::cancel::{Cancel, Stop};
+use crate::eval::{DENSE_SPACING_M, DenseSamples, clearance_along, evaluate_with};
+use crate::math::{Vec3, arr, v3};
+use crate::request::{
+    CompareRequest, FieldIssue, PlanRequest, SceneInput, WaypointInput, resolve_params,
+};
+use crate::route::{self, RouteOptions};
+use crate::scene::Scene;
+use crate::scene::collision::CollisionWorld;
+use crate::traj::{Corridor, CorridorMode, TrajError, TrajOptions};
+use std::time::Instant;
+
+/// A pipeline stage, reported as progress.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    Queued,
+    Route,
+    Preprocess,
+    Optimize,
+    CollisionCheck,
+    Evaluate,
+    Simulate,
+    Done,
+}
+
+impl Stage {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Stage::Queued => "queued",
+            Stage::Route => "route",
+            Stage::Preprocess => "preprocess",
+            Stage::Optimize => "optimize",
+            Stage::CollisionCheck => "collision_check",
+            Stage::Evaluate => "evaluate",
+            Stage::Simulate => "simulate",
+            Stage::Done => "done",
+        }
+    }
+}
+
+/// Why a plan did not come out.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// The request is wrong: one issue per field (HTTP 422).
+    #[error("invalid request: {}", .0.iter().map(|i| format!("{}: {}", i.pointer, i.message)).collect::<Vec<_>>().join("; "))]
+    Invalid(Vec<FieldIssue>),
+    /// The request is well-formed but cannot be planned (unreachable pair, infeasible corridor,
+    /// still colliding after the last round). Also HTTP 422, naming the field where one applies.
+    #[error("cannot plan: {message}")]
+    Infeasible {
+        pointer: Option<String>,
+        message: String,
+    },
+    #[error("stopped: {0:?}")]
+    Stopped(Stop),
+}
+
+impl From<Stop> for PlanError {
+    fn from(s: Stop) -> Self {
+        PlanError::Stopped(s)
+    }
+}
+
+fn invalid(pointer: impl Into<String>, message: impl Into<String>) -> PlanError {
+    PlanError::Invalid(vec![FieldIssue::new(pointer, message)])
+}
+
+/// A request checked and ready to run: everything cheap is validated here, before queueing.
+pub struct Prepared {
+    pub scene: Scene,
+    pub world: CollisionWorld,
+    pub mission: Vec<(String, Vec3)>,
+    pub method: Method,
+    pub params: PlanParams,
+    pub simulate: bool,
+}
+
+fn resolve_scene(input: Option<&SceneInput>) -> Result<Scene, PlanError> {
+    match input {
+        None => Ok(crate::scene::quay_crane::default_scene()),
+        Some(SceneInput::Named(n)) if n == "default" => {
+            Ok(crate::scene::quay_crane::default_scene())
+        }
+        Some(SceneInput::Named(n)) => Err(invalid(
+            "/scene",
+            format!("unknown scene {n:?}; use \"default\" or a scene object"),
+        )),
+        Some(SceneInput::Full(s)) => {
+            let issues: Vec<FieldIssue> = crate::scene::validate::validate(s, &Default::default())
+                .into_iter()
+                .map(|e| FieldIssue::new(format!("/scene{}", e.pointer), e.message))
+                .collect();
+            if issues.is_empty() {
+                Ok((**s).clone())
+            } else {
+                Err(PlanError::Invalid(issues))
+            }
+        }
+    }
+}
+
+fn resolve_mission(
+    scene: &Scene,
+    waypoints: Option<&Vec<WaypointInput>>,
+) -> Result<Vec<(String, Vec3)>, PlanError> {
+    let Some(list) = waypoints else {
+        return scene.mission().map_err(|id| {
+            invalid(
+                "/scene/expert_order",
+                format!("names unknown vulnerable point {id:?}"),
+            )
+        });
+    };
+    if list.len() < 2 || list.len() > crate::request::limits::MAX_WAYPOINTS {
+        return Err(invalid(
+            "/waypoints",
+            format!(
+                "needs 2 to {} entries, got {}",
+                crate::request::limits::MAX_WAYPOINTS,
+                list.len()
+            ),
+        ));
+    }
+    let mut issues = Vec::new();
+    let mut out = Vec::with_capacity(list.len());
+    for (k, w) in list.iter().enumerate() {
+        match w {
+            WaypointInput::Id(id) if id == "start" => out.push((id.clone(), v3(scene.start))),
+            WaypointInput::Id(id) if id == "end" => out.push((id.clone(), v3(scene.end))),
+            WaypointInput::Id(id) => match scene.vulnerable_points.iter().find(|v| &v.id == id) {
+                Some(v) => out.push((id.clone(), v.inspection_point())),
+                None => issues.push(FieldIssue::new(
+                    format!("/waypoints/{k}"),
+                    format!("no vulnerable point has id {id:?}"),
+                )),
+            },
+            WaypointInput::Point(p) => {
+                if p.iter().all(|c| c.is_finite()) {
+                    out.push((format!("wp{k}"), v3(*p)));
+                } else {
+                    issues.push(FieldIssue::new(
+                        format!("/waypoints/{k}"),
+                        "coordinates must be finite",
+                    ));
+                }
+            }
+        }
+    }
+    if issues.is_empty() {
+        Ok(out)
+    } else {
+        Err(PlanError::Invalid(issues))
+    }
+}
+
+/// Pointer of mission entry `id` for error messages.
+fn mission_pointer(
+    req_has_waypoints: bool,
+    mission: &[(String, Vec3)],
+    id: &str,
+) -> Option<String> {
+    let k = mission.iter().position(|(m, _)| m == id)?;
+    Some(if req_has_waypoints {
+        format!("/waypoints/{k}")
+    } else if id == "start" || id == "end" {
+        format!("/scene/{id}")
+    } else {
+        "/scene/vulnerable_points".to_string()
+    })
+}
+
+/// Checks a plan request and builds what the run needs. Cheap: no routing or optimization.
+pub fn prepare(req: &PlanRequest) -> Result<Prepared, PlanError> {
+    let scene = resolve_scene(req.scene.as_ref())?;
+    let method = req.method.unwrap_or_default();
+    prepare_with(
+        scene,
+        req.waypoints.as_ref(),
+        method,
+        req.params.as_ref(),
+        req.simulate.unwrap_or(false),
+    )
+}
+
+fn prepare_with(
+    scene: Scene,
+    waypoints: Option<&Vec<WaypointInput>>,
+    method: Method,
+    params: Option<&crate::request::ParamsInput>,
+    simulate: bool,
+) -> Result<Prepared, PlanError> {
+    let params = resolve_params(params, method, &scene, "/params").map_err(PlanError::Invalid)?;
+    let mission = resolve_mission(&scene, waypoints)?;
+    let world = CollisionWorld::new(&scene)
+        .map_err(|e| invalid(format!("/scene/obstacles/{}", e.index), e.message))?;
+    // A point inside an obstacle (with the margin) is a request error, named, before any work.
+    let mut issues = Vec::new();
+    for (id, p) in &mission {
+        let c = world.clearance(p);
+        if c < params.safety_margin_m {
+            let ptr = mission_pointer(waypoints.is_some(), &mission, id)
+                .unwrap_or_else(|| "/scene".into());
+            issues.push(FieldIssue::new(
+                ptr,
+                format!(
+                    "point {id} is {c:.2} m from an obstacle, inside the safety margin of {} m",
+                    params.safety_margin_m
+                ),
+            ));
+        }
+    }
+    if !issues.is_empty() {
+        return Err(PlanError::Invalid(issues));
+    }
+    Ok(Prepared {
+        scene,
+        world,
+        mission,
+        method,
+        params,
+        simulate,
+    })
+}
+
+/// Yaw per waypoint: at a vulnerable point with a normal, face the structure; elsewhere interpolate
+/// (unwrapped, by arc length) between the neighbouring known yaws; 0 when nothing is known.
+fn waypoint_yaws(scene: &Scene, wps: &[Vec3], labels: &[Option<String>]) -> Vec<f64> {
+    let known: Vec<Option<f64>> = labels
+        .iter()
+        .map(|l| {
+            let id = l.as_deref()?;
+            let vp = scene.vulnerable_points.iter().find(|v| v.id == id)?;
+            let n = v3(vp.normal?);
+            (n.x.hypot(n.y) > 1e-9).then(|| (-n.y).atan2(-n.x))
+        })
+        .collect();
+    let mut s = vec![0.0; wps.len()];
+    for k in 1..wps.len() {
+        s[k] = s[k - 1] + (wps[k] - wps[k - 1]).norm();
+    }
+    let idx: Vec<usize> = (0..wps.len()).filter(|&k| known[k].is_some()).collect();
+    if idx.is_empty() {
+        return vec![0.0; wps.len()];
+    }
+    (0..wps.len())
+        .map(|k| {
+            let after = idx.iter().copied().find(|&j| j >= k);
+            let before = idx.iter().copied().rev().find(|&j| j <= k);
+            match (before, after) {
+                (Some(b), Some(a)) if a != b => {
+                    let (yb, ya) = (known[b].unwrap(), known[a].unwrap());
+                    let d = (ya - yb + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                        - std::f64::consts::PI;
+                    let u = if s[a] > s[b] {
+                        (s[k] - s[b]) / (s[a] - s[b])
+                    } else {
+                        0.0
+                    };
+                    yb + d * u
+                }
+                (Some(b), _) => known[b].unwrap(),
+                (None, Some(a)) => known[a].unwrap(),
+                (None, None) => 0.0,
+            }
+        })
+        .collect()
+}
+
+fn traj_error(e: TrajError) -> PlanError {
+    match e {
+        TrajError::Stopped(s) => PlanError::Stopped(s),
+        TrajError::CorridorInfeasible { detail } => PlanError::Infeasible {
+            pointer: Some("/params/corridor_width_m".into()),
+            message: format!("the corridor is infeasible: {detail}"),
+        },
+        TrajError::BadParameter { name, detail } => PlanError::Infeasible {
+            pointer: Some(format!("/params/{name}")),
+            message: detail,
+        },
+        other => PlanError::Infeasible {
+            pointer: None,
+            message: other.to_string(),
+        },
+    }
+}
+
+/// Runs a prepared plan: route, preprocess, optimize, collision loop, evaluate, simulate.
+pub fn run(
+    p: &Prepared,
+    progress: &dyn Fn(Stage, f64),
+    cancel: &Cancel,
+) -> Result<PlanResult, PlanError> {
+    let mut timing = BTreeMap::new();
+    let margin = p.params.safety_margin_m;
+    let mut clock = Instant::now();
+    let mut lap = |name: &str, timing: &mut BTreeMap<String, f64>| {
+        let now = Instant::now();
+        *timing.entry(name.to_string()).or_insert(0.0) += (now - clock).as_secs_f64() * 1e3;
+        clock = now;
+    };
+
+    progress(Stage::Route, 0.05);
+    cancel.check()?;
+    let opts = RouteOptions {
+        resolution_m: p.params.grid_resolution_m,
+        margin_m: margin,
+        clearance_bonus_m: 1.5,
+        max_cells: 40_000_000,
+    };
+    let route = route::plan_route(&p.world, &p.scene.volume, &p.mission, &opts, cancel)
+        .map_err(|e| route_error(e, p))?;
+    let (route_pts, route_labels) = route::merge_duplicates(&route.waypoints, &route.labels, 1e-3);
+    lap("route", &mut timing);
+
+    progress(Stage::Preprocess, 0.15);
+    cancel.check()?;
+    let is_dwell = |l: &Option<String>| l.as_ref().is_some_and(|id| p.params.dwell.contains(id));
+    let (mut wps, mut labels) = match p.method {
+        Method::Corridor => {
+            let keep: Vec<bool> = route_labels.iter().map(is_dwell).collect();
+            route::preprocess(
+                &p.world,
+                &route_pts,
+                &route_labels,
+                &keep,
+                p.params.preprocess_d_m,
+                margin,
+            )
+        }
+        Method::Quayplan | Method::Uqp => (route_pts.clone(), route_labels.clone()),
+    };
+    let (w2, l2) = route::merge_duplicates(&wps, &labels, 1e-3);
+    wps = w2;
+    labels = l2;
+    // Per-leg corridor widths.
+    let mut deltas: Vec<f64> = match p.method {
+        Method::Uqp => Vec::new(),
+        Method::Corridor => vec![p.params.corridor_width_m; wps.len().saturating_sub(1)],
+        // Every point of segment i lies within 2 delta_i of leg i (exact mode), so delta_i <=
+        // (clearance_i - margin) / 2 keeps it clear of every obstacle by the margin.
+        Method::Quayplan => wps
+            .windows(2)
+            .map(|w| {
+                let free = p.world.segment_clearance(&w[0], &w[1]) - margin;
+                (0.5 * free).min(p.params.corridor_width_m).max(MIN_DELTA_M)
+            })
+            .collect(),
+    };
+    let mut yaws = waypoint_yaws(&p.scene, &wps, &labels);
+    lap("preprocess", &mut timing);
+
+    let mut collisions = 0u32;
+    let mut round = 0u32;
+    let (plan, dense) = loop {
+        progress(
+            Stage::Optimize,
+            0.2 + 0.5 * (round as f64 / (p.params.max_collision_rounds as f64 + 1.0)),
+        );
+        cancel.check()?;
+        let dwell: Vec<usize> = (1..wps.len().saturating_sub(1))
+            .filter(|&k| is_dwell(&labels[k]))
+            .collect();
+        let topts = TrajOptions {
+            vmax_mps: p.params.vmax_mps,
+            amax_mps2: p.params.amax_mps2,
+            time_allocation: p.params.time_allocation,
+            seed: p.params.seed,
+            rho: p.params.time_weight,
+            corridor: match p.method {
+                Method::Uqp => None,
+                Method::Corridor => Some(Corridor {
+                    mode: CorridorMode::Sampled,
+                    deltas_m: deltas.clone(),
+                    samples_per_segment: p.params.corridor_samples,
+                }),
+                Method::Quayplan => Some(Corridor {
+                    mode: CorridorMode::Exact,
+                    deltas_m: deltas.clone(),
+                    samples_per_segment: p.params.corridor_samples,
+                }),
+            },
+            dwell,
+            ..TrajOptions::default()
+        };
+        let plan = crate::traj::plan(&wps, &yaws, &topts, cancel).map_err(traj_error)?;
+        lap("optimize", &mut timing);
+        progress(
+            Stage::CollisionCheck,
+            0.2 + 0.5 * ((round as f64 + 0.5) / (p.params.max_collision_rounds as f64 + 1.0)),
+        );
+        let dense = DenseSamples::new(&plan.trajectory, DENSE_SPACING_M);
+        let hits = clearance_along(&p.world, &dense, margin).colliding_segments;
+        lap("collision_check", &mut timing);
+        if hits.is_empty() {
+            break (plan, dense);
+        }
+        collisions += hits.len() as u32;
+        round += 1;
+        if round > p.params.max_collision_rounds {
+            return Err(PlanError::Infeasible {
+                pointer: Some("/params/max_collision_rounds".into()),
+                message: format!(
+                    "the trajectory still hits the structure after {} collision rounds",
+                    p.params.max_collision_rounds
+                ),
+            });
+        }
+        // Insert the midpoint of every offending leg, last first so indices stay valid.
+        for &k in hits.iter().rev() {
+            let mid = 0.5 * (wps[k] + wps[k + 1]);
+            if (wps[k + 1] - wps[k]).norm() < 4e-3 {
+                return Err(PlanError::Infeasible {
+                    pointer: None,
+                    message: format!("leg {k} collides but is too short to split"),
+                });
+            }
+            wps.insert(k + 1, mid);
+            labels.insert(k + 1, None);
+            yaws.insert(k + 1, 0.5 * (yaws[k] + yaws[k + 1]));
+            if !deltas.is_empty() {
+                deltas.insert(k + 1, deltas[k]);
+            }
+        }
+    };
+
+    progress(Stage::Evaluate, 0.8);
+    cancel.check()?;
+    let metrics = evaluate_with(
+        &plan.trajectory,
+        &dense,
+        &route_pts,
+        &p.world,
+        margin,
+        p.params.sample_dt_s,
+        &p.params.histogram_edges_m,
+        collisions,
+    );
+    lap("evaluate", &mut timing);
+
+    let tracking = if p.simulate {
+        progress(Stage::Simulate, 0.9);
+        let opts = crate::sim::SimOptions {
+            sample_dt_s: p.params.sample_dt_s.max(0.01),
+            seed: p.params.seed,
+            ..Default::default()
+        };
+        let t = crate::sim::simulate(&plan.trajectory, &opts, cancel).map_err(|e| match e {
+            crate::sim::SimError::Stopped(s) => PlanError::Stopped(s),
+            other => PlanError::Infeasible {
+                pointer: Some("/simulate".into()),
+                message: other.to_string(),
+            },
+        })?;
+        lap("simulate", &mut timing);
+        Some(t)
+    } else {
+        None
+    };
+    progress(Stage::Done, 1.0);
+    timing.insert("total".into(), timing.values().sum());
+    Ok(PlanResult {
+        method: p.method,
+        params: p.params.clone(),
+        route: RouteOut {
+            waypoints: route_pts.iter().map(arr).collect(),
+            labels: route_labels,
+        },
+        trajectory: plan.trajectory,
+        metrics,
+        solver: plan.report,
+        timing_ms: timing,
+        tracking,
+    })
+}
+
+/// The narrowest corridor `quayplan` uses, in metres, where a leg's clearance leaves less.
+const MIN_DELTA_M: f64 = 0.02;
+
+fn route_error(e: route::RouteError, p: &Prepared) -> PlanError {
+    use route::RouteError as R;
+    match e {
+        R::Stopped(s) => PlanError::Stopped(s),
+        R::PointInObstacle { id, clearance_m } => PlanError::Infeasible {
+            pointer: mission_pointer(false, &p.mission, &id),
+            message: format!("point {id} is inside an obstacle (clearance {clearance_m:.2} m)"),
+        },
+        R::OutOfVolume { id } => PlanError::Infeasible {
+            pointer: mission_pointer(false, &p.mission, &id),
+            message: format!("point {id} is outside the flight volume"),
+        },
+        R::Unreachable { from, to } => PlanError::Infeasible {
+            pointer: mission_pointer(false, &p.mission, &to),
+            message: format!("no collision-free path from {from} to {to}"),
+        },
+        R::TooLarge { cells, max_cells } => PlanError::Infeasible {
+            pointer: Some("/params/grid_resolution_m".into()),
+            message: format!(
+                "the A* grid would have {cells} cells, more than the limit of {max_cells}; use a coarser resolution"
+            ),
+        },
+    }
+}
+
+/// Plans a request end to end (prepare + run).
+pub fn plan(
+    req: &PlanRequest,
+    progress: &dyn Fn(Stage, f64),
+    cancel: &Cancel,
+) -> Result<PlanResult, PlanError> {
+    run(&prepare(req)?, progress, cancel)
+}
+
+/// A comparison checked and ready to run.
+pub struct PreparedCompare {
+    pub scene: Scene,
+    pub runs: Vec<Prepared>,
+    pub trials: u32,
+    pub seed: u64,
+    pub params: PlanParams,
+}
+
+/// Checks a comparison request.
+pub fn prepare_compare(req: &CompareRequest) -> Result<PreparedCompare, PlanError> {
+    let scene = resolve_scene(req.scene.as_ref())?;
+    let trials = req.trials.unwrap_or(5);
+    if trials == 0 || trials > crate::request::limits::MAX_TRIALS {
+        return Err(invalid(
+            "/trials",
+            format!(
+                "must be in [1, {}], got {trials}",
+                crate::request::limits::MAX_TRIALS
+            ),
+        ));
+    }
+    let methods = req.methods.clone().unwrap_or_else(|| Method::ALL.to_vec());
+    if methods.is_empty() {
+        return Err(invalid("/methods", "name at least one method"));
+    }
+    let mut runs = Vec::new();
+    for m in methods {
+        runs.push(prepare_with(
+            scene.clone(),
+            req.waypoints.as_ref(),
+            m,
+            req.params.as_ref(),
+            false,
+        )?);
+    }
+    let params = runs[0].params.clone();
+    Ok(PreparedCompare {
+        scene,
+        trials,
+        seed: params.seed,
+        params,
+        runs,
+    })
+}
+
+fn summarize(ms: &[&Metrics], pick: fn(f64, f64) -> f64, mean: bool) -> Summary {
+    let n = ms.len().max(1) as f64;
+    let fold = |f: &dyn Fn(&Metrics) -> f64| {
+        if ms.is_empty() {
+            return 0.0;
+        }
+        let v = ms.iter().map(|m| f(m));
+        if mean {
+            v.sum::<f64>() / n
+        } else {
+            v.fold(f64::NEG_INFINITY, pick)
+        }
+    };
+    Summary {
+        collisions_detected: fold(&|m| m.collisions_detected as f64),
+        mean_deviation_m: fold(&|m| m.mean_deviation_m),
+        max_deviation_m: fold(&|m| m.max_deviation_m),
+        length_m: fold(&|m| m.length_m),
+        duration_s: fold(&|m| m.duration_s),
+        min_clearance_m: fold(&|m| m.min_clearance_m),
+        share_first_bin: fold(&|m| m.deviation_histogram.first().map_or(0.0, |b| b.share)),
+    }
+}
+
+/// Runs every method over the trials; trial k uses seed + k.
+pub fn run_compare(
+    c: &PreparedCompare,
+    progress: &dyn Fn(Stage, f64),
+    cancel: &Cancel,
+) -> Result<ComparisonResult, PlanError> {
+    let total = (c.runs.len() as u32 * c.trials).max(1) as f64;
+    let mut done = 0.0;
+    let mut methods = Vec::new();
+    for base in &c.runs {
+        let mut trials = Vec::new();
+        for k in 0..c.trials {
+            cancel.check()?;
+            let seed = base.params.seed.wrapping_add(k as u64);
+            let mut params = base.params.clone();
+            params.seed = seed;
+            let prepared = Prepared {
+                scene: base.scene.clone(),
+                world: CollisionWorld::new(&base.scene)
+                    .map_err(|e| invalid(format!("/scene/obstacles/{}", e.index), e.message))?,
+                mission: base.mission.clone(),
+                method: base.method,
+                params,
+                simulate: false,
+            };
+            let stage = |s: Stage, f: f64| {
+                if s != Stage::Done {
+                    progress(s, (done + f) / total)
+                }
+            };
+            match run(&prepared, &stage, cancel) {
+                Ok(r) => trials.push(Trial {
+                    seed,
+                    metrics: Some(r.metrics),
+                    error: None,
+                }),
+                Err(PlanError::Stopped(s)) => return Err(PlanError::Stopped(s)),
+                Err(e) => trials.push(Trial {
+                    seed,
+                    metrics: None,
+                    error: Some(e.to_string()),
+                }),
+            }
+            done += 1.0;
+        }
+        let ok: Vec<&Metrics> = trials.iter().filter_map(|t| t.metrics.as_ref()).collect();
+        methods.push(MethodComparison {
+            method: base.method,
+            average: summarize(&ok, f64::max, true),
+            maximum: summarize(&ok, f64::max, false),
+            trials,
+        });
+    }
+    progress(Stage::Done, 1.0);
+    Ok(ComparisonResult {
+        trials: c.trials,
+        seed: c.seed,
+        params: c.params.clone(),
+        methods,
+    })
+}

@@ -1,0 +1,322 @@
+//! The plan and comparison requests: one wire type used by the HTTP API, the CLI and the tests, and
+//! its resolution into effective parameters with every default filled in.
+
+use crate::pipeline::{Method, PlanParams};
+use crate::scene::Scene;
+use crate::traj::TimeAllocation;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+/// Hard limits on what one request may ask for, so memory and time stay bounded.
+pub mod limits {
+    pub const MAX_WAYPOINTS: usize = 2_000;
+    pub const MAX_HISTOGRAM_BINS: usize = 64;
+    pub const MAX_TRIALS: u32 = 20;
+    pub const MAX_DWELL: usize = 2_000;
+}
+
+/// `"default"` or a full scene.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(untagged)]
+pub enum SceneInput {
+    /// The name of a built-in scene: only "default".
+    Named(String),
+    Full(Box<Scene>),
+}
+
+/// A point to visit: a vulnerable-point id of the scene (or "start", "end"), or coordinates.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(untagged)]
+pub enum WaypointInput {
+    Id(String),
+    Point([f64; 3]),
+}
+
+/// Optional parameters; anything left out takes the method's default (see `PlanResult.params`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ParamsInput {
+    pub corridor_width_m: Option<f64>,
+    pub preprocess_d_m: Option<f64>,
+    pub safety_margin_m: Option<f64>,
+    pub vmax_mps: Option<f64>,
+    pub amax_mps2: Option<f64>,
+    pub seed: Option<u64>,
+    pub sample_dt_s: Option<f64>,
+    pub time_allocation: Option<TimeAllocation>,
+    /// Vulnerable-point ids to hover at (v = a = j = 0).
+    pub dwell: Option<Vec<String>>,
+    pub histogram_edges_m: Option<Vec<f64>>,
+    pub grid_resolution_m: Option<f64>,
+    pub corridor_samples: Option<usize>,
+    pub time_weight: Option<f64>,
+    pub max_collision_rounds: Option<u32>,
+}
+
+/// `POST /v1/plans` and `quayplan plan`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"scene": "default", "method": "quayplan", "params": {"seed": 7}}))]
+pub struct PlanRequest {
+    /// Omitted or "default": the built-in crane.
+    pub scene: Option<SceneInput>,
+    /// The points to visit in order. Omitted: start, the vulnerable points in expert order, end.
+    pub waypoints: Option<Vec<WaypointInput>>,
+    pub method: Option<Method>,
+    pub params: Option<ParamsInput>,
+    /// Also fly the plan with the quadrotor model and report `tracking`.
+    pub simulate: Option<bool>,
+}
+
+/// `POST /v1/comparisons` and `quayplan compare`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"scene": "default", "trials": 5, "params": {"seed": 1}}))]
+pub struct CompareRequest {
+    pub scene: Option<SceneInput>,
+    pub waypoints: Option<Vec<WaypointInput>>,
+    /// Methods to run (default: all three).
+    pub methods: Option<Vec<Method>>,
+    /// Trials per method (default 5, at most 20). Trial k uses seed + k.
+    pub trials: Option<u32>,
+    pub params: Option<ParamsInput>,
+}
+
+/// One invalid field, named by an RFC 6901 pointer into the request.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FieldIssue {
+    pub pointer: String,
+    pub message: String,
+}
+
+impl FieldIssue {
+    pub fn new(pointer: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            pointer: pointer.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// The defaults for a method.
+pub fn default_params(method: Method, scene: &Scene) -> PlanParams {
+    PlanParams {
+        corridor_width_m: 1.0,
+        preprocess_d_m: 4.0,
+        safety_margin_m: scene.safety_margin_m,
+        vmax_mps: 6.0,
+        amax_mps2: 3.0,
+        seed: 1,
+        sample_dt_s: 0.1,
+        time_allocation: match method {
+            Method::Quayplan => TimeAllocation::Heuristic,
+            Method::Corridor | Method::Uqp => TimeAllocation::Random,
+        },
+        dwell: Vec::new(),
+        histogram_edges_m: vec![0.0, 5.0, 10.0, 15.0, 20.0],
+        grid_resolution_m: 1.0,
+        corridor_samples: 4,
+        time_weight: 1.0,
+        max_collision_rounds: 40,
+    }
+}
+
+fn check_range(
+    issues: &mut Vec<FieldIssue>,
+    pointer: &str,
+    v: Option<f64>,
+    lo: f64,
+    hi: f64,
+    lo_open: bool,
+) -> Option<f64> {
+    let v = v?;
+    let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
+    if ok {
+        Some(v)
+    } else {
+        let open = if lo_open { "(" } else { "[" };
+        issues.push(FieldIssue::new(
+            pointer,
+            format!("must be a finite number in {open}{lo}, {hi}], got {v}"),
+        ));
+        None
+    }
+}
+
+/// Fills in defaults and checks every parameter. Pointers start at `base` (e.g. "/params").
+pub fn resolve_params(
+    input: Option<&ParamsInput>,
+    method: Method,
+    scene: &Scene,
+    base: &str,
+) -> Result<PlanParams, Vec<FieldIssue>> {
+    let mut p = default_params(method, scene);
+    let Some(i) = input else { return Ok(p) };
+    let mut issues = Vec::new();
+    let ptr = |f: &str| format!("{base}/{f}");
+    macro_rules! real {
+        ($field:ident, $lo:expr, $hi:expr, $open:expr) => {
+            if let Some(v) = check_range(
+                &mut issues,
+                &ptr(stringify!($field)),
+                i.$field,
+                $lo,
+                $hi,
+                $open,
+            ) {
+                p.$field = v;
+            }
+        };
+    }
+    real!(corridor_width_m, 0.0, 100.0, true);
+    real!(preprocess_d_m, 0.0, 100.0, false);
+    real!(safety_margin_m, 0.0, 50.0, false);
+    real!(vmax_mps, 0.0, 100.0, true);
+    real!(amax_mps2, 0.0, 100.0, true);
+    real!(sample_dt_s, 0.001, 10.0, false);
+    real!(grid_resolution_m, 0.1, 20.0, false);
+    real!(time_weight, 0.0, 1e6, true);
+    if let Some(s) = i.seed {
+        p.seed = s;
+    }
+    if let Some(t) = i.time_allocation {
+        p.time_allocation = t;
+    }
+    if let Some(n) = i.corridor_samples {
+        if (1..=64).contains(&n) {
+            p.corridor_samples = n;
+        } else {
+            issues.push(FieldIssue::new(
+                ptr("corridor_samples"),
+                format!("must be in [1, 64], got {n}"),
+            ));
+        }
+    }
+    if let Some(n) = i.max_collision_rounds {
+        if n <= 200 {
+            p.max_collision_rounds = n;
+        } else {
+            issues.push(FieldIssue::new(
+                ptr("max_collision_rounds"),
+                format!("must be at most 200, got {n}"),
+            ));
+        }
+    }
+    if let Some(edges) = &i.histogram_edges_m {
+        let before = issues.len();
+        if edges.is_empty() || edges.len() > limits::MAX_HISTOGRAM_BINS {
+            issues.push(FieldIssue::new(
+                ptr("histogram_edges_m"),
+                format!(
+                    "needs 1 to {} edges, got {}",
+                    limits::MAX_HISTOGRAM_BINS,
+                    edges.len()
+                ),
+            ));
+        }
+        for (k, e) in edges.iter().enumerate() {
+            if !e.is_finite() || *e < 0.0 {
+                issues.push(FieldIssue::new(
+                    format!("{}/{k}", ptr("histogram_edges_m")),
+                    "must be finite and >= 0",
+                ));
+            } else if k > 0 && *e <= edges[k - 1] {
+                issues.push(FieldIssue::new(
+                    format!("{}/{k}", ptr("histogram_edges_m")),
+                    "edges must be strictly ascending",
+                ));
+            }
+        }
+        if issues.len() == before {
+            p.histogram_edges_m = edges.clone();
+        }
+    }
+    if let Some(dwell) = &i.dwell {
+        if dwell.len() > limits::MAX_DWELL {
+            issues.push(FieldIssue::new(
+                ptr("dwell"),
+                format!("at most {} entries", limits::MAX_DWELL),
+            ));
+        }
+        for (k, id) in dwell.iter().enumerate() {
+            if !scene.vulnerable_points.iter().any(|v| &v.id == id) {
+                issues.push(FieldIssue::new(
+                    format!("{}/{k}", ptr("dwell")),
+                    format!("no vulnerable point has id {id:?}"),
+                ));
+            }
+        }
+        p.dwell = dwell.clone();
+    }
+    if issues.is_empty() {
+        Ok(p)
+    } else {
+        Err(issues)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::FlightVolume;
+
+    fn scene() -> Scene {
+        Scene {
+            name: None,
+            obstacles: vec![],
+            vulnerable_points: vec![],
+            start: [0.0; 3],
+            end: [1.0; 3],
+            expert_order: None,
+            volume: FlightVolume {
+                min: [0.0; 3],
+                max: [10.0; 3],
+            },
+            safety_margin_m: 1.5,
+        }
+    }
+
+    #[test]
+    fn defaults_follow_the_method_and_scene() {
+        let p = resolve_params(None, Method::Uqp, &scene(), "/params").unwrap();
+        assert_eq!(p.time_allocation, TimeAllocation::Random);
+        assert_eq!(p.safety_margin_m, 1.5);
+        let p = resolve_params(None, Method::Quayplan, &scene(), "/params").unwrap();
+        assert_eq!(p.time_allocation, TimeAllocation::Heuristic);
+    }
+
+    #[test]
+    fn bad_values_are_named_by_pointer() {
+        let i = ParamsInput {
+            vmax_mps: Some(f64::NAN),
+            amax_mps2: Some(-1.0),
+            histogram_edges_m: Some(vec![0.0, 5.0, 5.0]),
+            dwell: Some(vec!["L99".into()]),
+            ..Default::default()
+        };
+        let e = resolve_params(Some(&i), Method::Quayplan, &scene(), "/params").unwrap_err();
+        let ptrs: Vec<&str> = e.iter().map(|f| f.pointer.as_str()).collect();
+        assert_eq!(
+            ptrs,
+            [
+                "/params/vmax_mps",
+                "/params/amax_mps2",
+                "/params/histogram_edges_m/2",
+                "/params/dwell/0"
+            ]
+        );
+    }
+
+    #[test]
+    fn unknown_fields_and_scene_forms_parse_as_documented() {
+        let r: PlanRequest =
+            serde_json::from_str(r#"{"scene":"default","waypoints":["L1",[1,2,3]]}"#).unwrap();
+        assert_eq!(r.scene, Some(SceneInput::Named("default".into())));
+        assert_eq!(
+            r.waypoints.unwrap()[1],
+            WaypointInput::Point([1.0, 2.0, 3.0])
+        );
+        assert!(serde_json::from_str::<PlanRequest>(r#"{"bogus":1}"#).is_err());
+        assert!(serde_json::from_str::<ParamsInput>(r#"{"vmax":1}"#).is_err());
+    }
+}

@@ -1,0 +1,120 @@
+//! Wire types of the HTTP layer that are not library types: job views, links, health.
+
+use super::error::Problem;
+use super::jobs::{JobKind, JobStatus, Output, Progress, Snapshot};
+use crate::pipeline::{ComparisonResult, PlanResult};
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+
+/// Where to find a job and its parts.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct Links {
+    #[serde(rename = "self")]
+    pub self_: String,
+    pub events: String,
+}
+
+impl Links {
+    pub fn of(kind: JobKind, id: &str) -> Self {
+        let base = format!("/v1/{}/{id}", kind.collection());
+        Links {
+            events: format!("{base}/events"),
+            self_: base,
+        }
+    }
+}
+
+/// The answer to a submission.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"id": "5f0c3e0b9a1d4c2e8b7a6f5e4d3c2b1a", "status": "queued",
+    "links": {"self": "/v1/plans/5f0c3e0b9a1d4c2e8b7a6f5e4d3c2b1a", "events": "/v1/plans/5f0c3e0b9a1d4c2e8b7a6f5e4d3c2b1a/events"}}))]
+pub struct Accepted {
+    pub id: String,
+    pub status: JobStatus,
+    pub links: Links,
+}
+
+/// A planning job.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"id": "5f0c3e0b9a1d4c2e8b7a6f5e4d3c2b1a", "status": "running",
+    "progress": {"stage": "optimize", "fraction": 0.3},
+    "links": {"self": "/v1/plans/5f0c3e0b9a1d4c2e8b7a6f5e4d3c2b1a", "events": "/v1/plans/5f0c3e0b9a1d4c2e8b7a6f5e4d3c2b1a/events"}}))]
+pub struct PlanJob {
+    pub id: String,
+    pub status: JobStatus,
+    pub progress: Progress,
+    /// Present when `status` is `succeeded`: exactly what `quayplan plan --json` prints.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub result: Option<PlanResult>,
+    /// Present when `status` is `failed`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<Problem>,
+    pub links: Links,
+}
+
+/// A comparison job.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"id": "9a1d4c2e8b7a6f5e4d3c2b1a5f0c3e0b", "status": "queued",
+    "progress": {"stage": "queued", "fraction": 0.0},
+    "links": {"self": "/v1/comparisons/9a1d4c2e8b7a6f5e4d3c2b1a5f0c3e0b", "events": "/v1/comparisons/9a1d4c2e8b7a6f5e4d3c2b1a5f0c3e0b/events"}}))]
+pub struct ComparisonJob {
+    pub id: String,
+    pub status: JobStatus,
+    pub progress: Progress,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub result: Option<ComparisonResult>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<Problem>,
+    pub links: Links,
+}
+
+/// Serializes a job snapshot as its resource's view.
+pub fn job_json(s: &Snapshot, kind: JobKind) -> serde_json::Value {
+    let links = Links::of(kind, &s.id);
+    let r = match kind {
+        JobKind::Plan => serde_json::to_value(PlanJob {
+            id: s.id.clone(),
+            status: s.status,
+            progress: s.progress.clone(),
+            result: match &s.output {
+                Some(Output::Plan(p)) => Some((**p).clone()),
+                _ => None,
+            },
+            error: s.error.clone(),
+            links,
+        }),
+        JobKind::Comparison => serde_json::to_value(ComparisonJob {
+            id: s.id.clone(),
+            status: s.status,
+            progress: s.progress.clone(),
+            result: match &s.output {
+                Some(Output::Comparison(c)) => Some((**c).clone()),
+                _ => None,
+            },
+            error: s.error.clone(),
+            links,
+        }),
+    };
+    r.unwrap_or(serde_json::Value::Null)
+}
+
+/// `?wait=S`: hold the request up to S seconds (0..=60) for the job to finish.
+#[derive(Clone, Debug, Default, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct WaitQuery {
+    /// Seconds to wait for the job to finish, at most 60. Finished in time: 200 with the job.
+    #[param(minimum = 0, maximum = 60)]
+    pub wait: Option<f64>,
+}
+
+/// Liveness and readiness.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"status": "ok", "workers": 2, "queued": 0, "running": 1, "queue_capacity": 64}))]
+pub struct Health {
+    /// "ok", "not_ready" or "draining".
+    pub status: String,
+    pub workers: usize,
+    pub queued: usize,
+    pub running: usize,
+    pub queue_capacity: usize,
+}

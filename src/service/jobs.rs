@@ -1,0 +1,532 @@
+//! The bounded queue, the worker pool, job states and their TTL.
+//!
+//! Jobs run on plain OS threads (the work is CPU-bound), fed by a bounded channel. The table is
+//! bounded in time (TTL) and in count, and an expired id leaves a small tombstone (also bounded) so a
+//! client learns "expired" rather than "never existed".
+
+use super::error::Problem;
+use super::metrics::Metrics;
+use crate::cancel::{Cancel, Stop};
+use crate::pipeline::{
+    self, ComparisonResult, PlanError, PlanResult, Prepared, PreparedCompare, Stage,
+};
+use crate::scene::Scene;
+use axum::http::StatusCode;
+use serde::{Deserialize, Serialize};
+use std::collections::{HashMap, HashSet, VecDeque};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::sync::watch;
+use utoipa::ToSchema;
+
+/// Where a job is in its life.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum JobStatus {
+    Queued,
+    Running,
+    Succeeded,
+    Failed,
+    Cancelled,
+    Expired,
+}
+
+impl JobStatus {
+    pub fn is_final(self) -> bool {
+        !matches!(self, JobStatus::Queued | JobStatus::Running)
+    }
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobStatus::Queued => "queued",
+            JobStatus::Running => "running",
+            JobStatus::Succeeded => "succeeded",
+            JobStatus::Failed => "failed",
+            JobStatus::Cancelled => "cancelled",
+            JobStatus::Expired => "expired",
+        }
+    }
+}
+
+/// Which resource a job belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum JobKind {
+    Plan,
+    Comparison,
+}
+
+impl JobKind {
+    pub fn collection(self) -> &'static str {
+        match self {
+            JobKind::Plan => "plans",
+            JobKind::Comparison => "comparisons",
+        }
+    }
+}
+
+/// The stage and the fraction done, 0..1.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Progress {
+    pub stage: Stage,
+    pub fraction: f64,
+}
+
+/// What a finished job produced.
+#[derive(Clone, Debug)]
+pub enum Output {
+    Plan(Arc<PlanResult>),
+    Comparison(Arc<ComparisonResult>),
+}
+
+/// The work itself.
+pub enum Work {
+    Plan(Box<Prepared>),
+    Comparison(Box<PreparedCompare>),
+}
+
+/// A snapshot of one job.
+#[derive(Clone, Debug)]
+pub struct Snapshot {
+    pub id: String,
+    pub kind: JobKind,
+    pub status: JobStatus,
+    pub progress: Progress,
+    pub output: Option<Output>,
+    pub error: Option<Problem>,
+    pub scene: Option<Arc<Scene>>,
+}
+
+struct Entry {
+    snap: Snapshot,
+    cancel: Cancel,
+    finished_at: Option<Instant>,
+    tx: watch::Sender<u64>,
+}
+
+/// Pool and table settings.
+#[derive(Clone, Debug)]
+pub struct JobConfig {
+    pub workers: usize,
+    pub queue: usize,
+    pub job_timeout: Duration,
+    pub result_ttl: Duration,
+    /// Finished jobs kept at most (oldest evicted first).
+    pub max_finished: usize,
+}
+
+struct Table {
+    jobs: HashMap<String, Entry>,
+    finished: VecDeque<String>,
+    tombstones: HashSet<String>,
+    tomb_order: VecDeque<String>,
+}
+
+const MAX_TOMBSTONES: usize = 100_000;
+
+/// The shared job system.
+pub struct Jobs {
+    cfg: JobConfig,
+    table: Mutex<Table>,
+    tx: Mutex<Option<SyncSender<(String, Work)>>>,
+    queued: AtomicUsize,
+    running: AtomicUsize,
+    workers_alive: AtomicUsize,
+    draining: AtomicBool,
+    counter: AtomicUsize,
+    metrics: Arc<Metrics>,
+    threads: Mutex<Vec<std::thread::JoinHandle<()>>>,
+}
+
+/// Why a job was not accepted.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SubmitError {
+    QueueFull,
+    ShuttingDown,
+}
+
+impl Jobs {
+    /// Starts the worker pool.
+    pub fn start(cfg: JobConfig, metrics: Arc<Metrics>) -> Arc<Jobs> {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<(String, Work)>(cfg.queue.max(1));
+        let jobs = Arc::new(Jobs {
+            table: Mutex::new(Table {
+                jobs: HashMap::new(),
+                finished: VecDeque::new(),
+                tombstones: HashSet::new(),
+                tomb_order: VecDeque::new(),
+            }),
+            tx: Mutex::new(Some(tx)),
+            queued: AtomicUsize::new(0),
+            running: AtomicUsize::new(0),
+            workers_alive: AtomicUsize::new(0),
+            draining: AtomicBool::new(false),
+            counter: AtomicUsize::new(0),
+            metrics,
+            threads: Mutex::new(Vec::new()),
+            cfg,
+        });
+        let rx = Arc::new(Mutex::new(rx));
+        for w in 0..jobs.cfg.workers.max(1) {
+            let (jobs2, rx) = (jobs.clone(), rx.clone());
+            let h = std::thread::Builder::new()
+                .name(format!("quayplan-worker-{w}"))
+                .spawn(move || worker(jobs2, rx))
+                .expect("spawn worker thread");
+            jobs.threads.lock().unwrap().push(h);
+        }
+        jobs
+    }
+
+    pub fn config(&self) -> &JobConfig {
+        &self.cfg
+    }
+
+    fn new_id(&self) -> String {
+        let n = self.counter.fetch_add(1, Ordering::Relaxed) as u64;
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        let mut g = crate::rng::SplitMix64::new(
+            nanos ^ n.rotate_left(32) ^ (std::process::id() as u64) << 17,
+        );
+        format!("{:016x}{:016x}", g.next_u64(), g.next_u64())
+    }
+
+    /// Queues work; answers the new id.
+    pub fn submit(
+        &self,
+        kind: JobKind,
+        work: Work,
+        scene: Option<Arc<Scene>>,
+    ) -> Result<String, SubmitError> {
+        if self.draining.load(Ordering::SeqCst) {
+            return Err(SubmitError::ShuttingDown);
+        }
+        self.sweep();
+        let id = self.new_id();
+        let (tx, _) = watch::channel(0u64);
+        let entry = Entry {
+            snap: Snapshot {
+                id: id.clone(),
+                kind,
+                status: JobStatus::Queued,
+                progress: Progress {
+                    stage: Stage::Queued,
+                    fraction: 0.0,
+                },
+                output: None,
+                error: None,
+                scene,
+            },
+            cancel: Cancel::new(),
+            finished_at: None,
+            tx,
+        };
+        // Insert first so a fast worker finds the entry; remove again if the queue refuses.
+        self.table.lock().unwrap().jobs.insert(id.clone(), entry);
+        self.queued.fetch_add(1, Ordering::SeqCst);
+        let sent = match self.tx.lock().unwrap().as_ref() {
+            Some(tx) => tx.try_send((id.clone(), work)),
+            None => return self.refuse(&id, SubmitError::ShuttingDown),
+        };
+        match sent {
+            Ok(()) => {
+                self.metrics.set_queue(
+                    self.queued.load(Ordering::SeqCst),
+                    self.running.load(Ordering::SeqCst),
+                );
+                Ok(id)
+            }
+            Err(TrySendError::Full(_)) => self.refuse(&id, SubmitError::QueueFull),
+            Err(TrySendError::Disconnected(_)) => self.refuse(&id, SubmitError::ShuttingDown),
+        }
+    }
+
+    fn refuse(&self, id: &str, e: SubmitError) -> Result<String, SubmitError> {
+        self.queued.fetch_sub(1, Ordering::SeqCst);
+        self.table.lock().unwrap().jobs.remove(id);
+        Err(e)
+    }
+
+    /// The job's snapshot, `Expired` for an evicted id, None for an unknown one.
+    pub fn get(&self, id: &str) -> Option<Snapshot> {
+        self.sweep();
+        let t = self.table.lock().unwrap();
+        if let Some(e) = t.jobs.get(id) {
+            return Some(e.snap.clone());
+        }
+        t.tombstones.contains(id).then(|| Snapshot {
+            id: id.to_string(),
+            kind: JobKind::Plan,
+            status: JobStatus::Expired,
+            progress: Progress {
+                stage: Stage::Done,
+                fraction: 1.0,
+            },
+            output: None,
+            error: None,
+            scene: None,
+        })
+    }
+
+    /// A receiver that changes whenever the job does.
+    pub fn subscribe(&self, id: &str) -> Option<watch::Receiver<u64>> {
+        self.table
+            .lock()
+            .unwrap()
+            .jobs
+            .get(id)
+            .map(|e| e.tx.subscribe())
+    }
+
+    /// Cancels a queued or running job. Ok(snapshot) after the request; Err(status) if already final.
+    pub fn cancel(&self, id: &str) -> Option<Result<Snapshot, JobStatus>> {
+        let mut t = self.table.lock().unwrap();
+        let e = t.jobs.get_mut(id)?;
+        if e.snap.status.is_final() {
+            return Some(Err(e.snap.status));
+        }
+        e.cancel.cancel();
+        if e.snap.status == JobStatus::Queued {
+            // The worker will skip it; mark it now so the client sees it at once.
+            e.snap.status = JobStatus::Cancelled;
+            e.finished_at = Some(Instant::now());
+            let snap = e.snap.clone();
+            e.tx.send_modify(|v| *v += 1);
+            t.finished.push_back(id.to_string());
+            self.metrics.job_finished(snap.kind, JobStatus::Cancelled);
+            return Some(Ok(snap));
+        }
+        Some(Ok(e.snap.clone()))
+    }
+
+    /// Whether the service can take work: workers alive and the queue not full.
+    pub fn ready(&self) -> bool {
+        !self.draining.load(Ordering::SeqCst)
+            && self.workers_alive.load(Ordering::SeqCst) > 0
+            && self.queued.load(Ordering::SeqCst) < self.cfg.queue.max(1)
+    }
+
+    pub fn queued(&self) -> usize {
+        self.queued.load(Ordering::SeqCst)
+    }
+
+    pub fn running(&self) -> usize {
+        self.running.load(Ordering::SeqCst)
+    }
+
+    pub fn is_draining(&self) -> bool {
+        self.draining.load(Ordering::SeqCst)
+    }
+
+    /// Stops taking work, waits up to `grace` for queued and running jobs, then cancels the rest and
+    /// waits for the workers to stop.
+    pub fn drain(&self, grace: Duration) {
+        self.draining.store(true, Ordering::SeqCst);
+        let until = Instant::now() + grace;
+        while Instant::now() < until && self.queued() + self.running() > 0 {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        {
+            let t = self.table.lock().unwrap();
+            for e in t.jobs.values() {
+                if !e.snap.status.is_final() {
+                    e.cancel.cancel();
+                }
+            }
+        }
+        // Closing the channel ends the workers once they finish their current job.
+        self.tx.lock().unwrap().take();
+        let handles: Vec<_> = self.threads.lock().unwrap().drain(..).collect();
+        for h in handles {
+            let _ = h.join();
+        }
+    }
+
+    /// Evicts finished jobs past the TTL or over the count.
+    pub fn sweep(&self) {
+        let mut t = self.table.lock().unwrap();
+        let now = Instant::now();
+        while let Some(id) = t.finished.front().cloned() {
+            let expired = t
+                .jobs
+                .get(&id)
+                .and_then(|e| e.finished_at)
+                .is_none_or(|f| now.duration_since(f) >= self.cfg.result_ttl);
+            if !(expired || t.finished.len() > self.cfg.max_finished) {
+                break;
+            }
+            t.finished.pop_front();
+            if t.jobs.remove(&id).is_some() {
+                if t.tomb_order.len() >= MAX_TOMBSTONES
+                    && let Some(old) = t.tomb_order.pop_front()
+                {
+                    t.tombstones.remove(&old);
+                }
+                t.tombstones.insert(id.clone());
+                t.tomb_order.push_back(id);
+            }
+        }
+    }
+
+    fn update(&self, id: &str, f: impl FnOnce(&mut Entry)) {
+        let mut t = self.table.lock().unwrap();
+        let mut finished = false;
+        if let Some(e) = t.jobs.get_mut(id) {
+            let was_final = e.snap.status.is_final();
+            f(e);
+            if !was_final && e.snap.status.is_final() {
+                e.finished_at = Some(Instant::now());
+                finished = true;
+                self.metrics.job_finished(e.snap.kind, e.snap.status);
+            }
+            e.tx.send_modify(|v| *v += 1);
+        }
+        if finished {
+            t.finished.push_back(id.to_string());
+        }
+    }
+
+    fn progress(&self, id: &str, stage: Stage, fraction: f64) {
+        self.update(id, |e| {
+            if !e.snap.status.is_final() {
+                e.snap.progress = Progress { stage, fraction };
+            }
+        });
+    }
+}
+
+/// The problem a failed job carries.
+pub fn plan_error_problem(e: &PlanError) -> Problem {
+    use super::error::{ApiError, FieldProblem};
+    match e {
+        PlanError::Invalid(issues) => ApiError::Validation(
+            issues
+                .iter()
+                .map(|i| FieldProblem {
+                    pointer: i.pointer.clone(),
+                    message: i.message.clone(),
+                })
+                .collect(),
+        )
+        .problem(),
+        PlanError::Infeasible { pointer, message } => {
+            let p = Problem::new(
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "infeasible",
+                "The plan is not feasible",
+                message.clone(),
+            );
+            match pointer {
+                Some(ptr) => p.with_errors(vec![FieldProblem {
+                    pointer: ptr.clone(),
+                    message: message.clone(),
+                }]),
+                None => p,
+            }
+        }
+        PlanError::Stopped(Stop::TimedOut) => Problem::new(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "time-limit",
+            "The job ran out of time",
+            "the job exceeded the per-job time limit; simplify the request (fewer points, coarser grid)",
+        ),
+        PlanError::Stopped(Stop::Cancelled) => Problem::new(
+            StatusCode::CONFLICT,
+            "cancelled",
+            "The job was cancelled",
+            "cancelled by request",
+        ),
+    }
+}
+
+/// Test-only fault injection: a scene with this name panics inside the job.
+#[cfg(test)]
+pub const PANIC_SCENE: &str = "__quayplan_test_panic__";
+
+fn execute(jobs: &Jobs, id: &str, work: &Work, cancel: &Cancel) -> Result<Output, PlanError> {
+    let progress = |s: Stage, f: f64| jobs.progress(id, s, f);
+    let started = Instant::now();
+    let out = match work {
+        Work::Plan(p) => {
+            #[cfg(test)]
+            if p.scene.name.as_deref() == Some(PANIC_SCENE) {
+                panic!("injected fault");
+            }
+            let r = pipeline::run(p, &progress, cancel)?;
+            for (stage, ms) in &r.timing_ms {
+                if stage != "total" {
+                    jobs.metrics.stage_duration(stage, ms / 1e3);
+                }
+            }
+            Output::Plan(Arc::new(r))
+        }
+        Work::Comparison(c) => {
+            Output::Comparison(Arc::new(pipeline::run_compare(c, &progress, cancel)?))
+        }
+    };
+    jobs.metrics
+        .stage_duration("job", started.elapsed().as_secs_f64());
+    Ok(out)
+}
+
+fn worker(jobs: Arc<Jobs>, rx: Arc<Mutex<Receiver<(String, Work)>>>) {
+    jobs.workers_alive.fetch_add(1, Ordering::SeqCst);
+    loop {
+        let next = { rx.lock().unwrap().recv() };
+        let Ok((id, work)) = next else { break };
+        jobs.queued.fetch_sub(1, Ordering::SeqCst);
+        let cancel = {
+            let mut t = jobs.table.lock().unwrap();
+            match t.jobs.get_mut(&id) {
+                Some(e) if e.snap.status == JobStatus::Queued => {
+                    e.snap.status = JobStatus::Running;
+                    e.tx.send_modify(|v| *v += 1);
+                    Some(e.cancel.clone())
+                }
+                _ => None, // cancelled while queued, or evicted
+            }
+        };
+        let Some(token) = cancel else { continue };
+        jobs.running.fetch_add(1, Ordering::SeqCst);
+        jobs.metrics.set_queue(jobs.queued(), jobs.running());
+        // The time limit rides on the same token as cancellation.
+        let token = token.and_deadline(Instant::now() + jobs.cfg.job_timeout);
+        let result = catch_unwind(AssertUnwindSafe(|| execute(&jobs, &id, &work, &token)));
+        let (status, output, error) = match result {
+            Ok(Ok(o)) => (JobStatus::Succeeded, Some(o), None),
+            Ok(Err(PlanError::Stopped(Stop::Cancelled))) => (JobStatus::Cancelled, None, None),
+            Ok(Err(e)) => (JobStatus::Failed, None, Some(plan_error_problem(&e))),
+            Err(panic) => {
+                let msg = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_default();
+                tracing::error!(job = %id, panic = %msg, "job panicked; the worker carries on");
+                (
+                    JobStatus::Failed,
+                    None,
+                    Some(super::error::ApiError::Internal.problem()),
+                )
+            }
+        };
+        jobs.running.fetch_sub(1, Ordering::SeqCst);
+        jobs.update(&id, |e| {
+            e.snap.status = status;
+            e.snap.output = output;
+            e.snap.error = error;
+            if status == JobStatus::Succeeded {
+                e.snap.progress = Progress {
+                    stage: Stage::Done,
+                    fraction: 1.0,
+                };
+            }
+        });
+        jobs.metrics.set_queue(jobs.queued(), jobs.running());
+    }
+    jobs.workers_alive.fetch_sub(1, Ordering::SeqCst);
+}

@@ -1,0 +1,183 @@
+//! A small Prometheus text-format registry: counters, gauges and fixed-bucket histograms.
+//! Written here rather than pulled in, because the service needs six series and no push gateway.
+
+use super::jobs::{JobKind, JobStatus};
+use std::collections::BTreeMap;
+use std::fmt::Write;
+use std::sync::Mutex;
+
+const LATENCY_BUCKETS: [f64; 12] = [
+    0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 10.0,
+];
+const STAGE_BUCKETS: [f64; 12] = [
+    0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0, 5.0, 30.0,
+];
+
+#[derive(Clone, Default)]
+struct Histogram {
+    counts: Vec<u64>,
+    sum: f64,
+    count: u64,
+}
+
+impl Histogram {
+    fn observe(&mut self, buckets: &[f64], v: f64) {
+        if self.counts.is_empty() {
+            self.counts = vec![0; buckets.len()];
+        }
+        for (i, b) in buckets.iter().enumerate() {
+            if v <= *b {
+                self.counts[i] += 1;
+            }
+        }
+        self.sum += v;
+        self.count += 1;
+    }
+}
+
+#[derive(Default)]
+struct Inner {
+    requests: BTreeMap<(String, String, u16), u64>,
+    latency: BTreeMap<String, Histogram>,
+    jobs: BTreeMap<(&'static str, &'static str), u64>,
+    stages: BTreeMap<String, Histogram>,
+    queue_depth: usize,
+    running: usize,
+}
+
+/// The service's metrics.
+#[derive(Default)]
+pub struct Metrics {
+    inner: Mutex<Inner>,
+}
+
+fn esc(s: &str) -> String {
+    s.replace('\\', "\\\\")
+        .replace('"', "\\\"")
+        .replace('\n', "\\n")
+}
+
+impl Metrics {
+    pub fn request(&self, route: &str, method: &str, status: u16, seconds: f64) {
+        let mut m = self.inner.lock().unwrap();
+        *m.requests
+            .entry((route.to_string(), method.to_string(), status))
+            .or_default() += 1;
+        m.latency
+            .entry(route.to_string())
+            .or_default()
+            .observe(&LATENCY_BUCKETS, seconds);
+    }
+
+    pub fn job_finished(&self, kind: JobKind, status: JobStatus) {
+        let kind = match kind {
+            JobKind::Plan => "plan",
+            JobKind::Comparison => "comparison",
+        };
+        *self
+            .inner
+            .lock()
+            .unwrap()
+            .jobs
+            .entry((kind, status.as_str()))
+            .or_default() += 1;
+    }
+
+    pub fn stage_duration(&self, stage: &str, seconds: f64) {
+        self.inner
+            .lock()
+            .unwrap()
+            .stages
+            .entry(stage.to_string())
+            .or_default()
+            .observe(&STAGE_BUCKETS, seconds);
+    }
+
+    pub fn set_queue(&self, depth: usize, running: usize) {
+        let mut m = self.inner.lock().unwrap();
+        m.queue_depth = depth;
+        m.running = running;
+    }
+
+    /// The Prometheus text exposition (version 0.0.4).
+    pub fn render(&self) -> String {
+        let m = self.inner.lock().unwrap();
+        let mut o = String::new();
+        let _ = writeln!(
+            o,
+            "# HELP quayplan_http_requests_total HTTP requests by route, method and status."
+        );
+        let _ = writeln!(o, "# TYPE quayplan_http_requests_total counter");
+        for ((route, method, status), n) in &m.requests {
+            let _ = writeln!(
+                o,
+                "quayplan_http_requests_total{{route=\"{}\",method=\"{}\",status=\"{status}\"}} {n}",
+                esc(route),
+                esc(method)
+            );
+        }
+        hist(
+            &mut o,
+            "quayplan_http_request_duration_seconds",
+            "HTTP request latency by route.",
+            "route",
+            &m.latency,
+            &LATENCY_BUCKETS,
+        );
+        let _ = writeln!(
+            o,
+            "# HELP quayplan_jobs_finished_total Jobs by kind and final status."
+        );
+        let _ = writeln!(o, "# TYPE quayplan_jobs_finished_total counter");
+        for ((kind, status), n) in &m.jobs {
+            let _ = writeln!(
+                o,
+                "quayplan_jobs_finished_total{{kind=\"{kind}\",status=\"{status}\"}} {n}"
+            );
+        }
+        let _ = writeln!(o, "# HELP quayplan_queue_depth Jobs waiting for a worker.");
+        let _ = writeln!(o, "# TYPE quayplan_queue_depth gauge");
+        let _ = writeln!(o, "quayplan_queue_depth {}", m.queue_depth);
+        let _ = writeln!(o, "# HELP quayplan_jobs_running Jobs on a worker now.");
+        let _ = writeln!(o, "# TYPE quayplan_jobs_running gauge");
+        let _ = writeln!(o, "quayplan_jobs_running {}", m.running);
+        hist(
+            &mut o,
+            "quayplan_plan_stage_duration_seconds",
+            "Planning time per pipeline stage (\"job\" is the whole job).",
+            "stage",
+            &m.stages,
+            &STAGE_BUCKETS,
+        );
+        o
+    }
+}
+
+fn hist(
+    o: &mut String,
+    name: &str,
+    help: &str,
+    label: &str,
+    series: &BTreeMap<String, Histogram>,
+    buckets: &[f64],
+) {
+    let _ = writeln!(o, "# HELP {name} {help}");
+    let _ = writeln!(o, "# TYPE {name} histogram");
+    for (key, h) in series {
+        let key = esc(key);
+        for (i, b) in buckets.iter().enumerate() {
+            let _ = writeln!(
+                o,
+                "{name}_bucket{{{label}=\"{key}\",le=\"{b}\"}} {}",
+                h.counts.get(i).copied().unwrap_or(0)
+            );
+        }
+        let _ = writeln!(
+            o,
+            "{name}_bucket{{{label}=\"{key}\",le=\"+Inf\"}} {}",
+            h.count
+        );
+        let _ = writeln!(o, "{name}_sum{{{label}=\"{key}\"}} {}", h.sum);
+        let _ = writeln!(o, "{name}_count{{{label}=\"{key}\"}} {}", h.count);
+    }
+}

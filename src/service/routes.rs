@@ -1,0 +1,421 @@
+//! Handlers, one per endpoint, annotated for utoipa. The router and the OpenAPI document are built
+//! from the same `routes!` list in `super::api_router`, so they cannot disagree.
+
+use super::AppState;
+use super::body::{is_json, parse, read_limited, refine_scene};
+use super::dto::{Accepted, ComparisonJob, Health, Links, PlanJob, WaitQuery, job_json};
+use super::error::{ApiError, FieldProblem, Problem};
+use super::jobs::{JobKind, JobStatus, SubmitError, Work};
+use crate::pipeline::{self, PlanError};
+use crate::request::{CompareRequest, PlanRequest};
+use crate::scene::Scene;
+use axum::Json;
+use axum::body::Body;
+use axum::extract::{Path, Query, State};
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::response::sse::{Event, KeepAlive, Sse};
+use axum::response::{IntoResponse, Response};
+use futures_util::stream::Stream;
+use std::convert::Infallible;
+use std::sync::Arc;
+use std::time::Duration;
+
+fn plan_error(e: PlanError) -> ApiError {
+    match e {
+        PlanError::Invalid(issues) => ApiError::Validation(
+            issues
+                .into_iter()
+                .map(|i| FieldProblem {
+                    pointer: i.pointer,
+                    message: i.message,
+                })
+                .collect(),
+        ),
+        other => {
+            let p = super::jobs::plan_error_problem(&other);
+            ApiError::Validation(if p.errors.is_empty() {
+                vec![FieldProblem {
+                    pointer: String::new(),
+                    message: p.detail,
+                }]
+            } else {
+                p.errors
+            })
+        }
+    }
+}
+
+fn wait_seconds(q: &WaitQuery) -> Result<Option<f64>, ApiError> {
+    match q.wait {
+        None => Ok(None),
+        Some(w) if w.is_finite() && (0.0..=60.0).contains(&w) => Ok(Some(w)),
+        Some(w) => Err(ApiError::field(
+            "/wait",
+            format!("query parameter wait must be in [0, 60] seconds, got {w}"),
+        )),
+    }
+}
+
+fn submit_error(e: SubmitError, state: &AppState) -> ApiError {
+    match e {
+        SubmitError::QueueFull => {
+            // A rough hint: one job's typical time per queued job per worker, at least 1 s.
+            let per_worker = state.jobs.queued() / state.jobs.config().workers.max(1);
+            ApiError::QueueFull {
+                retry_after_s: (per_worker as u64).clamp(1, 60),
+            }
+        }
+        SubmitError::ShuttingDown => ApiError::ShuttingDown,
+    }
+}
+
+async fn read_json<T: serde::de::DeserializeOwned>(
+    state: &AppState,
+    headers: &HeaderMap,
+    body: Body,
+) -> Result<T, ApiError> {
+    if !is_json(headers) {
+        return Err(ApiError::UnsupportedMediaType);
+    }
+    let bytes = read_limited(body, state.cfg.max_body_bytes).await?;
+    parse::<T>(&bytes, refine_scene)
+}
+
+/// Waits for the job to finish, up to `secs`. True if it did.
+async fn wait_final(state: &AppState, id: &str, secs: f64) -> bool {
+    let Some(mut rx) = state.jobs.subscribe(id) else {
+        return true;
+    };
+    let until = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+    loop {
+        if state.jobs.get(id).is_none_or(|s| s.status.is_final()) {
+            return true;
+        }
+        match tokio::time::timeout_at(until, rx.changed()).await {
+            Ok(Ok(())) => continue,
+            Ok(Err(_)) => return true,
+            Err(_) => return false,
+        }
+    }
+}
+
+async fn submit(
+    state: AppState,
+    kind: JobKind,
+    work: Work,
+    scene: Option<Arc<Scene>>,
+    wait: Option<f64>,
+) -> Result<Response, ApiError> {
+    let jobs = state.jobs.clone();
+    let id = tokio::task::spawn_blocking(move || jobs.submit(kind, work, scene))
+        .await
+        .map_err(|_| ApiError::Internal)?
+        .map_err(|e| submit_error(e, &state))?;
+    let links = Links::of(kind, &id);
+    let location = links.self_.clone();
+    if let Some(secs) = wait
+        && wait_final(&state, &id, secs).await
+        && let Some(s) = state.jobs.get(&id)
+    {
+        let mut r = (StatusCode::OK, Json(job_json(&s, kind))).into_response();
+        r.headers_mut().insert(
+            header::LOCATION,
+            HeaderValue::from_str(&location).map_err(|_| ApiError::Internal)?,
+        );
+        return Ok(r);
+    }
+    let body = Accepted {
+        id,
+        status: JobStatus::Queued,
+        links,
+    };
+    let mut r = (StatusCode::ACCEPTED, Json(body)).into_response();
+    r.headers_mut().insert(
+        header::LOCATION,
+        HeaderValue::from_str(&location).map_err(|_| ApiError::Internal)?,
+    );
+    Ok(r)
+}
+
+/// Queue a planning job.
+#[utoipa::path(post, path = "/v1/plans", tag = "plans", params(WaitQuery),
+    request_body(content = PlanRequest, content_type = "application/json"),
+    responses(
+        (status = 202, description = "Queued; poll `Location`", body = Accepted,
+            headers(("Location" = String, description = "The job's URL"))),
+        (status = 200, description = "Finished within `wait` seconds", body = PlanJob),
+        (status = 400, description = "Malformed JSON (line and column)", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid: one JSON pointer per error", body = Problem, content_type = "application/problem+json"),
+        (status = 429, description = "Queue full; see Retry-After", body = Problem, content_type = "application/problem+json",
+            headers(("Retry-After" = u64, description = "Seconds"))),
+        (status = 503, description = "Shutting down", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn create_plan(
+    State(state): State<AppState>,
+    Query(q): Query<WaitQuery>,
+    headers: HeaderMap,
+    body: Body,
+) -> Result<Response, ApiError> {
+    let wait = wait_seconds(&q)?;
+    let req: PlanRequest = read_json(&state, &headers, body).await?;
+    let prepared = tokio::task::spawn_blocking(move || pipeline::prepare(&req))
+        .await
+        .map_err(|_| ApiError::Internal)?
+        .map_err(plan_error)?;
+    let scene = Arc::new(prepared.scene.clone());
+    submit(
+        state,
+        JobKind::Plan,
+        Work::Plan(Box::new(prepared)),
+        Some(scene),
+        wait,
+    )
+    .await
+}
+
+/// Queue a comparison of the methods over N trials (`quayplan compare` as a service).
+#[utoipa::path(post, path = "/v1/comparisons", tag = "comparisons", params(WaitQuery),
+    request_body(content = CompareRequest, content_type = "application/json"),
+    responses(
+        (status = 202, description = "Queued; poll `Location`", body = Accepted,
+            headers(("Location" = String, description = "The job's URL"))),
+        (status = 200, description = "Finished within `wait` seconds", body = ComparisonJob),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid", body = Problem, content_type = "application/problem+json"),
+        (status = 429, description = "Queue full", body = Problem, content_type = "application/problem+json",
+            headers(("Retry-After" = u64, description = "Seconds"))),
+        (status = 503, description = "Shutting down", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn create_comparison(
+    State(state): State<AppState>,
+    Query(q): Query<WaitQuery>,
+    headers: HeaderMap,
+    body: Body,
+) -> Result<Response, ApiError> {
+    let wait = wait_seconds(&q)?;
+    let req: CompareRequest = read_json(&state, &headers, body).await?;
+    let prepared = tokio::task::spawn_blocking(move || pipeline::prepare_compare(&req))
+        .await
+        .map_err(|_| ApiError::Internal)?
+        .map_err(plan_error)?;
+    let scene = Arc::new(prepared.scene.clone());
+    submit(
+        state,
+        JobKind::Comparison,
+        Work::Comparison(Box::new(prepared)),
+        Some(scene),
+        wait,
+    )
+    .await
+}
+
+fn find(state: &AppState, kind: JobKind, id: &str) -> Result<super::jobs::Snapshot, ApiError> {
+    match state.jobs.get(id) {
+        Some(s) if s.kind == kind || s.status == JobStatus::Expired => Ok(s),
+        _ => Err(ApiError::NotFound(format!(
+            "no {} job with id {id}",
+            kind.collection().trim_end_matches('s')
+        ))),
+    }
+}
+
+/// A planning job: status, progress, and the result or the error.
+#[utoipa::path(get, path = "/v1/plans/{id}", tag = "plans", params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "The job", body = PlanJob),
+        (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn get_plan(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    let s = find(&state, JobKind::Plan, &id)?;
+    Ok(Json(job_json(&s, JobKind::Plan)).into_response())
+}
+
+/// A comparison job.
+#[utoipa::path(get, path = "/v1/comparisons/{id}", tag = "comparisons", params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "The job", body = ComparisonJob),
+        (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn get_comparison(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    let s = find(&state, JobKind::Comparison, &id)?;
+    Ok(Json(job_json(&s, JobKind::Comparison)).into_response())
+}
+
+async fn cancel(state: AppState, kind: JobKind, id: String) -> Result<Response, ApiError> {
+    find(&state, kind, &id)?;
+    match state.jobs.cancel(&id) {
+        None => Err(ApiError::NotFound(format!("no job with id {id}"))),
+        Some(Err(status)) => Err(ApiError::Conflict(format!(
+            "the job is already {}",
+            status.as_str()
+        ))),
+        Some(Ok(s)) => Ok((StatusCode::ACCEPTED, Json(job_json(&s, kind))).into_response()),
+    }
+}
+
+/// Cancel a queued or running planning job (cooperative: it stops at the next check).
+#[utoipa::path(delete, path = "/v1/plans/{id}", tag = "plans", params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 202, description = "Cancellation requested; the job ends as `cancelled`", body = PlanJob),
+        (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "Already finished", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn cancel_plan(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    cancel(state, JobKind::Plan, id).await
+}
+
+/// Cancel a queued or running comparison.
+#[utoipa::path(delete, path = "/v1/comparisons/{id}", tag = "comparisons", params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 202, description = "Cancellation requested", body = ComparisonJob),
+        (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "Already finished", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn cancel_comparison(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    cancel(state, JobKind::Comparison, id).await
+}
+
+fn events(
+    state: AppState,
+    kind: JobKind,
+    id: String,
+) -> Result<Sse<impl Stream<Item = Result<Event, Infallible>>>, ApiError> {
+    find(&state, kind, &id)?;
+    let rx = state.jobs.subscribe(&id);
+    let stream = futures_util::stream::unfold(
+        (rx, None::<(JobStatus, String)>, false),
+        move |(mut rx, last, done)| {
+            let state = state.clone();
+            let id = id.clone();
+            async move {
+                if done {
+                    return None;
+                }
+                loop {
+                    let snap = state.jobs.get(&id)?;
+                    let key = (snap.status, format!("{:?}", snap.progress));
+                    if snap.status.is_final() {
+                        let ev = Event::default()
+                            .event("done")
+                            .json_data(job_json(&snap, kind))
+                            .ok()?;
+                        return Some((Ok(ev), (rx, Some(key), true)));
+                    }
+                    if last.as_ref() != Some(&key) {
+                        let data =
+                            serde_json::json!({"status": snap.status, "progress": snap.progress});
+                        let ev = Event::default().event("progress").json_data(data).ok()?;
+                        return Some((Ok(ev), (rx, Some(key), false)));
+                    }
+                    match rx.as_mut() {
+                        Some(r) => {
+                            if r.changed().await.is_err() {
+                                rx = None;
+                            }
+                        }
+                        None => tokio::time::sleep(Duration::from_millis(100)).await,
+                    }
+                }
+            }
+        },
+    );
+    Ok(Sse::new(stream).keep_alive(KeepAlive::default()))
+}
+
+/// Server-sent events: `progress` on every stage change, then one `done` carrying the job.
+#[utoipa::path(get, path = "/v1/plans/{id}/events", tag = "plans", params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "An event stream", content_type = "text/event-stream", body = String),
+        (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn plan_events(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    Ok(events(state, JobKind::Plan, id)?.into_response())
+}
+
+/// Server-sent events of a comparison.
+#[utoipa::path(get, path = "/v1/comparisons/{id}/events", tag = "comparisons", params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "An event stream", content_type = "text/event-stream", body = String),
+        (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn comparison_events(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    Ok(events(state, JobKind::Comparison, id)?.into_response())
+}
+
+/// The built-in default quay crane scene.
+#[utoipa::path(get, path = "/v1/scenes/default", tag = "scenes",
+    responses((status = 200, description = "The default scene", body = Scene)))]
+pub async fn default_scene() -> Json<Scene> {
+    Json(crate::scene::quay_crane::default_scene())
+}
+
+/// Liveness: the process answers.
+#[utoipa::path(get, path = "/healthz", tag = "operations",
+    responses((status = 200, description = "Alive", body = Health)))]
+pub async fn healthz(State(state): State<AppState>) -> Json<Health> {
+    Json(health(&state, "ok"))
+}
+
+fn health(state: &AppState, status: &str) -> Health {
+    Health {
+        status: status.into(),
+        workers: state.jobs.config().workers,
+        queued: state.jobs.queued(),
+        running: state.jobs.running(),
+        queue_capacity: state.jobs.config().queue,
+    }
+}
+
+/// Readiness: the workers are alive and the queue is not full.
+#[utoipa::path(get, path = "/readyz", tag = "operations",
+    responses(
+        (status = 200, description = "Ready", body = Health),
+        (status = 503, description = "Not ready (queue full, no workers, or draining)", body = Health),
+    ))]
+pub async fn readyz(State(state): State<AppState>) -> Response {
+    if state.jobs.ready() {
+        Json(health(&state, "ok")).into_response()
+    } else {
+        let s = if state.jobs.is_draining() {
+            "draining"
+        } else {
+            "not_ready"
+        };
+        (StatusCode::SERVICE_UNAVAILABLE, Json(health(&state, s))).into_response()
+    }
+}
+
+/// Prometheus metrics (text exposition format).
+#[utoipa::path(get, path = "/metrics", tag = "operations",
+    responses((status = 200, description = "Prometheus text", content_type = "text/plain", body = String)))]
+pub async fn metrics(State(state): State<AppState>) -> Response {
+    state.jobs.sweep();
+    let mut r = state.metrics.render().into_response();
+    r.headers_mut().insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
+    );
+    r
+}
