@@ -1,0 +1,13 @@
+# Kustomize base for quayplan:  kubectl apply -k deploy/   (see deploy/README.md)
+apiVersion: kustomize.config.k8s.io/v1beta1
+kind: Kustomization
+resources:
+  - deployment.yaml
+  - service.yaml
+  - hpa.yaml
+  - pdb.yaml
+# Point the Deployment at your registry without editing deployment.yaml:
+#   cd deploy && kustomize edit set image quayplan=registry.example/quayplan:0.1.0
+images:
+  - name: quayplan
+    newTag: 0.1.0
