@@ -1,0 +1,134 @@
+"""Cross-file checks for deploy/ and docker-compose.yml that no schema can make.
+
+Schemas (kubernetes-validate, docker-compose config) say each file is well
+formed; this says the files agree with each other and with the service's
+shutdown and sizing rules. Run by .ci/lint-deploy.sh with the tools venv's
+python (PyYAML). Prints each check; exits 1 listing every failed one.
+
+usage: python check_deploy.py REPO_ROOT
+"""
+
+import pathlib
+import sys
+
+import yaml
+
+root = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else ".")
+deploy = root / "deploy"
+failures = []
+
+
+def check(ok, what):
+    print(f"    {'ok  ' if ok else 'FAIL'} {what}")
+    if not ok:
+        failures.append(what)
+
+
+def load_all(path):
+    return [d for d in yaml.safe_load_all(path.read_text()) if d is not None]
+
+
+def cpu(q):
+    q = str(q)
+    return int(q[:-1]) / 1000 if q.endswith("m") else float(q)
+
+
+def seconds(s):
+    s = str(s)
+    for suffix, mul in (("ms", 0.001), ("s", 1), ("m", 60), ("h", 3600)):
+        if s.endswith(suffix) and s[: -len(suffix)].replace(".", "").isdigit():
+            return float(s[: -len(suffix)]) * mul
+    return float(s)
+
+
+# The kustomization lists exactly the manifests in deploy/.
+kust = yaml.safe_load((deploy / "kustomization.yaml").read_text())
+check(kust.get("kind") == "Kustomization", "kustomization.yaml is a Kustomization")
+listed = list(kust.get("resources", []))
+for r in listed:
+    check((deploy / r).is_file(), f"kustomization resource {r} exists")
+on_disk = sorted(
+    str(p.relative_to(deploy))
+    for p in list(deploy.rglob("*.yaml")) + list(deploy.rglob("*.yml"))
+    if p.name not in ("kustomization.yaml", "kustomization.yml")
+)
+for p in on_disk:
+    check(p in listed, f"{p} is listed in kustomization.yaml resources")
+
+objs = {}
+for r in listed:
+    for d in load_all(deploy / r):
+        objs[d["kind"]] = d
+for kind in ("Deployment", "Service", "HorizontalPodAutoscaler", "PodDisruptionBudget"):
+    check(kind in objs, f"a {kind} is in the kustomization")
+if failures:
+    sys.exit(f"\n{len(failures)} check(s) failed")
+
+dep, svc, hpa, pdb = (objs[k] for k in ("Deployment", "Service", "HorizontalPodAutoscaler", "PodDisruptionBudget"))
+pod = dep["spec"]["template"]["spec"]
+(ctr,) = [c for c in pod["containers"] if c["name"] == "quayplan"]
+env = {e["name"]: e.get("value") for e in ctr.get("env", [])}
+res = ctr["resources"]
+
+# Sizing: one worker per CPU, and requests == limits (Guaranteed QoS).
+check(env.get("QUAYPLAN_WORKERS") is not None, "QUAYPLAN_WORKERS is set explicitly")
+if env.get("QUAYPLAN_WORKERS") is not None:
+    check(int(env["QUAYPLAN_WORKERS"]) == cpu(res["limits"]["cpu"]), "QUAYPLAN_WORKERS equals the CPU limit")
+check(res["requests"] == res["limits"], "requests equal limits (Guaranteed QoS)")
+
+# Shutdown: the kubelet's grace covers preStop sleep + the service's grace.
+grace = int(env.get("QUAYPLAN_SHUTDOWN_GRACE_S", 20))
+pre = ctr.get("lifecycle", {}).get("preStop", {}).get("sleep", {}).get("seconds", 0)
+tgps = pod.get("terminationGracePeriodSeconds", 30)
+check(pre > 0, "preStop sleeps so endpoints go before SIGTERM")
+check(tgps >= pre + grace + 1, f"terminationGracePeriodSeconds {tgps} >= preStop {pre} + shutdown grace {grace} + 1")
+check("replicas" not in dep["spec"], "Deployment leaves replicas to the HPA")
+
+# Probes on the endpoints the service defines.
+http_port = next(p for p in ctr["ports"] if p["name"] == "http")["containerPort"]
+check(env.get("QUAYPLAN_ADDR", "").endswith(f":{http_port}"), "QUAYPLAN_ADDR listens on the container port")
+check(ctr["livenessProbe"]["httpGet"]["path"] == "/healthz", "liveness probes /healthz")
+check(ctr["readinessProbe"]["httpGet"]["path"] == "/readyz", "readiness probes /readyz")
+ann = dep["spec"]["template"]["metadata"].get("annotations", {})
+check(ann.get("prometheus.io/scrape") == "true" and ann.get("prometheus.io/path") == "/metrics"
+      and ann.get("prometheus.io/port") == str(http_port), "Prometheus scrape annotations point at /metrics")
+
+# Hardening.
+psc, csc = pod.get("securityContext", {}), ctr.get("securityContext", {})
+check(psc.get("runAsNonRoot") is True and psc.get("runAsUser") == 65532, "pod runs as non-root 65532")
+check(psc.get("seccompProfile", {}).get("type") == "RuntimeDefault", "pod seccomp RuntimeDefault")
+check(csc.get("readOnlyRootFilesystem") is True, "read-only root filesystem")
+check(csc.get("allowPrivilegeEscalation") is False, "no privilege escalation")
+check(csc.get("capabilities", {}).get("drop") == ["ALL"], "all capabilities dropped")
+
+# Routing of the async API: affinity outlives a result.
+ttl = int(env.get("QUAYPLAN_RESULT_TTL_S", 900))
+check(svc["spec"].get("sessionAffinity") == "ClientIP", "Service uses ClientIP affinity")
+aff = svc["spec"].get("sessionAffinityConfig", {}).get("clientIP", {}).get("timeoutSeconds", 10800)
+check(aff >= ttl + 60, f"affinity timeout {aff} >= result TTL {ttl} + max wait 60")
+sel = dep["spec"]["selector"]["matchLabels"]
+check(svc["spec"]["selector"] == sel, "Service selects the Deployment's pods")
+check(pdb["spec"]["selector"]["matchLabels"] == sel, "PDB selects the Deployment's pods")
+
+# Autoscaling and disruption agree.
+check(hpa["spec"]["scaleTargetRef"]["name"] == dep["metadata"]["name"], "HPA targets the Deployment")
+check(hpa["spec"]["minReplicas"] >= 2, "HPA keeps at least 2 replicas")
+check(pdb["spec"].get("minAvailable", 0) < hpa["spec"]["minReplicas"], "PDB minAvailable below minReplicas (drains can proceed)")
+down = hpa["spec"].get("behavior", {}).get("scaleDown", {}).get("stabilizationWindowSeconds", 300)
+check(down >= ttl, f"scale-down stabilization {down} >= result TTL {ttl}")
+
+# docker-compose.yml mirrors the same rules on one host.
+compose = yaml.safe_load((root / "docker-compose.yml").read_text())
+svc_c = compose["services"]["quayplan"]
+cenv = svc_c.get("environment", {})
+cgrace = int(cenv.get("QUAYPLAN_SHUTDOWN_GRACE_S", 20))
+check(seconds(svc_c.get("stop_grace_period", "10s")) > cgrace, "compose stop_grace_period exceeds the shutdown grace")
+check(svc_c.get("read_only") is True, "compose: read_only")
+check(svc_c.get("cap_drop") == ["ALL"], "compose: cap_drop ALL")
+check(str(svc_c.get("user", "")).split(":")[0] not in ("", "0", "root"), "compose: non-root user")
+check("healthcheck" in svc_c and "healthcheck" in svc_c["healthcheck"]["test"], "compose: healthcheck runs quayplan healthcheck")
+check(svc_c.get("restart") in ("always", "unless-stopped", "on-failure"), "compose: restart policy")
+
+if failures:
+    sys.exit(f"\n{len(failures)} check(s) failed")
+print("    all deploy checks passed")
