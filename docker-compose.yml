@@ -16,6 +16,7 @@ services:
       QUAYPLAN_ADDR: 0.0.0.0:8080
       QUAYPLAN_WORKERS: "2"
       QUAYPLAN_QUEUE: "64"
+      QUAYPLAN_MAX_BODY_BYTES: "2097152"  # 64 queued x 2 MiB fits in mem_limit
       QUAYPLAN_JOB_TIMEOUT_S: "60"
       QUAYPLAN_RESULT_TTL_S: "900"
       QUAYPLAN_LOG: json

@@ -33,6 +33,15 @@ def cpu(q):
     return int(q[:-1]) / 1000 if q.endswith("m") else float(q)
 
 
+def mebibytes(q):
+    q = str(q)
+    units = {"Ki": 1 / 1024, "Mi": 1, "Gi": 1024, "k": 1000 / 2**20, "M": 10**6 / 2**20, "G": 10**9 / 2**20}
+    for suffix, mul in units.items():
+        if q.endswith(suffix):
+            return float(q[: -len(suffix)]) * mul
+    return float(q) / 2**20
+
+
 def seconds(s):
     s = str(s)
     for suffix, mul in (("ms", 0.001), ("s", 1), ("m", 60), ("h", 3600)):
@@ -75,6 +84,11 @@ check(env.get("QUAYPLAN_WORKERS") is not None, "QUAYPLAN_WORKERS is set explicit
 if env.get("QUAYPLAN_WORKERS") is not None:
     check(int(env["QUAYPLAN_WORKERS"]) == cpu(res["limits"]["cpu"]), "QUAYPLAN_WORKERS equals the CPU limit")
 check(res["requests"] == res["limits"], "requests equal limits (Guaranteed QoS)")
+queue = int(env.get("QUAYPLAN_QUEUE", 64))
+body = int(env.get("QUAYPLAN_MAX_BODY_BYTES", 8 << 20))
+mem = mebibytes(res["limits"]["memory"])
+check(queue * body / 2**20 <= mem / 2,
+      f"a full queue of maximal bodies ({queue} x {body / 2**20:g} MiB) fits in half the memory limit ({mem:g} MiB)")
 
 # Shutdown: the kubelet's grace covers preStop sleep + the service's grace.
 grace = int(env.get("QUAYPLAN_SHUTDOWN_GRACE_S", 20))

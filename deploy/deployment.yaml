@@ -71,6 +71,11 @@ spec:
               value: "2"
             - name: QUAYPLAN_QUEUE
               value: "64"
+            # 2 MiB instead of the 8 MiB default: a full queue of maximal
+            # requests then holds 128 MiB, which the memory limit can afford
+            # (64 x 8 MiB alone would be the whole 512Mi). See README "Sizing".
+            - name: QUAYPLAN_MAX_BODY_BYTES
+              value: "2097152"
             - name: QUAYPLAN_JOB_TIMEOUT_S
               value: "60"
             - name: QUAYPLAN_RESULT_TTL_S
