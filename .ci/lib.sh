@@ -19,3 +19,13 @@ tool() {
   [ -x "$path" ] || die "$1 not found at $path: run .ci/tools.sh first"
   printf '%s\n' "$path"
 }
+# compose_bin: the Docker Compose binary that compose-go ships. Its
+# bin/docker-compose Python wrapper drops the exit status (2.40.3), so a
+# rejected compose file would pass; call the binary itself.
+compose_bin() {
+  local path
+  path=$("$(tool python)" -c 'import compose, pathlib; print(pathlib.Path(compose.__file__).parent / "docker-compose")') \
+    || die "compose-go is not installed in $CI_VENV: run .ci/tools.sh"
+  [ -x "$path" ] || die "no Docker Compose binary at $path"
+  printf '%s\n' "$path"
+}

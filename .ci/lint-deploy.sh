@@ -18,7 +18,7 @@ cd "$CI_ROOT"
 K8S_VERSIONS=${K8S_VERSIONS:-1.30.0 1.37.0}
 HADOLINT=$(tool hadolint)
 KV=$(tool kubernetes-validate)
-COMPOSE=$(tool docker-compose)
+COMPOSE=$(compose_bin)
 PY=$(tool python)
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT

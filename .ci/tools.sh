@@ -54,7 +54,7 @@ say "versions:"
   echo "kubernetes-validate $("$(tool kubernetes-validate)" --version)"
   "$(tool openapi-spec-validator)" --version
   "$(tool schemathesis)" --version
-  "$(tool docker-compose)" version
+  "$(compose_bin)" version
   shellcheck --version | sed -n 's/^version: /shellcheck /p'
   jq --version
   curl --version | head -n1
