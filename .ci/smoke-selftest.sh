@@ -67,5 +67,22 @@ else
   say "case missing-binary-arg: WRONG (exit $rc)"; failed=$((failed + 1))
 fi
 
+# SIGTERM to smoke.sh mid-run: it stops at once and leaves no server behind.
+say "case interrupted: expect a prompt failure and a closed port"
+bash "$smoke" "$(variant interrupted $'```sh smoke\nsleep 60\n```')" "$server" >"$work/interrupted.out" 2>&1 &
+spid=$!
+for _ in $(seq 100); do grep -q 'sleep 60' "$work/interrupted.out" && break; sleep 0.1; done
+kill -TERM "$spid"
+rc=0; timeout 15 tail --pid="$spid" -f /dev/null || rc=$?
+wait "$spid" 2>/dev/null || true
+if [ "$rc" -eq 0 ] && grep -q 'interrupted' "$work/interrupted.out" \
+  && ! curl -s --max-time 2 -o /dev/null "http://127.0.0.1:$PORT/healthz"; then
+  say "    ok: stopped, port $PORT closed"; passed=$((passed + 1))
+else
+  say "    WRONG: still running after 15 s, or the server survived"; sed 's/^/    | /' "$work/interrupted.out"
+  kill -KILL "$spid" 2>/dev/null || true
+  failed=$((failed + 1))
+fi
+
 echo "smoke-selftest: $passed passed, $failed failed"
 [ "$failed" -eq 0 ] || die "$failed smoke self-test case(s) went wrong"

@@ -47,8 +47,11 @@ done
 tmp=$(mktemp -d)
 log="$tmp/server.log"
 pid=
+runner_pid=
 cleanup() {
   local rc=$?
+  # timeout passes the signal on to the blocks' bash.
+  [ -z "$runner_pid" ] || kill -TERM "$runner_pid" 2>/dev/null || true
   if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then
     kill -TERM "$pid" 2>/dev/null || true
     for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
@@ -157,12 +160,17 @@ say "server up (pid $pid)"
 
 # 4. Run the blocks, bounded as a whole.
 say "running ${#blocks[@]} block(s) (at most ${SMOKE_TIMEOUT}s)"
-rc=0
+# In the background, so a signal to this script is handled at once (bash
+# defers traps until a foreground child ends); cleanup stops the runner.
 (
   cd "$(dirname "$readme")"
-  PATH="$tmp/bin:$PATH" CURL_HOME="$tmp/curl" PORT="$PORT" BASE="$BASE" SMOKE_DONE="$tmp/done" \
-    timeout --kill-after=10 "$SMOKE_TIMEOUT" bash "$runner" "${blocks[@]}"
-) </dev/null || rc=$?
+  export PATH="$tmp/bin:$PATH" CURL_HOME="$tmp/curl" PORT BASE SMOKE_DONE="$tmp/done"
+  exec timeout --kill-after=10 "$SMOKE_TIMEOUT" bash "$runner" "${blocks[@]}"
+) </dev/null &
+runner_pid=$!
+rc=0
+wait "$runner_pid" || rc=$?
+runner_pid=
 case $rc in
   0) ;;
   124 | 137) die "smoke blocks did not finish within ${SMOKE_TIMEOUT}s" ;;
