@@ -18,9 +18,11 @@ ENV CARGO_TERM_COLOR=never \
 
 # 1. Dependencies only. This layer is rebuilt only when Cargo.toml or Cargo.lock
 #    change: the crate's own targets are placeholders (src/lib.rs, src/main.rs and
-#    every [[bench]]/[[bin]]/[[test]]/[[example]] Cargo.toml declares), which are
-#    deleted afterwards together with their build artefacts. The registry cache
-#    mount keeps downloaded crates across builds even when the lock file changes.
+#    every [[bench]]/[[bin]]/[[test]]/[[example]] Cargo.toml declares). They are
+#    deleted afterwards with the crate's fingerprints: COPY keeps the context's
+#    mtimes, which can be older than the placeholders, and cargo would otherwise
+#    ship the placeholder binary as up to date. The registry cache mount keeps
+#    downloaded crates across builds even when the lock file changes.
 COPY Cargo.toml Cargo.lock ./
 COPY deploy/docker/stub-targets.sh /usr/local/bin/stub-targets
 RUN --mount=type=cache,target=/usr/local/cargo/registry,sharing=locked \
