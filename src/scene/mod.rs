@@ -78,6 +78,18 @@ pub enum Obstacle {
     },
 }
 
+impl FlightVolume {
+    /// Whether `p` lies in the volume, boundary included, up to `tol` metres.
+    pub fn contains(&self, p: &Vec3, tol: f64) -> bool {
+        (0..3).all(|i| p[i] >= self.min[i] - tol && p[i] <= self.max[i] + tol)
+    }
+
+    /// The corners as vectors.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        (v3(self.min), v3(self.max))
+    }
+}
+
 impl Obstacle {
     pub fn name(&self) -> Option<&str> {
         match self {
