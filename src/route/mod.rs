@@ -1,1 +1,209 @@
-//! Where to fly: A* around blocked legs, then the paper's corner cutting. (Filled in by the route work.)
+//! Where to fly: the experts' straight legs, A* around the blocked ones, then the paper's corner
+//! cutting (`preprocess`).
+//!
+//! A leg between consecutive mission points is kept straight when its exact segment clearance is
+//! at least the safety margin; the experts chose these points, and A* only repairs their
+//! "misjudgments" (the paper's Figure 2). A blocked leg is replaced by a 3-D A* path on the
+//! occupancy grid of the flight volume, shortcut by line of sight against the exact geometry.
+//!
+//! Safety of the grid: clearance is 1-Lipschitz, and every point of an edge between neighbouring
+//! cell centres is within half a cell diagonal (`sqrt(3)/2 * resolution`) of one of its ends. So a
+//! cell is called free when its centre's clearance is at least `required + sqrt(3)/2 * resolution`,
+//! and then every edge between free cells keeps `required`. The search first asks for
+//! `required = margin + clearance_bonus` and, only when no such path exists, for `margin` alone.
+//! A passage narrower than about `2 (margin + sqrt(3)/2 resolution)` is not found at the given
+//! resolution; a finer `resolution_m` finds it.
+
+pub mod astar;
+pub mod grid;
+pub mod preprocess;
+
+use crate::cancel::{Cancel, Stop};
+use crate::math::Vec3;
+use crate::scene::FlightVolume;
+use crate::scene::collision::CollisionWorld;
+use grid::{Grid, Occupancy};
+
+/// How to route.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RouteOptions {
+    /// A* grid resolution, metres.
+    pub resolution_m: f64,
+    /// The hard minimum distance from every obstacle, metres.
+    pub margin_m: f64,
+    /// Detours prefer `margin_m + clearance_bonus_m` and fall back to `margin_m` alone.
+    pub clearance_bonus_m: f64,
+    /// The most grid cells the flight volume may have at `resolution_m` (a resource bound).
+    pub max_cells: u64,
+}
+
+impl Default for RouteOptions {
+    fn default() -> Self {
+        Self {
+            resolution_m: 1.0,
+            margin_m: 1.0,
+            clearance_bonus_m: 1.5,
+            max_cells: 8_000_000,
+        }
+    }
+}
+
+/// The reference polyline.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Route {
+    pub waypoints: Vec<Vec3>,
+    /// Per waypoint: the mission id at mission points, `None` at A* corners.
+    pub labels: Vec<Option<String>>,
+    /// How many legs needed A*.
+    pub astar_legs: usize,
+    /// A* expansions over all legs and attempts.
+    pub expanded_nodes: usize,
+    /// The smallest segment clearance over the route's legs (`INFINITY` without obstacles).
+    pub min_clearance_m: f64,
+}
+
+impl Route {
+    /// Total length in metres.
+    pub fn length(&self) -> f64 {
+        self.waypoints
+            .windows(2)
+            .map(|w| (w[1] - w[0]).norm())
+            .sum()
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum RouteError {
+    #[error("mission point {id} is {clearance_m:.3} m from an obstacle, inside the safety margin")]
+    PointInObstacle { id: String, clearance_m: f64 },
+    #[error("mission point {id} is outside the flight volume")]
+    OutOfVolume { id: String },
+    #[error("no collision-free path from {from} to {to}")]
+    Unreachable { from: String, to: String },
+    #[error("the A* grid would have {cells} cells, more than the limit of {max_cells}")]
+    TooLarge { cells: u64, max_cells: u64 },
+    #[error("invalid route options: {0}")]
+    InvalidOptions(String),
+    #[error("routing stopped: {0:?}")]
+    Stopped(Stop),
+}
+
+impl From<Stop> for RouteError {
+    fn from(s: Stop) -> Self {
+        RouteError::Stopped(s)
+    }
+}
+
+/// Routes the mission (ids and points, in flight order) through the flight volume.
+///
+/// Every returned leg has a segment clearance of at least `opts.margin_m`. The grid is only
+/// built (and `TooLarge` only raised) when some leg is blocked.
+pub fn plan_route(
+    world: &CollisionWorld,
+    volume: &FlightVolume,
+    mission: &[(String, Vec3)],
+    opts: &RouteOptions,
+    cancel: &Cancel,
+) -> Result<Route, RouteError> {
+    let margin = opts.margin_m;
+    if !margin.is_finite() || margin < 0.0 {
+        return Err(RouteError::InvalidOptions(
+            "margin_m must be finite and not negative".into(),
+        ));
+    }
+    if !opts.clearance_bonus_m.is_finite() || opts.clearance_bonus_m < 0.0 {
+        return Err(RouteError::InvalidOptions(
+            "clearance_bonus_m must be finite and not negative".into(),
+        ));
+    }
+    if !opts.resolution_m.is_finite() || opts.resolution_m <= 0.0 {
+        return Err(RouteError::InvalidOptions(
+            "resolution_m must be positive".into(),
+        ));
+    }
+    for (id, p) in mission {
+        if !volume.contains(p, 1e-9) {
+            return Err(RouteError::OutOfVolume { id: id.clone() });
+        }
+        let c = world.clearance(p);
+        if c < margin {
+            return Err(RouteError::PointInObstacle {
+                id: id.clone(),
+                clearance_m: c,
+            });
+        }
+    }
+    cancel.check()?;
+
+    let half_diag = 3f64.sqrt() / 2.0 * opts.resolution_m;
+    let mut tiers = Vec::new();
+    if opts.clearance_bonus_m > 0.0 {
+        tiers.push(margin + opts.clearance_bonus_m);
+    }
+    tiers.push(margin);
+    // One lazily filled occupancy per tier, shared by all legs.
+    let mut occs: Vec<Option<Occupancy>> = tiers.iter().map(|_| None).collect();
+    let mut grid: Option<Grid> = None;
+
+    let mut waypoints = Vec::new();
+    let mut labels = Vec::new();
+    let mut astar_legs = 0;
+    let mut expanded_nodes = 0;
+    for (k, (id, p)) in mission.iter().enumerate() {
+        if k > 0 {
+            let (prev_id, a) = &mission[k - 1];
+            if !world.segment_clearance_at_least(a, p, margin) {
+                astar_legs += 1;
+                let g = match &grid {
+                    Some(g) => g.clone(),
+                    None => {
+                        let g =
+                            Grid::new(volume, opts.resolution_m, opts.max_cells).map_err(|e| {
+                                RouteError::TooLarge {
+                                    cells: e.cells,
+                                    max_cells: opts.max_cells,
+                                }
+                            })?;
+                        grid = Some(g.clone());
+                        g
+                    }
+                };
+                let mut found = None;
+                for (t, &required) in tiers.iter().enumerate() {
+                    let occ = occs[t].get_or_insert_with(|| {
+                        Occupancy::new(world, g.clone(), required + half_diag)
+                    });
+                    let s = astar::astar(occ, a, p, margin, cancel)?;
+                    expanded_nodes += s.expanded;
+                    if let Some(path) = s.path {
+                        found = Some(astar::shortcut(world, &path, required, margin));
+                        break;
+                    }
+                }
+                let Some(path) = found else {
+                    return Err(RouteError::Unreachable {
+                        from: prev_id.clone(),
+                        to: id.clone(),
+                    });
+                };
+                for q in &path[1..path.len() - 1] {
+                    waypoints.push(*q);
+                    labels.push(None);
+                }
+            }
+        }
+        waypoints.push(*p);
+        labels.push(Some(id.clone()));
+    }
+    let min_clearance_m = world.polyline_clearance(&waypoints);
+    Ok(Route {
+        waypoints,
+        labels,
+        astar_legs,
+        expanded_nodes,
+        min_clearance_m,
+    })
+}
+
+#[cfg(test)]
+mod tests;

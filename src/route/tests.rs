@@ -1,0 +1,260 @@
+use super::*;
+use crate::scene::quay_crane::{QuayCraneParams, default_scene, quay};
+use crate::scene::{Obstacle, Scene};
+
+fn opts_for(scene: &Scene) -> RouteOptions {
+    RouteOptions {
+        margin_m: scene.safety_margin_m,
+        ..Default::default()
+    }
+}
+
+fn route_scene(scene: &Scene) -> Result<Route, RouteError> {
+    let world = CollisionWorld::new(scene).unwrap();
+    let mission = scene.mission().unwrap();
+    plan_route(
+        &world,
+        &scene.volume,
+        &mission,
+        &opts_for(scene),
+        &Cancel::new(),
+    )
+}
+
+fn check_route(scene: &Scene, r: &Route) {
+    let world = CollisionWorld::new(scene).unwrap();
+    let mission = scene.mission().unwrap();
+    assert_eq!(r.waypoints.len(), r.labels.len());
+    let labelled: Vec<(String, Vec3)> = r
+        .waypoints
+        .iter()
+        .zip(&r.labels)
+        .filter_map(|(p, l)| l.clone().map(|l| (l, *p)))
+        .collect();
+    assert_eq!(labelled, mission);
+    for (k, leg) in r.waypoints.windows(2).enumerate() {
+        let c = world.segment_clearance(&leg[0], &leg[1]);
+        assert!(c >= scene.safety_margin_m - 1e-9, "leg {k}: clearance {c}");
+    }
+    for p in &r.waypoints {
+        assert!(scene.volume.contains(p, 1e-9));
+    }
+    assert!(r.min_clearance_m >= scene.safety_margin_m - 1e-9);
+}
+
+#[test]
+fn default_mission_routes_around_the_blocked_legs() {
+    let s = default_scene();
+    let r = route_scene(&s).unwrap();
+    check_route(&s, &r);
+    assert_eq!(r.astar_legs, 4);
+    assert!(r.waypoints.len() > 42, "A* adds corners");
+    let straight: f64 = s
+        .mission()
+        .unwrap()
+        .windows(2)
+        .map(|w| (w[1].1 - w[0].1).norm())
+        .sum();
+    let len = r.length();
+    assert!(
+        len > straight && len < straight * 1.15,
+        "{len} vs {straight}"
+    );
+    println!(
+        "default route: straight {straight:.1} m, routed {len:.1} m, {} waypoints, {} A* legs, \
+         {} expansions, min clearance {:.2} m",
+        r.waypoints.len(),
+        r.astar_legs,
+        r.expanded_nodes,
+        r.min_clearance_m
+    );
+}
+
+#[test]
+fn routing_is_deterministic() {
+    let s = default_scene();
+    assert_eq!(route_scene(&s).unwrap(), route_scene(&s).unwrap());
+}
+
+#[test]
+fn other_crane_and_two_crane_quay_route_cleanly() {
+    let small = QuayCraneParams {
+        rail_x_m: 40.0,
+        rail_gauge_m: 26.0,
+        center_y_m: 20.0,
+        width_m: 18.0,
+        outreach_m: 48.0,
+        backreach_m: 28.0,
+        boom_height_m: 38.0,
+        apex_height_m: 58.0,
+        ..Default::default()
+    };
+    let s = small.scene();
+    let r = route_scene(&s).unwrap();
+    check_route(&s, &r);
+    let q = quay(&QuayCraneParams::default().row(2, 40.0));
+    let rq = route_scene(&q).unwrap();
+    check_route(&q, &rq);
+    assert_eq!(rq.astar_legs, 7);
+}
+
+#[test]
+fn point_inside_an_obstacle_is_named() {
+    let mut s = default_scene();
+    // Move L5's inspection point onto the boom.
+    let vp = s
+        .vulnerable_points
+        .iter_mut()
+        .find(|p| p.id == "L5")
+        .unwrap();
+    vp.standoff_m = Some(0.5);
+    match route_scene(&s) {
+        Err(RouteError::PointInObstacle { id, clearance_m }) => {
+            assert_eq!(id, "L5");
+            assert!((clearance_m - 0.5).abs() < 1e-9);
+        }
+        other => panic!("{other:?}"),
+    }
+    let mut s = default_scene();
+    s.end = [151.0, 95.0, -1.0];
+    assert_eq!(
+        route_scene(&s).unwrap_err(),
+        RouteError::OutOfVolume { id: "end".into() }
+    );
+}
+
+/// A hollow box shell (inside 6 m wide) around `c`, walls 1 m thick.
+fn shell(c: [f64; 3]) -> Vec<Obstacle> {
+    let mut out = Vec::new();
+    for axis in 0..3 {
+        for s in [-1.0, 1.0] {
+            let mut center = c;
+            center[axis] += s * 3.5;
+            let mut half = [4.0; 3];
+            half[axis] = 0.5;
+            out.push(Obstacle::Box {
+                name: Some(format!("wall {axis} {s}")),
+                center,
+                half_extents: half,
+                yaw_deg: None,
+                quaternion: None,
+            });
+        }
+    }
+    out
+}
+
+fn small_scene(obstacles: Vec<Obstacle>, start: [f64; 3], end: [f64; 3]) -> Scene {
+    Scene {
+        name: None,
+        obstacles,
+        vulnerable_points: vec![],
+        start,
+        end,
+        expert_order: None,
+        volume: crate::scene::FlightVolume {
+            min: [0.0, 0.0, 0.0],
+            max: [30.0, 20.0, 20.0],
+        },
+        safety_margin_m: 1.0,
+    }
+}
+
+#[test]
+fn enclosed_goal_is_unreachable_naming_both_points() {
+    let s = small_scene(
+        shell([20.0, 10.0, 10.0]),
+        [3.0, 10.0, 10.0],
+        [20.0, 10.0, 10.0],
+    );
+    assert_eq!(
+        route_scene(&s).unwrap_err(),
+        RouteError::Unreachable {
+            from: "start".into(),
+            to: "end".into()
+        }
+    );
+}
+
+#[test]
+fn narrow_slot_falls_back_to_the_bare_margin() {
+    // A wall at x = 15 across the whole volume with a 6 m slot (3 m clearance at its centre):
+    // too narrow for margin + bonus (2.5 m plus the grid's half diagonal), wide enough for 1 m.
+    let wall = |y0: f64, y1: f64| Obstacle::Box {
+        name: None,
+        center: [15.0, (y0 + y1) / 2.0, 10.0],
+        half_extents: [0.5, (y1 - y0) / 2.0, 10.0],
+        yaw_deg: None,
+        quaternion: None,
+    };
+    let s = small_scene(
+        vec![wall(0.0, 7.0), wall(13.0, 20.0)],
+        [3.0, 3.0, 10.0],
+        [27.0, 3.0, 10.0],
+    );
+    let r = route_scene(&s).unwrap();
+    check_route(&s, &r);
+    assert_eq!(r.astar_legs, 1);
+    assert!(r.min_clearance_m < 2.5);
+}
+
+#[test]
+fn grid_over_the_limit_is_too_large() {
+    let s = default_scene();
+    let world = CollisionWorld::new(&s).unwrap();
+    let mission = s.mission().unwrap();
+    let opts = RouteOptions {
+        max_cells: 10_000,
+        ..opts_for(&s)
+    };
+    match plan_route(&world, &s.volume, &mission, &opts, &Cancel::new()) {
+        Err(RouteError::TooLarge { cells, max_cells }) => {
+            assert!(cells > max_cells);
+            assert_eq!(max_cells, 10_000);
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn cancelled_routing_stops() {
+    let s = default_scene();
+    let world = CollisionWorld::new(&s).unwrap();
+    let cancel = Cancel::new();
+    cancel.cancel();
+    let r = plan_route(
+        &world,
+        &s.volume,
+        &s.mission().unwrap(),
+        &opts_for(&s),
+        &cancel,
+    );
+    assert_eq!(r.unwrap_err(), RouteError::Stopped(Stop::Cancelled));
+}
+
+/// `cargo test --release --lib route_timing -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn route_timing() {
+    let s = default_scene();
+    let world = CollisionWorld::new(&s).unwrap();
+    let mission = s.mission().unwrap();
+    let opts = opts_for(&s);
+    let t = std::time::Instant::now();
+    let n = 20;
+    let mut r = None;
+    for _ in 0..n {
+        r = Some(plan_route(&world, &s.volume, &mission, &opts, &Cancel::new()).unwrap());
+    }
+    let per = t.elapsed().as_secs_f64() * 1e3 / n as f64;
+    let r = r.unwrap();
+    let t2 = std::time::Instant::now();
+    let (p, _) = preprocess::preprocess(&world, &r.waypoints, &r.labels, &[], 4.0, opts.margin_m);
+    let pre = t2.elapsed().as_secs_f64() * 1e3;
+    println!(
+        "route of the default mission: {per:.2} ms ({} waypoints, {} expansions); preprocess {pre:.3} ms -> {} points",
+        r.waypoints.len(),
+        r.expanded_nodes,
+        p.len()
+    );
+}
