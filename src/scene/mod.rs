@@ -3,6 +3,7 @@
 
 pub mod collision;
 pub mod quay_crane;
+pub mod validate;
 
 use crate::math::{Vec3, v3};
 use serde::{Deserialize, Serialize};
