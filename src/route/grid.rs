@@ -130,7 +130,14 @@ const UNKNOWN: u8 = 0;
 const FREE: u8 = 1;
 const BLOCKED: u8 = 2;
 
+/// Cells per block edge: obstacles that can matter are listed once per block of BLOCK^3 cells.
+const BLOCK: usize = 8;
+
 /// Which cells are free at one clearance threshold, asked lazily and cached.
+///
+/// The grid is also divided into blocks of `BLOCK`^3 cells; on the first query in a block the
+/// obstacles whose bounding boxes come within threshold + the block's half diagonal of its centre
+/// are listed, and the cells of that block are only tested against those.
 pub struct Occupancy<'w> {
     world: &'w CollisionWorld,
     pub grid: Grid,
@@ -138,18 +145,48 @@ pub struct Occupancy<'w> {
     pub threshold: f64,
     state: Vec<u8>,
     evaluated: usize,
+    bdims: [usize; 3],
+    blocks: Vec<Option<Box<[u32]>>>,
 }
 
 impl<'w> Occupancy<'w> {
     pub fn new(world: &'w CollisionWorld, grid: Grid, threshold: f64) -> Self {
         let n = grid.cells();
+        let bdims = grid.dims.map(|d| d.div_ceil(BLOCK));
         Self {
             world,
             grid,
             threshold,
             state: vec![UNKNOWN; n],
             evaluated: 0,
+            bdims,
+            blocks: vec![None; bdims[0] * bdims[1] * bdims[2]],
         }
+    }
+
+    fn block_candidates(&mut self, idx: usize) -> &[u32] {
+        let c = self.grid.coords(idx);
+        let b = [c[0] / BLOCK, c[1] / BLOCK, c[2] / BLOCK];
+        let bi = b[0] + self.bdims[0] * (b[1] + self.bdims[1] * b[2]);
+        if self.blocks[bi].is_none() {
+            let res = self.grid.resolution;
+            // Centre and half diagonal of the block's cell centres.
+            let mut lo = Vec3::zeros();
+            let mut hi = Vec3::zeros();
+            for i in 0..3 {
+                let first = b[i] * BLOCK;
+                let last = ((b[i] + 1) * BLOCK).min(self.grid.dims[i]) - 1;
+                lo[i] = self.grid.origin[i] + first as f64 * res;
+                hi[i] = self.grid.origin[i] + last as f64 * res;
+            }
+            let centre = (lo + hi) / 2.0;
+            let half_diag = (hi - lo).norm() / 2.0;
+            let ids = self
+                .world
+                .candidates(&centre, self.threshold + half_diag + 1e-9);
+            self.blocks[bi] = Some(ids.into_boxed_slice());
+        }
+        self.blocks[bi].as_deref().unwrap_or(&[])
     }
 
     #[inline]
@@ -158,9 +195,10 @@ impl<'w> Occupancy<'w> {
             FREE => true,
             BLOCKED => false,
             _ => {
-                let free = self
-                    .world
-                    .clearance_at_least(&self.grid.centre(idx), self.threshold);
+                let p = self.grid.centre(idx);
+                let (world, threshold) = (self.world, self.threshold);
+                let free =
+                    world.clearance_at_least_among(&p, threshold, self.block_candidates(idx));
                 self.state[idx] = if free { FREE } else { BLOCKED };
                 self.evaluated += 1;
                 free

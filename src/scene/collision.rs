@@ -493,6 +493,27 @@ impl CollisionWorld {
             .all(|b| aabb_dist2(p, &b.lo, &b.hi) >= r2 || b.point_distance(p) >= r)
     }
 
+    /// The indices of the obstacles whose bounding boxes come within `radius` of `c`, ascending.
+    /// For any point p within `s` of `c`, only these can be closer than `radius - s` to p.
+    pub fn candidates(&self, c: &Vec3, radius: f64) -> Vec<u32> {
+        let r2 = radius * radius;
+        (0..self.bodies.len() as u32)
+            .filter(|&i| {
+                let b = &self.bodies[i as usize];
+                aabb_dist2(c, &b.lo, &b.hi) < r2
+            })
+            .collect()
+    }
+
+    /// [`Self::clearance_at_least`] restricted to the obstacles `ids` (from [`Self::candidates`]).
+    pub fn clearance_at_least_among(&self, p: &Vec3, r: f64, ids: &[u32]) -> bool {
+        let r2 = r * r;
+        ids.iter().all(|&i| {
+            let b = &self.bodies[i as usize];
+            aabb_dist2(p, &b.lo, &b.hi) >= r2 || b.point_distance(p) >= r
+        })
+    }
+
     /// Smallest distance from the segment a-b to any obstacle (0 if it touches one).
     pub fn segment_clearance(&self, a: &Vec3, b: &Vec3) -> f64 {
         self.segment_nearest_obstacle(a, b)
