@@ -121,15 +121,25 @@ pub struct Search {
     pub expanded: usize,
 }
 
+/// Exact checking of grid edges, for an occupancy whose threshold does not include the half cell
+/// diagonal: an edge must keep `clear`, which is taken for granted when both its cells are free
+/// in `safe` (an occupancy at `clear` + half a diagonal) and checked on the geometry otherwise.
+pub struct EdgeCheck<'a, 'w> {
+    pub clear: f64,
+    pub safe: &'a mut Occupancy<'w>,
+}
+
 /// Shortest grid path from `from` to `to` through free cells of `occ`.
 ///
 /// Every edge between two free cells is safe by construction when the occupancy threshold
-/// includes half a cell diagonal (see `route`); the end links are checked against `link_clear`.
+/// includes half a cell diagonal (see `route`); otherwise pass `edges` to check them. The end
+/// links are checked against `link_clear`.
 pub fn astar(
     occ: &mut Occupancy,
     from: &Vec3,
     to: &Vec3,
     link_clear: f64,
+    mut edges: Option<EdgeCheck>,
     cancel: &Cancel,
 ) -> Result<Search, Stop> {
     let res = occ.grid.resolution;
@@ -214,6 +224,16 @@ pub fn astar(
                 continue;
             }
             if !occ.is_free(n) {
+                continue;
+            }
+            if let Some(EdgeCheck { clear, safe }) = edges.as_mut()
+                && !(safe.is_free(idx as usize) && safe.is_free(n))
+                && !occ.world().segment_clearance_at_least(
+                    &occ.grid.centre(idx as usize),
+                    &occ.grid.centre(n),
+                    *clear,
+                )
+            {
                 continue;
             }
             nodes.insert(

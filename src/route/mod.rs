@@ -35,6 +35,10 @@ pub struct RouteOptions {
     pub clearance_bonus_m: f64,
     /// The most grid cells the flight volume may have at `resolution_m` (a resource bound).
     pub max_cells: u64,
+    /// Also route legs that are clear but tighter than `margin_m + clearance_bonus_m` (and than
+    /// their own end points' clearance), keeping them straight when no detour keeps the bonus.
+    /// Off by default: the experts' straight legs are kept whenever they are safe.
+    pub reroute_tight_legs: bool,
 }
 
 impl Default for RouteOptions {
@@ -44,6 +48,7 @@ impl Default for RouteOptions {
             margin_m: 1.0,
             clearance_bonus_m: 1.5,
             max_cells: 8_000_000,
+            reroute_tight_legs: false,
         }
     }
 }
@@ -136,11 +141,15 @@ pub fn plan_route(
     cancel.check()?;
 
     let half_diag = 3f64.sqrt() / 2.0 * opts.resolution_m;
-    let mut tiers = Vec::new();
+    // Attempts, in order: (required clearance, occupancy threshold, edges checked exactly).
+    let mut tiers: Vec<(f64, f64, bool)> = Vec::new();
     if opts.clearance_bonus_m > 0.0 {
-        tiers.push(margin + opts.clearance_bonus_m);
+        let r = margin + opts.clearance_bonus_m;
+        tiers.push((r, r + half_diag, false));
     }
-    tiers.push(margin);
+    tiers.push((margin, margin + half_diag, false));
+    tiers.push((margin, margin, true));
+    let safe_tier = tiers.len() - 2;
     // One lazily filled occupancy per tier, shared by all legs.
     let mut occs: Vec<Option<Occupancy>> = tiers.iter().map(|_| None).collect();
     let mut grid: Option<Grid> = None;
@@ -152,8 +161,20 @@ pub fn plan_route(
     for (k, (id, p)) in mission.iter().enumerate() {
         if k > 0 {
             let (prev_id, a) = &mission[k - 1];
-            if !world.segment_clearance_at_least(a, p, margin) {
-                astar_legs += 1;
+            let blocked = !world.segment_clearance_at_least(a, p, margin);
+            // A tight leg could be clearer: only the ends' own clearance limits it.
+            let tight = !blocked
+                && opts.reroute_tight_legs
+                && opts.clearance_bonus_m > 0.0
+                && !world.segment_clearance_at_least(
+                    a,
+                    p,
+                    (margin + opts.clearance_bonus_m)
+                        .min(world.clearance(a))
+                        .min(world.clearance(p))
+                        - 1e-9,
+                );
+            if blocked || tight {
                 let g = match &grid {
                     Some(g) => g.clone(),
                     None => {
@@ -168,27 +189,49 @@ pub fn plan_route(
                         g
                     }
                 };
+                // A tight leg only takes a detour that keeps the bonus.
+                let attempts = if blocked { tiers.len() } else { 1 };
                 let mut found = None;
-                for (t, &required) in tiers.iter().enumerate() {
-                    let occ = occs[t].get_or_insert_with(|| {
-                        Occupancy::new(world, g.clone(), required + half_diag)
-                    });
-                    let s = astar::astar(occ, a, p, margin, cancel)?;
+                for (t, &(required, threshold, exact)) in tiers.iter().enumerate().take(attempts) {
+                    if occs[t].is_none() {
+                        occs[t] = Some(Occupancy::new(world, g.clone(), threshold));
+                    }
+                    let (head, tail) = occs.split_at_mut(t);
+                    let occ = tail[0].as_mut().expect("just filled");
+                    let edges = if exact {
+                        if head[safe_tier].is_none() {
+                            head[safe_tier] =
+                                Some(Occupancy::new(world, g.clone(), tiers[safe_tier].1));
+                        }
+                        head[safe_tier].as_mut().map(|safe| astar::EdgeCheck {
+                            clear: required,
+                            safe,
+                        })
+                    } else {
+                        None
+                    };
+                    let s = astar::astar(occ, a, p, margin, edges, cancel)?;
                     expanded_nodes += s.expanded;
                     if let Some(path) = s.path {
                         found = Some(astar::shortcut(world, &path, required, margin));
                         break;
                     }
                 }
-                let Some(path) = found else {
-                    return Err(RouteError::Unreachable {
-                        from: prev_id.clone(),
-                        to: id.clone(),
-                    });
-                };
-                for q in &path[1..path.len() - 1] {
-                    waypoints.push(*q);
-                    labels.push(None);
+                match found {
+                    Some(path) => {
+                        astar_legs += 1;
+                        for q in &path[1..path.len() - 1] {
+                            waypoints.push(*q);
+                            labels.push(None);
+                        }
+                    }
+                    None if blocked => {
+                        return Err(RouteError::Unreachable {
+                            from: prev_id.clone(),
+                            to: id.clone(),
+                        });
+                    }
+                    None => {}
                 }
             }
         }

@@ -258,3 +258,52 @@ fn route_timing() {
         p.len()
     );
 }
+
+#[test]
+fn very_narrow_slot_needs_the_exact_edge_attempt() {
+    // A 3.4 m slot: 1.7 m clearance at its centre, under the margin plus half a cell diagonal
+    // (1.87 m) but over the bare 1 m margin.
+    let wall = |y0: f64, y1: f64| Obstacle::Box {
+        name: None,
+        center: [15.0, (y0 + y1) / 2.0, 10.0],
+        half_extents: [0.5, (y1 - y0) / 2.0, 10.0],
+        yaw_deg: None,
+        quaternion: None,
+    };
+    let s = small_scene(
+        vec![wall(0.0, 8.3), wall(11.7, 20.0)],
+        [3.0, 3.0, 10.0],
+        [27.0, 3.0, 10.0],
+    );
+    let r = route_scene(&s).unwrap();
+    check_route(&s, &r);
+    assert!(r.min_clearance_m < 1.87);
+}
+
+#[test]
+fn tight_legs_can_be_rerouted_with_the_bonus() {
+    let s = default_scene();
+    let world = CollisionWorld::new(&s).unwrap();
+    let mission = s.mission().unwrap();
+    let opts = RouteOptions {
+        reroute_tight_legs: true,
+        ..opts_for(&s)
+    };
+    let r = plan_route(&world, &s.volume, &mission, &opts, &Cancel::new()).unwrap();
+    check_route(&s, &r);
+    assert!(r.astar_legs > 4);
+    // Each leg keeps the bonus unless one of its end points is itself closer.
+    for w in r.waypoints.windows(2) {
+        let need = 2.5f64
+            .min(world.clearance(&w[0]))
+            .min(world.clearance(&w[1]));
+        assert!(world.segment_clearance(&w[0], &w[1]) >= need - 1e-6);
+    }
+    println!(
+        "rerouting tight legs: {} A* legs, {} waypoints, min clearance {:.2} m, {:.1} m",
+        r.astar_legs,
+        r.waypoints.len(),
+        r.min_clearance_m,
+        r.length()
+    );
+}
