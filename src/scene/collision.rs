@@ -794,4 +794,51 @@ mod tests {
             assert!(got <= brute + 1e-12 && got > brute - 0.05, "{got} {brute}");
         }
     }
+
+    fn mixed_world() -> CollisionWorld {
+        world(vec![
+            bx([0.0, 0.0, 5.0], [2.0, 1.0, 3.0], Some(30.0)),
+            Obstacle::Cylinder {
+                name: None,
+                base_center: [8.0, 0.0, 0.0],
+                axis: [0.3, 0.2, 1.0],
+                radius: 1.5,
+                height: 8.0,
+            },
+            Obstacle::Capsule {
+                name: None,
+                a: [-8.0, -4.0, 2.0],
+                b: [-2.0, 6.0, 9.0],
+                radius: 0.7,
+            },
+            cube_mesh(true),
+        ])
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn queries_agree(
+            p in proptest::array::uniform3(-12.0f64..14.0),
+            q in proptest::array::uniform3(-12.0f64..14.0),
+            r in 0.0f64..4.0,
+        ) {
+            let w = mixed_world();
+            let (p, q) = (v3(p), v3(q));
+            let c = w.clearance(&p);
+            proptest::prop_assert_eq!(w.clearance_at_least(&p, r), c >= r);
+            // The segment is never clearer than any of its points, and (clearance being
+            // 1-Lipschitz) never less clear than the samples minus half their spacing.
+            let n = 200;
+            let step = (q - p).norm() / n as f64;
+            let sampled = (0..=n)
+                .map(|i| w.clearance(&(p + (q - p) * (i as f64 / n as f64))))
+                .fold(f64::INFINITY, f64::min);
+            let s = w.segment_clearance(&p, &q);
+            proptest::prop_assert!(s <= sampled + 1e-6, "{} > {}", s, sampled);
+            proptest::prop_assert!(s >= sampled - step / 2.0 - 1e-6, "{} < {}", s, sampled);
+            proptest::prop_assert_eq!(w.segment_clearance_at_least(&p, &q, r), s >= r);
+        }
+    }
 }

@@ -96,7 +96,8 @@ pub fn default_scene() -> Scene {
 /// [`QuayCraneParams::row`]). Ids and obstacle names get the prefix "C1-", "C2-"... The mission
 /// starts at the first crane's start, inspects every crane in turn (each in its own expert order)
 /// and ends at the last crane's end. The volume is the union of the cranes' volumes and the margin
-/// the largest of their margins.
+/// the largest of their margins. Without cranes the scene is empty and its volume invalid (the
+/// validator says so).
 pub fn quay(cranes: &[QuayCraneParams]) -> Scene {
     let mut obstacles = Vec::new();
     let mut points = Vec::new();
