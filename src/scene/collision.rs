@@ -10,8 +10,9 @@
 //! - the ground z = 0 is not an obstacle (the vehicle takes off from it); the flight volume is a
 //!   separate constraint ([`super::FlightVolume::contains`]);
 //! - with no obstacles at all every clearance is `f64::INFINITY`;
-//! - a mesh is solid (0 inside) when it is closed (every edge shared by exactly two triangles),
-//!   otherwise it is a surface and only its triangles count.
+//! - a mesh is solid (0 inside) when it is closed (every edge shared by exactly two triangles;
+//!   its winding is made outward from the sign of its volume), otherwise it is a surface and only
+//!   its triangles count.
 
 use super::{Obstacle, Scene};
 use crate::math::{PPose, UnitQuat, Vec3, point_segment_distance, pose, to_parry, v3};
@@ -246,13 +247,29 @@ fn body(index: usize, o: &Obstacle) -> Result<Body, GeometryError> {
                 hi = hi.sup(&v3(*v));
             }
             let closed = mesh_is_closed(triangles);
+            let mut tris = triangles.clone();
+            if closed {
+                // The inside test needs outward triangles: flip an inward-wound mesh.
+                let signed_volume: f64 = tris
+                    .iter()
+                    .map(|t| {
+                        let [a, b, c] = t.map(|k| v3(vertices[k as usize]));
+                        a.dot(&b.cross(&c))
+                    })
+                    .sum();
+                if signed_volume < 0.0 {
+                    for t in &mut tris {
+                        t.swap(1, 2);
+                    }
+                }
+            }
             let pts = vertices.iter().map(|v| to_parry(&v3(*v))).collect();
             let flags = if closed {
                 TriMeshFlags::ORIENTED
             } else {
                 TriMeshFlags::empty()
             };
-            let mesh = TriMesh::with_flags(pts, triangles.clone(), flags)
+            let mesh = TriMesh::with_flags(pts, tris, flags)
                 .map_err(|e| err(index, format!("mesh: {e}")))?;
             (
                 lo,
@@ -718,6 +735,25 @@ mod tests {
         // Open mesh (x = 0 face missing): a surface, so the inside is 1 m from the nearest face.
         let open = world(vec![cube_mesh(false)]);
         close(open.clearance(&Vec3::new(1.0, 1.0, 1.0)), 1.0);
+        // Wound inward: flipped, so the answers are the same.
+        let Obstacle::Mesh {
+            vertices,
+            mut triangles,
+            ..
+        } = cube_mesh(true)
+        else {
+            unreachable!()
+        };
+        for t in &mut triangles {
+            t.swap(0, 1);
+        }
+        let inward = world(vec![Obstacle::Mesh {
+            name: None,
+            vertices,
+            triangles,
+        }]);
+        close(inward.clearance(&Vec3::new(5.0, 1.0, 1.0)), 3.0);
+        close(inward.clearance(&Vec3::new(1.0, 1.0, 1.0)), 0.0);
     }
 
     #[test]
