@@ -53,6 +53,16 @@ impl Default for RouteOptions {
     }
 }
 
+impl RouteOptions {
+    /// The defaults with the scene's safety margin.
+    pub fn for_scene(scene: &crate::scene::Scene) -> Self {
+        Self {
+            margin_m: scene.safety_margin_m,
+            ..Self::default()
+        }
+    }
+}
+
 /// The reference polyline.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Route {

@@ -3,10 +3,7 @@ use crate::scene::quay_crane::{QuayCraneParams, default_scene, quay};
 use crate::scene::{Obstacle, Scene};
 
 fn opts_for(scene: &Scene) -> RouteOptions {
-    RouteOptions {
-        margin_m: scene.safety_margin_m,
-        ..Default::default()
-    }
+    RouteOptions::for_scene(scene)
 }
 
 fn route_scene(scene: &Scene) -> Result<Route, RouteError> {
