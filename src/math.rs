@@ -11,7 +11,8 @@ pub type Mat3 = nalgebra::Matrix3<f64>;
 /// A rotation.
 pub type UnitQuat = nalgebra::UnitQuaternion<f64>;
 
-/// A 3-D vector or point in metres (world frame: x along the quay, y across, z up).
+/// A 3-D vector or point in metres (world frame: x across the quay, boom toward -x over the water;
+/// y along the quay; z up).
 pub type Vec3 = nalgebra::Vector3<f64>;
 
 /// parry's vector type (glam `DVec3` under the `f64` feature).

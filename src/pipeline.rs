@@ -434,12 +434,12 @@ pub fn run(
     let opts = RouteOptions {
         resolution_m: p.params.grid_resolution_m,
         margin_m: margin,
-        clearance_bonus_m: 1.5,
-        max_cells: 40_000_000,
+        ..RouteOptions::default()
     };
     let route = route::plan_route(&p.world, &p.scene.volume, &p.mission, &opts, cancel)
         .map_err(|e| route_error(e, p))?;
-    let (route_pts, route_labels) = route::merge_duplicates(&route.waypoints, &route.labels, 1e-3);
+    let (route_pts, route_labels) =
+        route::preprocess::merge_duplicates(&route.waypoints, &route.labels, 1e-3);
     lap("route", &mut timing);
 
     progress(Stage::Preprocess, 0.15);
@@ -448,7 +448,7 @@ pub fn run(
     let (mut wps, mut labels) = match p.method {
         Method::Corridor => {
             let keep: Vec<bool> = route_labels.iter().map(is_dwell).collect();
-            route::preprocess(
+            route::preprocess::preprocess(
                 &p.world,
                 &route_pts,
                 &route_labels,
@@ -459,7 +459,7 @@ pub fn run(
         }
         Method::Quayplan | Method::Uqp => (route_pts.clone(), route_labels.clone()),
     };
-    let (w2, l2) = route::merge_duplicates(&wps, &labels, 1e-3);
+    let (w2, l2) = route::preprocess::merge_duplicates(&wps, &labels, 1e-3);
     wps = w2;
     labels = l2;
     // Per-leg corridor widths.
@@ -621,6 +621,10 @@ fn route_error(e: route::RouteError, p: &Prepared) -> PlanError {
         R::Unreachable { from, to } => PlanError::Infeasible {
             pointer: mission_pointer(false, &p.mission, &to),
             message: format!("no collision-free path from {from} to {to}"),
+        },
+        R::InvalidOptions(message) => PlanError::Infeasible {
+            pointer: Some("/params/grid_resolution_m".into()),
+            message,
         },
         R::TooLarge { cells, max_cells } => PlanError::Infeasible {
             pointer: Some("/params/grid_resolution_m".into()),
