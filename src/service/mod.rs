@@ -105,6 +105,8 @@ fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(routes::get_comparison, routes::cancel_comparison))
         .routes(routes!(routes::comparison_events))
         .routes(routes!(routes::default_scene))
+        .routes(routes!(routes::quay_crane_scene))
+        .routes(routes!(routes::quay_scene))
         .routes(routes!(routes::healthz))
         .routes(routes!(routes::readyz))
         .routes(routes!(routes::metrics))

@@ -9,6 +9,7 @@ use super::jobs::{JobKind, JobStatus, SubmitError, Work};
 use crate::pipeline::{self, PlanError};
 use crate::request::{CompareRequest, PlanRequest};
 use crate::scene::Scene;
+use crate::scene::quay_crane::QuayCraneParams;
 use axum::Json;
 use axum::body::Body;
 use axum::extract::{Path, Query, State};
@@ -418,4 +419,87 @@ pub async fn metrics(State(state): State<AppState>) -> Response {
         HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
     );
     r
+}
+
+fn crane_problem(prefix: &str, msg: String) -> ApiError {
+    let field = msg
+        .split_whitespace()
+        .next()
+        .unwrap_or("")
+        .trim_matches(|c: char| !c.is_ascii_alphanumeric() && c != '_');
+    let pointer = if field.ends_with("_m") {
+        format!("{prefix}/{field}")
+    } else {
+        prefix.to_string()
+    };
+    ApiError::field(pointer, msg)
+}
+
+/// The parametric ship-to-shore crane: dimensions in (every field optional), a scene out.
+#[utoipa::path(post, path = "/v1/scenes/quay-crane", tag = "scenes",
+    request_body(content = QuayCraneParams, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The crane as a scene, with its 40 vulnerable points and expert order", body = Scene),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Not a buildable crane", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn quay_crane_scene(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    body: Body,
+) -> Result<Json<Scene>, ApiError> {
+    let params: QuayCraneParams = read_json(&state, &headers, body).await?;
+    params.check().map_err(|m| crane_problem("", m))?;
+    Ok(Json(params.scene()))
+}
+
+/// Several cranes along the quay (side by side in y), one mission through all of them.
+#[derive(Clone, Debug, serde::Deserialize, serde::Serialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"cranes": [{}, {"center_y_m": 155.0}]}))]
+pub struct QuayRequest {
+    /// One to eight cranes; ids get a prefix per crane ("C2-L7").
+    pub cranes: Vec<QuayCraneParams>,
+}
+
+/// A quay of several parametric cranes as one scene.
+#[utoipa::path(post, path = "/v1/scenes/quay", tag = "scenes",
+    request_body(content = QuayRequest, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The cranes as one scene", body = Scene),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Not buildable cranes", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn quay_scene(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    body: Body,
+) -> Result<Json<Scene>, ApiError> {
+    let req: QuayRequest = read_json(&state, &headers, body).await?;
+    if req.cranes.is_empty() || req.cranes.len() > 8 {
+        return Err(ApiError::field(
+            "/cranes",
+            format!("give 1 to 8 cranes, got {}", req.cranes.len()),
+        ));
+    }
+    for (k, c) in req.cranes.iter().enumerate() {
+        c.check()
+            .map_err(|m| crane_problem(&format!("/cranes/{k}"), m))?;
+    }
+    let scene = crate::scene::quay_crane::quay(&req.cranes);
+    let issues = crate::scene::validate::validate(&scene, &Default::default());
+    if let Some(e) = issues.first() {
+        return Err(ApiError::field(
+            "/cranes",
+            format!(
+                "the cranes overlap or leave no room: {}: {}",
+                e.pointer, e.message
+            ),
+        ));
+    }
+    Ok(Json(scene))
 }
