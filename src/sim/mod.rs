@@ -1,4 +1,18 @@
-//! The quadrotor model and the geometric SE(3) controller. (Filled in by the tracking work.)
+//! The tracking simulator: the quadrotor rigid body of the paper's section 3 with rotor limits and
+//! motor lag ([`model`]), the geometric SE(3) controller of Lee, Leok and McClamroch (2010) fed by
+//! differential flatness ([`control`]), seeded wind, gusts and sensor noise ([`disturb`]), and the
+//! loop that flies a [`Trajectory`] and measures how well it was followed.
+
+pub mod control;
+pub mod disturb;
+pub mod model;
+mod run;
+#[cfg(test)]
+mod tests;
+
+pub use control::{FeedForward, Gains};
+pub use disturb::Disturbances;
+pub use model::{Frame, Vehicle};
 
 use crate::cancel::Cancel;
 use crate::traj::Trajectory;
@@ -41,13 +55,40 @@ pub struct Tracking {
     pub samples: Vec<TrackingSample>,
 }
 
-/// Simulation settings (vehicle, gains, disturbances). Filled in by the tracking work.
-#[derive(Clone, Debug, PartialEq, Default)]
+/// Simulation settings: vehicle, controller, disturbances, integration rate and output decimation.
+///
+/// The default flies the default [`Vehicle`] with [`Gains::default`], the nominal flatness
+/// feed-forward ([`FeedForward::Nominal`]),
+/// no disturbances, at 1 kHz, with samples every 0.1 s.
+#[derive(Clone, Debug, PartialEq)]
 pub struct SimOptions {
-    /// Decimation of the returned samples, in seconds.
+    /// Decimation of the returned samples, in seconds (0.001 ..= 3600, and at least one control period).
     pub sample_dt_s: f64,
     /// Seed for disturbances.
     pub seed: u64,
+    /// Control and integration rate (Hz, 1000 ..= 20000): the controller runs once per RK4 step and
+    /// its rotor commands are held over the step.
+    pub rate_hz: f64,
+    pub vehicle: Vehicle,
+    /// Controller gains. They are absolute (N/m, N m/rad, ...): after changing the vehicle, rebuild them
+    /// with [`Gains::for_vehicle`] or [`Gains::from_bandwidth`].
+    pub gains: Gains,
+    pub feedforward: FeedForward,
+    pub disturbances: Disturbances,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        Self {
+            sample_dt_s: 0.1,
+            seed: 0,
+            rate_hz: 1000.0,
+            vehicle: Vehicle::default(),
+            gains: Gains::default(),
+            feedforward: FeedForward::Nominal,
+            disturbances: Disturbances::default(),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -58,11 +99,16 @@ pub enum SimError {
     Stopped(crate::cancel::Stop),
 }
 
-/// Flies `traj` with the default vehicle and controller.
+/// Flies `traj` with the vehicle, controller and disturbances of `opts`.
+///
+/// The vehicle starts on the trajectory's first state (plus the initial offset) with the nominal
+/// flatness attitude and body rates and the rotors spinning at the first command. Errors are
+/// measured on the true state at every control step; `samples` are taken every `sample_dt_s` (at
+/// the nearest control step) and at the end.
 pub fn simulate(
-    _traj: &Trajectory,
-    _opts: &SimOptions,
-    _cancel: &Cancel,
+    traj: &Trajectory,
+    opts: &SimOptions,
+    cancel: &Cancel,
 ) -> Result<Tracking, SimError> {
-    todo!()
+    run::simulate(traj, opts, cancel)
 }

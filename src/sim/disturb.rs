@@ -1,0 +1,179 @@
+//! Seeded disturbances: wind with gusts acting through aerodynamic drag, sensor noise, an initial
+//! offset.
+//!
+//! - Drag: F = 1/2 rho C_d A |v_rel| v_rel with v_rel = wind - v (quadratic, isotropic, C_d A from
+//!   the vehicle).
+//! - Gusts: per world axis a first-order Gauss-Markov process (exponentially correlated, i.e.
+//!   first-order low-pass filtered white Gaussian noise) with standard deviation `gust_std_mps` and
+//!   correlation time `gust_time_constant_s`, sampled exactly at each control step:
+//!   g_{k+1} = a g_k + sigma sqrt(1 - a^2) n_k, a = exp(-dt / tau). This is the first-order
+//!   shaping filter of the Dryden longitudinal spectrum with a fixed time constant L / V instead of
+//!   the altitude- and speed-dependent one. It starts from its stationary distribution.
+//! - Sensor noise: independent zero-mean Gaussian errors at every control step on position,
+//!   velocity, attitude (a random rotation R exp([delta]x), delta per body axis) and body rates. The
+//!   controller sees only the noisy state; the errors are measured on the true one.
+//!
+//! Every random number comes from [`SplitMix64`](crate::rng::SplitMix64); each source has its own
+//! stream, split from the seed, so the same seed gives a bit-identical run and switching one source
+//! on does not change another's draws.
+
+use super::control::Measured;
+use crate::math::{Mat3, UnitQuat, Vec3};
+use crate::rng::SplitMix64;
+
+/// Which disturbances act. The default is none: the ideal rigid body without drag.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Disturbances {
+    /// Apply aerodynamic drag (needed for wind and gusts to act on the vehicle).
+    pub drag: bool,
+    pub air_density_kg_m3: f64,
+    /// Steady wind, world frame (m/s).
+    pub wind_mps: [f64; 3],
+    /// Gust standard deviation per world axis (m/s).
+    pub gust_std_mps: [f64; 3],
+    /// Gust correlation time (s).
+    pub gust_time_constant_s: f64,
+    /// Standard deviation of the position the controller sees, per axis (m).
+    pub position_noise_m: f64,
+    /// Standard deviation of the velocity the controller sees, per axis (m/s).
+    pub velocity_noise_mps: f64,
+    /// Standard deviation of the attitude error the controller sees, per body axis (rad).
+    pub attitude_noise_rad: f64,
+    /// Standard deviation of the body rates the controller sees, per axis (rad/s).
+    pub rate_noise_rad_s: f64,
+    /// Where the vehicle starts relative to the trajectory's first point (m).
+    pub initial_offset_m: [f64; 3],
+}
+
+impl Default for Disturbances {
+    fn default() -> Self {
+        Self {
+            drag: false,
+            air_density_kg_m3: 1.225,
+            wind_mps: [0.0; 3],
+            gust_std_mps: [0.0; 3],
+            gust_time_constant_s: 2.0,
+            position_noise_m: 0.0,
+            velocity_noise_mps: 0.0,
+            attitude_noise_rad: 0.0,
+            rate_noise_rad_s: 0.0,
+            initial_offset_m: [0.0; 3],
+        }
+    }
+}
+
+impl Disturbances {
+    /// Drag with a steady horizontal wind of `speed_mps` blowing towards `heading_rad` (from +x),
+    /// gusts of `gust_std_mps` on each axis (a third of it vertically) and typical GNSS/INS-fused
+    /// estimate noise (2 cm, 2 cm/s, 0.2 degree, 0.5 degree/s).
+    pub fn windy(speed_mps: f64, heading_rad: f64, gust_std_mps: f64) -> Self {
+        let (s, c) = heading_rad.sin_cos();
+        Self {
+            drag: true,
+            wind_mps: [speed_mps * c, speed_mps * s, 0.0],
+            gust_std_mps: [gust_std_mps, gust_std_mps, gust_std_mps / 3.0],
+            position_noise_m: 0.02,
+            velocity_noise_mps: 0.02,
+            attitude_noise_rad: 0.2f64.to_radians(),
+            rate_noise_rad_s: 0.5f64.to_radians(),
+            ..Self::default()
+        }
+    }
+}
+
+/// The running disturbance processes of one simulation.
+#[derive(Clone, Debug)]
+pub struct Sources {
+    wind: Vec3,
+    gust: Vec3,
+    gust_std: Vec3,
+    gust_a: f64,
+    gust_b: f64,
+    gust_rng: SplitMix64,
+    noise_rng: SplitMix64,
+    pos_std: f64,
+    vel_std: f64,
+    att_std: f64,
+    rate_std: f64,
+}
+
+impl Sources {
+    pub fn new(d: &Disturbances, seed: u64, dt: f64) -> Self {
+        let mut master = SplitMix64::new(seed);
+        let mut gust_rng = SplitMix64::new(master.next_u64());
+        let noise_rng = SplitMix64::new(master.next_u64());
+        let gust_std = Vec3::from(d.gust_std_mps);
+        let gust_a = (-dt / d.gust_time_constant_s).exp();
+        let gust_b = (1.0 - gust_a * gust_a).max(0.0).sqrt();
+        let gust = if gust_std == Vec3::zeros() {
+            Vec3::zeros()
+        } else {
+            let n = Vec3::new(gust_rng.normal(), gust_rng.normal(), gust_rng.normal());
+            gust_std.component_mul(&n)
+        };
+        Self {
+            wind: Vec3::from(d.wind_mps),
+            gust,
+            gust_std,
+            gust_a,
+            gust_b,
+            gust_rng,
+            noise_rng,
+            pos_std: d.position_noise_m,
+            vel_std: d.velocity_noise_mps,
+            att_std: d.attitude_noise_rad,
+            rate_std: d.rate_noise_rad_s,
+        }
+    }
+
+    /// The air velocity now (world).
+    #[inline]
+    pub fn air(&self) -> Vec3 {
+        self.wind + self.gust
+    }
+
+    /// Advances the gusts by one control step.
+    #[inline]
+    pub fn advance(&mut self) {
+        if self.gust_std != Vec3::zeros() {
+            let n = Vec3::new(
+                self.gust_rng.normal(),
+                self.gust_rng.normal(),
+                self.gust_rng.normal(),
+            );
+            self.gust = self.gust * self.gust_a + self.gust_std.component_mul(&n) * self.gust_b;
+        }
+    }
+
+    #[inline]
+    fn noise3(&mut self, std: f64) -> Vec3 {
+        if std > 0.0 {
+            let r = &mut self.noise_rng;
+            Vec3::new(r.normal(), r.normal(), r.normal()) * std
+        } else {
+            Vec3::zeros()
+        }
+    }
+
+    /// What the controller sees of the true state.
+    #[inline]
+    pub fn measure(&mut self, pos: &Vec3, vel: &Vec3, r: &Mat3, omega: &Vec3) -> Measured {
+        let dp = self.noise3(self.pos_std);
+        let dv = self.noise3(self.vel_std);
+        let da = self.noise3(self.att_std);
+        let dw = self.noise3(self.rate_std);
+        let r = if self.att_std > 0.0 {
+            r * UnitQuat::from_scaled_axis(da)
+                .to_rotation_matrix()
+                .into_inner()
+        } else {
+            *r
+        };
+        Measured {
+            pos: pos + dp,
+            vel: vel + dv,
+            r,
+            omega: omega + dw,
+        }
+    }
+}
