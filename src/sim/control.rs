@@ -34,8 +34,9 @@ pub enum FeedForward {
     /// the R_d the controller commands, as in Lee et al.'s analysis. Exact for the ideal vehicle,
     /// but an unmodelled force biases the predicted acceleration: in a steady wind the vehicle
     /// leans into the wind, the prediction reads that as a lasting acceleration error and W_d, W_d'
-    /// turn spurious (on the test inspection flight with 8 m/s wind: 0.29 m worst error and 3 %
-    /// of steps saturated, against 0.19 m and 1 % with [`FeedForward::Nominal`]).
+    /// turn spurious. On the test inspection flight with 8 m/s wind, gusts and estimate noise (four
+    /// wind headings): 0.28-0.31 m worst error, up to 0.048 rad yaw error and 0.7-3.6 % of the steps
+    /// saturated, against 0.19-0.23 m, 0.018 rad and at most 0.01 % with [`FeedForward::Nominal`].
     Full,
     /// The default: the error-free flatness map, F' = m x_d''', F'' = m x_d'''' (the trajectory's
     /// jerk and snap). Ignores the error dynamics in W_d, W_d'; R_d itself still comes from the
@@ -63,8 +64,14 @@ pub struct Gains {
 pub const POS_RAD_S: f64 = 4.0;
 /// Default position loop damping ratio.
 pub const POS_DAMPING: f64 = 0.9;
-/// Default attitude loop natural frequency (rad/s), kept well below the rotors' 1 / tau_m.
-pub const ATT_RAD_S: f64 = 16.0;
+/// Default attitude loop natural frequencies about the body x, y, z axes (rad/s). Roll and pitch
+/// are kept below the rotors' 1 / tau_m (33 rad/s). Yaw is a little slower, as in practical
+/// autopilots, because the reaction torque is weak (k_m / k_f = 0.024 m against a 0.23 m lever for
+/// roll): at 16 rad/s the yaw loop turns estimate noise into rotor thrust differences of several
+/// newtons (0.4 % of the steps saturated in the windy test flight); at 6 rad/s it rejects the yaw
+/// coupling of the tilt corrections poorly (0.04 rad yaw error there); 12 rad/s gives at most
+/// 0.018 rad and saturation on at most 0.01 % of the steps.
+pub const ATT_RAD_S: [f64; 3] = [16.0, 16.0, 12.0];
 /// Default bound on the feedback acceleration (m/s^2), about half a g.
 pub const MAX_FEEDBACK_ACCEL: f64 = 5.0;
 /// Default attitude loop damping ratio.
@@ -91,14 +98,14 @@ impl Gains {
     }
 
     /// Gains that place the linearised position loop at natural frequency `pos_rad_s` (rad/s) and
-    /// damping `pos_damping`, and each attitude axis at `att_rad_s` and `att_damping`:
-    /// k_x = m w^2, k_v = 2 zeta m w, k_R = J_i w^2, k_W = 2 zeta J_i w.
+    /// damping `pos_damping`, and each body attitude axis i at `att_rad_s[i]` and `att_damping`:
+    /// k_x = m w^2, k_v = 2 zeta m w, k_R,i = J_i w_i^2, k_W,i = 2 zeta J_i w_i.
     pub fn from_bandwidth(
         mass_kg: f64,
         inertia_kg_m2: [f64; 3],
         pos_rad_s: f64,
         pos_damping: f64,
-        att_rad_s: f64,
+        att_rad_s: [f64; 3],
         att_damping: f64,
     ) -> Self {
         let kx = mass_kg * pos_rad_s * pos_rad_s;
@@ -106,8 +113,8 @@ impl Gains {
         Self {
             kx: [kx; 3],
             kv: [kv; 3],
-            kr: inertia_kg_m2.map(|j| j * att_rad_s * att_rad_s),
-            komega: inertia_kg_m2.map(|j| 2.0 * att_damping * j * att_rad_s),
+            kr: std::array::from_fn(|i| inertia_kg_m2[i] * att_rad_s[i] * att_rad_s[i]),
+            komega: std::array::from_fn(|i| 2.0 * att_damping * inertia_kg_m2[i] * att_rad_s[i]),
             max_feedback_accel_mps2: MAX_FEEDBACK_ACCEL,
         }
     }

@@ -9,13 +9,16 @@
 //!   g_{k+1} = a g_k + sigma sqrt(1 - a^2) n_k, a = exp(-dt / tau). This is the first-order
 //!   shaping filter of the Dryden longitudinal spectrum with a fixed time constant L / V instead of
 //!   the altitude- and speed-dependent one. It starts from its stationary distribution.
-//! - Sensor noise: independent zero-mean Gaussian errors at every control step on position,
-//!   velocity, attitude (a random rotation R exp([delta]x), delta per body axis) and body rates. The
-//!   controller sees only the noisy state; the errors are measured on the true one.
+//! - Sensor noise: zero-mean Gaussian errors on the state the controller sees. Position, velocity
+//!   and attitude (a rotation R exp([delta]x), delta per body axis) come from a state estimator,
+//!   whose errors are slow: each component is a first-order Gauss-Markov process with correlation
+//!   time `estimate_time_constant_s` and the given standard deviation. The body rates come from
+//!   the gyro: white noise, drawn anew at every control step. Errors are measured on the true
+//!   state.
 //!
-//! Every random number comes from [`SplitMix64`](crate::rng::SplitMix64); each source has its own
-//! stream, split from the seed, so the same seed gives a bit-identical run and switching one source
-//! on does not change another's draws.
+//! Every random number comes from [`SplitMix64`](crate::rng::SplitMix64), so the same seed gives a
+//! bit-identical run. Gusts and sensor noise draw from two streams split from the seed, so turning
+//! the sensor noise on or off leaves the gusts unchanged.
 
 use super::control::Measured;
 use crate::math::{Mat3, UnitQuat, Vec3};
@@ -39,7 +42,9 @@ pub struct Disturbances {
     pub velocity_noise_mps: f64,
     /// Standard deviation of the attitude error the controller sees, per body axis (rad).
     pub attitude_noise_rad: f64,
-    /// Standard deviation of the body rates the controller sees, per axis (rad/s).
+    /// Correlation time of the position, velocity and attitude estimate errors (s).
+    pub estimate_time_constant_s: f64,
+    /// Standard deviation of the (white) body rate noise the controller sees, per axis (rad/s).
     pub rate_noise_rad_s: f64,
     /// Where the vehicle starts relative to the trajectory's first point (m).
     pub initial_offset_m: [f64; 3],
@@ -56,6 +61,7 @@ impl Default for Disturbances {
             position_noise_m: 0.0,
             velocity_noise_mps: 0.0,
             attitude_noise_rad: 0.0,
+            estimate_time_constant_s: 0.2,
             rate_noise_rad_s: 0.0,
             initial_offset_m: [0.0; 3],
         }
@@ -64,8 +70,9 @@ impl Default for Disturbances {
 
 impl Disturbances {
     /// Drag with a steady horizontal wind of `speed_mps` blowing towards `heading_rad` (from +x),
-    /// gusts of `gust_std_mps` on each axis (a third of it vertically) and typical GNSS/INS-fused
-    /// estimate noise (2 cm, 2 cm/s, 0.2 degree, 0.5 degree/s).
+    /// gusts of `gust_std_mps` on each axis (a third of it vertically), RTK-GNSS/INS-like estimate
+    /// errors (2 cm, 2 cm/s, 0.2 degree, correlated over 0.2 s) and MEMS-gyro-like rate noise
+    /// (0.5 degree/s at 1 kHz).
     pub fn windy(speed_mps: f64, heading_rad: f64, gust_std_mps: f64) -> Self {
         let (s, c) = heading_rad.sin_cos();
         Self {
@@ -91,9 +98,11 @@ pub struct Sources {
     gust_b: f64,
     gust_rng: SplitMix64,
     noise_rng: SplitMix64,
-    pos_std: f64,
-    vel_std: f64,
-    att_std: f64,
+    /// Current estimate errors: position, velocity, attitude.
+    est: [Vec3; 3],
+    est_std: [f64; 3],
+    est_a: f64,
+    est_b: f64,
     rate_std: f64,
 }
 
@@ -101,7 +110,7 @@ impl Sources {
     pub fn new(d: &Disturbances, seed: u64, dt: f64) -> Self {
         let mut master = SplitMix64::new(seed);
         let mut gust_rng = SplitMix64::new(master.next_u64());
-        let noise_rng = SplitMix64::new(master.next_u64());
+        let mut noise_rng = SplitMix64::new(master.next_u64());
         let gust_std = Vec3::from(d.gust_std_mps);
         let gust_a = (-dt / d.gust_time_constant_s).exp();
         let gust_b = (1.0 - gust_a * gust_a).max(0.0).sqrt();
@@ -111,6 +120,15 @@ impl Sources {
             let n = Vec3::new(gust_rng.normal(), gust_rng.normal(), gust_rng.normal());
             gust_std.component_mul(&n)
         };
+        let est_std = [
+            d.position_noise_m,
+            d.velocity_noise_mps,
+            d.attitude_noise_rad,
+        ];
+        let est_a = (-dt / d.estimate_time_constant_s).exp();
+        let est_b = (1.0 - est_a * est_a).max(0.0).sqrt();
+        // Start the estimate errors from their stationary distribution.
+        let est = est_std.map(|std| normal3(&mut noise_rng, std));
         Self {
             wind: Vec3::from(d.wind_mps),
             gust,
@@ -119,9 +137,10 @@ impl Sources {
             gust_b,
             gust_rng,
             noise_rng,
-            pos_std: d.position_noise_m,
-            vel_std: d.velocity_noise_mps,
-            att_std: d.attitude_noise_rad,
+            est,
+            est_std,
+            est_a,
+            est_b,
             rate_std: d.rate_noise_rad_s,
         }
     }
@@ -145,35 +164,40 @@ impl Sources {
         }
     }
 
-    #[inline]
-    fn noise3(&mut self, std: f64) -> Vec3 {
-        if std > 0.0 {
-            let r = &mut self.noise_rng;
-            Vec3::new(r.normal(), r.normal(), r.normal()) * std
-        } else {
-            Vec3::zeros()
-        }
-    }
-
     /// What the controller sees of the true state.
     #[inline]
     pub fn measure(&mut self, pos: &Vec3, vel: &Vec3, r: &Mat3, omega: &Vec3) -> Measured {
-        let dp = self.noise3(self.pos_std);
-        let dv = self.noise3(self.vel_std);
-        let da = self.noise3(self.att_std);
-        let dw = self.noise3(self.rate_std);
-        let r = if self.att_std > 0.0 {
+        let [dp, dv, da] = self.est;
+        let dw = normal3(&mut self.noise_rng, self.rate_std);
+        let r = if self.est_std[2] > 0.0 {
             r * UnitQuat::from_scaled_axis(da)
                 .to_rotation_matrix()
                 .into_inner()
         } else {
             *r
         };
+        // Advance the estimate errors to the next control step.
+        for k in 0..3 {
+            if self.est_std[k] > 0.0 {
+                let n = normal3(&mut self.noise_rng, self.est_std[k]);
+                self.est[k] = self.est[k] * self.est_a + n * self.est_b;
+            }
+        }
         Measured {
             pos: pos + dp,
             vel: vel + dv,
             r,
             omega: omega + dw,
         }
+    }
+}
+
+/// Three independent normal draws scaled by `std`, or zeros (without drawing) when `std` is 0.
+#[inline]
+fn normal3(r: &mut SplitMix64, std: f64) -> Vec3 {
+    if std > 0.0 {
+        Vec3::new(r.normal(), r.normal(), r.normal()) * std
+    } else {
+        Vec3::zeros()
     }
 }

@@ -5,6 +5,7 @@
 
 pub mod control;
 pub mod disturb;
+pub mod flights;
 pub mod model;
 mod run;
 #[cfg(test)]

@@ -172,6 +172,10 @@ fn validate(traj: &Trajectory, o: &SimOptions) -> Result<f64, SimError> {
     non_negative("disturbances.position_noise_m", d.position_noise_m)?;
     non_negative("disturbances.velocity_noise_mps", d.velocity_noise_mps)?;
     non_negative("disturbances.attitude_noise_rad", d.attitude_noise_rad)?;
+    positive(
+        "disturbances.estimate_time_constant_s",
+        d.estimate_time_constant_s,
+    )?;
     non_negative("disturbances.rate_noise_rad_s", d.rate_noise_rad_s)?;
     finite3("disturbances.initial_offset_m", &d.initial_offset_m, 1000.0)?;
     let blows = d.wind_mps.iter().chain(&d.gust_std_mps).any(|&c| c != 0.0);
