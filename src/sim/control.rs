@@ -130,20 +130,28 @@ pub struct FlatAttitude {
 
 /// Unit vector of `a` and its first two derivatives, from `a`, `a'`, `a''`.
 /// With a = n u: n' = u.a', u' = (a' - n' u) / n, n'' = u'.a' + u.a'', u'' = (a'' - 2 n' u' - n'' u) / n.
+/// `None` when |a| is too small to normalise.
 #[inline]
-fn unit_derivs(a: &Vec3, da: &Vec3, dda: &Vec3) -> (Vec3, Vec3, Vec3) {
-    let n = a.norm().max(1e-9);
+fn unit_derivs(a: &Vec3, da: &Vec3, dda: &Vec3) -> Option<(Vec3, Vec3, Vec3)> {
+    let n = a.norm();
+    if !(n > DEGENERATE) {
+        return None;
+    }
     let u = a / n;
     let dn = u.dot(da);
     let du = (da - u * dn) / n;
     let ddn = du.dot(da) + u.dot(dda);
     let ddu = (dda - du * (2.0 * dn) - u * ddn) / n;
-    (u, du, ddu)
+    Some((u, du, ddu))
 }
 
+/// Below this norm a thrust vector or b3d x b1c is treated as degenerate.
+const DEGENERATE: f64 = 1e-9;
+
 /// The flatness map: R_d, W_d and W_d' from the thrust vector F and its two derivatives and from
-/// yaw and its two derivatives. Near the singularities (|F| -> 0, or b3d parallel to b1c, i.e. a
-/// 90 degree pitch) the normalisations are floored so the result stays finite.
+/// yaw and its two derivatives. At the singularities the result stays a finite rotation: with
+/// |F| = 0 (free fall) b3d = e3, and with b3d parallel to b1c (a 90 degree pitch) b2d is the
+/// horizontal (-sin psi, cos psi, 0); the rates of the degenerate column are then taken as zero.
 pub fn flat_attitude(
     f: &Vec3,
     df: &Vec3,
@@ -152,7 +160,8 @@ pub fn flat_attitude(
     dpsi: f64,
     ddpsi: f64,
 ) -> FlatAttitude {
-    let (b3, db3, ddb3) = unit_derivs(f, df, ddf);
+    let zero = Vec3::zeros();
+    let (b3, db3, ddb3) = unit_derivs(f, df, ddf).unwrap_or((Vec3::z(), zero, zero));
     let (s, c) = psi.sin_cos();
     let b1c = Vec3::new(c, s, 0.0);
     let side = Vec3::new(-s, c, 0.0);
@@ -161,7 +170,7 @@ pub fn flat_attitude(
     let k = b3.cross(&b1c);
     let dk = db3.cross(&b1c) + b3.cross(&db1c);
     let ddk = ddb3.cross(&b1c) + db3.cross(&db1c) * 2.0 + b3.cross(&ddb1c);
-    let (b2, db2, ddb2) = unit_derivs(&k, &dk, &ddk);
+    let (b2, db2, ddb2) = unit_derivs(&k, &dk, &ddk).unwrap_or((side, zero, zero));
     let b1 = b2.cross(&b3);
     let db1 = db2.cross(&b3) + b2.cross(&db3);
     let ddb1 = ddb2.cross(&b3) + db2.cross(&db3) * 2.0 + b2.cross(&ddb3);
@@ -267,11 +276,11 @@ impl Controller {
                 let dev = acc - d.acc;
                 let dfb = -(self.kx.component_mul(&ev) + self.kv.component_mul(&dev)) / m;
                 let fb_deriv2 = |dfb: &Vec3, ddfb: &Vec3| {
-                    if clamped {
-                        let (_, du, ddu) = unit_derivs(&fb, dfb, ddfb);
-                        (du * self.max_fb, ddu * self.max_fb)
-                    } else {
-                        (*dfb, *ddfb)
+                    // Clamped: a_fb,sat = max_fb fb / |fb| with |fb| > max_fb > 0, so the unit
+                    // vector's derivatives exist.
+                    match unit_derivs(&fb, dfb, ddfb) {
+                        Some((_, du, ddu)) if clamped => (du * self.max_fb, ddu * self.max_fb),
+                        _ => (*dfb, *ddfb),
                     }
                 };
                 // F' needs only the first derivative; compute it, then the thrust rate, then F''.
@@ -372,6 +381,29 @@ mod tests {
                 (wd_fd - a.omega_dot).norm() < 1e-6,
                 "{wd_fd:?} {:?}",
                 a.omega_dot
+            );
+        }
+    }
+
+    #[test]
+    fn singular_thrust_directions_stay_rotations() {
+        let z = Vec3::zeros();
+        for (f, psi) in [
+            (z, 0.3),
+            (Vec3::new(2.0, 0.0, 0.0), 0.0),
+            (Vec3::new(0.0, -3.0, 0.0), -std::f64::consts::FRAC_PI_2),
+        ] {
+            let a = flat_attitude(&f, &Vec3::new(0.1, 0.2, 0.3), &z, psi, 0.5, 0.1);
+            assert!(
+                (a.r.transpose() * a.r - Mat3::identity()).norm() < 1e-12,
+                "{f:?}"
+            );
+            assert!((a.r.determinant() - 1.0).abs() < 1e-12);
+            assert!(
+                a.omega
+                    .iter()
+                    .chain(a.omega_dot.iter())
+                    .all(|v| v.is_finite())
             );
         }
     }

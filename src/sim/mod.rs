@@ -59,11 +59,11 @@ pub struct Tracking {
 /// Simulation settings: vehicle, controller, disturbances, integration rate and output decimation.
 ///
 /// The default flies the default [`Vehicle`] with [`Gains::default`], the nominal flatness
-/// feed-forward ([`FeedForward::Nominal`]),
-/// no disturbances, at 1 kHz, with samples every 0.1 s.
+/// feed-forward ([`FeedForward::Nominal`]), no disturbances, at 1 kHz, with samples every 0.1 s.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimOptions {
-    /// Decimation of the returned samples, in seconds (0.001 ..= 3600, and at least one control period).
+    /// Decimation of the returned samples, in seconds (0.001 ..= 3600 and at least one control
+    /// period; a flight shorter than this gives its first and last samples).
     pub sample_dt_s: f64,
     /// Seed for disturbances.
     pub seed: u64,
@@ -71,8 +71,8 @@ pub struct SimOptions {
     /// its rotor commands are held over the step.
     pub rate_hz: f64,
     pub vehicle: Vehicle,
-    /// Controller gains. They are absolute (N/m, N m/rad, ...): after changing the vehicle, rebuild them
-    /// with [`Gains::for_vehicle`] or [`Gains::from_bandwidth`].
+    /// Controller gains. They are absolute (N/m, N m/rad, ...): after changing the vehicle, rebuild
+    /// them with [`Gains::for_vehicle`] or [`Gains::from_bandwidth`].
     pub gains: Gains,
     pub feedforward: FeedForward,
     pub disturbances: Disturbances,
@@ -104,8 +104,12 @@ pub enum SimError {
 ///
 /// The vehicle starts on the trajectory's first state (plus the initial offset) with the nominal
 /// flatness attitude and body rates and the rotors spinning at the first command. Errors are
-/// measured on the true state at every control step; `samples` are taken every `sample_dt_s` (at
-/// the nearest control step) and at the end.
+/// measured on the true state at every control step (position error |p - p_d|; yaw error wrapped to
+/// [-pi, pi), with the vehicle's yaw read as in [`model::yaw_of`]); `samples` are taken every
+/// `sample_dt_s` (at the nearest control step) and at the end. The flight time is capped at 3600 s
+/// and the step count at 4e6. A closed loop that diverges (non-finite state or a position error
+/// above 10 km) is reported as `BadParameter { name: "gains" }`; cancellation is checked every
+/// 1000 steps.
 pub fn simulate(
     traj: &Trajectory,
     opts: &SimOptions,

@@ -238,7 +238,9 @@ pub fn simulate(traj: &Trajectory, o: &SimOptions, cancel: &Cancel) -> Result<Tr
     let d0 = cursor.state(0.0);
     let a0 = nominal_attitude(&d0);
     let p0 = d0.pos + Vec3::from(dist.initial_offset_m);
-    let q0 = crate::math::UnitQuat::from_matrix(&a0.r);
+    let q0 = crate::math::UnitQuat::from_rotation_matrix(
+        &nalgebra::Rotation3::from_matrix_unchecked(a0.r),
+    );
     let first = ctrl.command(
         &Measured {
             pos: p0,

@@ -246,3 +246,29 @@ fn cancellation_stops() {
     );
     assert_eq!(r, Err(SimError::Stopped(Stop::Cancelled)));
 }
+
+#[test]
+fn plus_frame_and_a_faster_rate_track_alike() {
+    let traj = inspection();
+    let base = run(&traj, &SimOptions::default());
+    let mut plus = SimOptions::default();
+    plus.vehicle.frame = Frame::Plus;
+    let p = run(&traj, &plus);
+    assert!(
+        p.max_position_error_m <= 0.1 && p.max_yaw_error_rad <= 0.01,
+        "{p:?}"
+    );
+    let fast = SimOptions {
+        rate_hz: 4000.0,
+        ..SimOptions::default()
+    };
+    let f = run(&traj, &fast);
+    // The controller's zero-order hold shortens with the rate; the errors barely move.
+    assert!(
+        (f.max_position_error_m - base.max_position_error_m).abs() < 1e-3,
+        "{} {}",
+        f.max_position_error_m,
+        base.max_position_error_m
+    );
+    assert_eq!(f.samples.len(), base.samples.len());
+}
