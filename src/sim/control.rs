@@ -314,6 +314,7 @@ impl Controller {
 
 #[cfg(test)]
 mod tests {
+    use super::super::model::Vehicle;
     use super::*;
     use crate::traj::{Coeffs, Segment, Trajectory};
 
@@ -382,6 +383,91 @@ mod tests {
                 "{wd_fd:?} {:?}",
                 a.omega_dot
             );
+        }
+    }
+
+    /// The full feed-forward is the exact rate of the commanded R_d along the model the controller
+    /// assumes: thrust f = F . R e3 applied at once and body rates W held (R(t) = R0 exp(W^ t)).
+    /// Integrate that model around t0 and difference R_d(t) and W_d(t); with and without the
+    /// feedback clamp.
+    #[test]
+    fn full_feedforward_is_the_rate_of_the_commanded_attitude() {
+        let seg = Segment {
+            duration_s: 4.0,
+            coeffs: Coeffs {
+                x: [0.0, 1.0, 0.8, -0.3, 0.04, 0.002, 0.0, 0.0],
+                y: [2.0, -0.5, 0.6, 0.1, -0.05, 0.003, 0.0, 0.0],
+                z: [10.0, 0.2, -0.4, 0.05, 0.01, 0.0, -0.0002, 0.0],
+                yaw: [0.1, 0.3, -0.1, 0.02, 0.0, 0.0, 0.0, 0.0],
+            },
+        };
+        let traj = Trajectory {
+            segments: vec![seg],
+        };
+        let ev = traj.evaluator();
+        let v = Vehicle::default();
+        for max_fb in [1e9, 1.0] {
+            let mut g = Gains::for_vehicle(&v);
+            g.max_feedback_accel_mps2 = max_fb;
+            let ctrl = Controller::new(v.mass_kg, v.inertia_kg_m2, &g, FeedForward::Full);
+            let t0 = 1.7;
+            let d0 = ev.state(t0);
+            let w = Vec3::new(0.3, -0.2, 0.15);
+            let r0 = nalgebra::Rotation3::from_scaled_axis(Vec3::new(0.1, -0.05, 0.4)).into_inner();
+            let rot =
+                |t: f64| r0 * nalgebra::Rotation3::from_scaled_axis(w * (t - t0)).into_inner();
+            let meas = |p: Vec3, vel: Vec3, t: f64| Measured {
+                pos: p,
+                vel,
+                r: rot(t),
+                omega: w,
+            };
+            let accel = |p: Vec3, vel: Vec3, t: f64| {
+                let c = ctrl.command(&meas(p, vel, t), &ev.state(t));
+                rot(t).column(2) * (c.thrust / v.mass_kg) - Vec3::z() * G
+            };
+            // RK4 on (p, v) from t0 to t.
+            let state_at = |t: f64| {
+                let (mut p, mut vel) = (
+                    d0.pos + Vec3::new(0.3, -0.2, 0.1),
+                    d0.vel + Vec3::new(0.1, 0.2, -0.1),
+                );
+                let n = 200;
+                let h = (t - t0) / n as f64;
+                for i in 0..n {
+                    let s = t0 + i as f64 * h;
+                    let (k1p, k1v) = (vel, accel(p, vel, s));
+                    let (k2p, k2v) = (
+                        vel + k1v * (h / 2.0),
+                        accel(p + k1p * (h / 2.0), vel + k1v * (h / 2.0), s + h / 2.0),
+                    );
+                    let (k3p, k3v) = (
+                        vel + k2v * (h / 2.0),
+                        accel(p + k2p * (h / 2.0), vel + k2v * (h / 2.0), s + h / 2.0),
+                    );
+                    let (k4p, k4v) = (vel + k3v * h, accel(p + k3p * h, vel + k3v * h, s + h));
+                    p += (k1p + k2p * 2.0 + k3p * 2.0 + k4p) * (h / 6.0);
+                    vel += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0);
+                }
+                ctrl.command(&meas(p, vel, t), &ev.state(t)).desired
+            };
+            let h = 1e-3;
+            let (am, a, ap) = (state_at(t0 - h), state_at(t0), state_at(t0 + h));
+            let w_fd = log_so3(&(am.r.transpose() * ap.r)) / (2.0 * h);
+            assert!(
+                (w_fd - a.omega).norm() < 1e-5,
+                "clamp {max_fb}: {w_fd:?} {:?}",
+                a.omega
+            );
+            let wd_fd = (ap.omega - am.omega) / (2.0 * h);
+            assert!(
+                (wd_fd - a.omega_dot).norm() < 1e-4,
+                "clamp {max_fb}: {wd_fd:?} {:?}",
+                a.omega_dot
+            );
+            // The nominal map differs here: the errors are not small.
+            let nominal = nominal_attitude(&d0);
+            assert!((nominal.omega - a.omega).norm() > 1e-2);
         }
     }
 
