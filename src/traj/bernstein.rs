@@ -42,7 +42,13 @@ pub fn power_to_bernstein(a: &[f64]) -> Vec<f64> {
 /// The row of the linear map power -> Bernstein for control value j (degree n): b_j = row . a.
 pub fn bernstein_row(n: usize, j: usize) -> Vec<f64> {
     (0..=n)
-        .map(|k| if k <= j { binom(j, k) / binom(n, k) } else { 0.0 })
+        .map(|k| {
+            if k <= j {
+                binom(j, k) / binom(n, k)
+            } else {
+                0.0
+            }
+        })
         .collect()
 }
 
@@ -173,7 +179,9 @@ mod tests {
         let b = power_to_bernstein(&c);
         assert!((b[0] - eval(&c, 0.0)).abs() < 1e-12);
         assert!((b[4] - eval(&c, 1.0)).abs() < 1e-12);
-        let (lo, hi) = b.iter().fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+        let (lo, hi) = b
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
         for i in 0..=1000 {
             let v = eval(&c, i as f64 / 1000.0);
             assert!(v >= lo - 1e-12 && v <= hi + 1e-12);
@@ -204,7 +212,10 @@ mod tests {
             .map(|i| eval(&c, 2.0 * i as f64 / 200_000.0))
             .fold(f64::MIN, f64::max);
         let m = max_on_interval(&c, 2.0, 1e-12);
-        assert!(m.upper >= scan - 1e-9 && m.lower <= scan + 1e-9, "{m:?} vs {scan}");
+        assert!(
+            m.upper >= scan - 1e-9 && m.lower <= scan + 1e-9,
+            "{m:?} vs {scan}"
+        );
         assert!(m.upper - m.lower < 1e-9);
     }
 }

@@ -4,6 +4,7 @@
 //! [`corridor`] (the corridor-constrained QP on clarabel), [`timing`] (allocation, descent, rescaling),
 //! [`yaw`].
 
+pub mod basis;
 pub mod bernstein;
 pub mod corridor;
 pub mod minsnap;

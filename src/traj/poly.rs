@@ -264,7 +264,7 @@ impl Trajectory {
     pub fn sample(&self, dt: f64) -> Vec<Sample> {
         let ev = self.evaluator();
         let total = self.duration_s();
-        if self.segments.is_empty() || !(dt > 0.0) {
+        if self.segments.is_empty() || dt.is_nan() || dt <= 0.0 {
             return Vec::new();
         }
         let n = (total / dt).floor() as usize;
@@ -307,7 +307,11 @@ impl Trajectory {
     /// The same path flown `factor` times slower.
     pub fn time_scaled(&self, factor: f64) -> Trajectory {
         Trajectory {
-            segments: self.segments.iter().map(|s| s.time_scaled(factor)).collect(),
+            segments: self
+                .segments
+                .iter()
+                .map(|s| s.time_scaled(factor))
+                .collect(),
         }
     }
 
@@ -391,7 +395,10 @@ mod tests {
             .map(|i| s.eval(3.0 * i as f64 / 30_000.0, 1).norm())
             .fold(0.0, f64::max);
         let m = s.max_norm(1);
-        assert!(m.upper >= scan - 1e-12 && m.upper - scan < 1e-6, "{m:?} {scan}");
+        assert!(
+            m.upper >= scan - 1e-12 && m.upper - scan < 1e-6,
+            "{m:?} {scan}"
+        );
     }
 
     #[test]
