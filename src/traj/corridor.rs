@@ -1,1 +1,634 @@
-//! (Filled in by the trajectory-engine work.)
+//! The corridor-constrained minimum-snap QP (paper, section 5.3), solved with clarabel.
+//!
+//! Leg i runs from r_i to r_{i+1} with unit direction t_i and length L_i. The perpendicular offset of
+//! the trajectory is d_i(t) = (r(t) - r_i) - ((r(t) - r_i) . t_i) t_i, and the corridor asks
+//! ||d_i(t)||_inf <= delta_i (world axes).
+//!
+//! Variables: per segment and axis the Bernstein control values of the segment in normalised time
+//! tau = t / T_i, relative to the leg start r_i (good conditioning: they are metres of the order of
+//! the leg). The first and last are the waypoints, so only the 6 inner ones per axis are variables.
+//! The snap cost of a segment is T_i^-7 b^T Q_b b; the objective is divided by the UQP optimum at the
+//! same durations so the solver's tolerances are relative. Continuity of derivatives 1..4 at joints
+//! (4 omitted at dwell joints, where the vehicle stops) and the boundary and dwell conditions are
+//! sparse equalities.
+//!
+//! Modes:
+//! - [`CorridorMode::Sampled`], the paper's: the bound at tau = j / (n_c + 1), j = 1..n_c.
+//! - [`CorridorMode::Exact`], ours: the bound on every control point of the offset. The offset is
+//!   linear in the control points, so by the convex hull property it holds for every t. We also bound
+//!   the along-track coordinate of every control point, (P - r_i) . t_i in [-delta_i, L_i + delta_i].
+//!   The set {||perp||_inf <= delta, along in [-delta, L + delta]} is convex and contains every control
+//!   point, hence the whole segment; any of its points is within sqrt(delta^2 + 3 delta^2) = 2 delta_i
+//!   of the leg (perpendicular Euclidean part at most sqrt(3) delta, along-track overshoot at most
+//!   delta). The pipeline relies on this: a leg whose 2 delta_i tube is free is collision-free by
+//!   construction.
+
+#![allow(clippy::needless_range_loop)] // index-heavy assembly reads best with indices
+
+use super::basis::basis;
+use super::bernstein::{binom, power_to_bernstein};
+use super::minsnap::{self, unit_coeffs};
+use super::poly::{Coeffs, DEGREE, NCOEF, Segment, Trajectory};
+use super::{Boundary, Corridor, CorridorMode, SolveReport, Solver, TrajError, TrajPlan};
+use crate::math::Vec3;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
+};
+
+/// Inner control points per axis and segment.
+const NI: usize = NCOEF - 2;
+
+/// Index of the variable for inner control point m (1..=6) of segment i, axis a.
+#[inline]
+fn var(i: usize, a: usize, m: usize) -> usize {
+    (i * 3 + a) * NI + (m - 1)
+}
+
+/// Rows of a sparse system under construction (triplets + right-hand side).
+#[derive(Default)]
+struct Rows {
+    i: Vec<usize>,
+    j: Vec<usize>,
+    v: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Rows {
+    /// Adds the row sum_m coef[m] x_{seg,axis,m} (+ other parts) = / <= rhs. Terms on the fixed
+    /// control points (m = 0 is 0, m = 7 is `last`) move to the right-hand side.
+    fn push_ctrl(
+        &mut self,
+        row: usize,
+        seg: usize,
+        axis: usize,
+        coef: &[f64; NCOEF],
+        last: f64,
+    ) -> f64 {
+        for m in 1..=NI {
+            if coef[m] != 0.0 {
+                self.i.push(row);
+                self.j.push(var(seg, axis, m));
+                self.v.push(coef[m]);
+            }
+        }
+        // Contribution of the fixed last point, to subtract from the right-hand side.
+        coef[DEGREE] * last
+    }
+
+    fn next_row(&self) -> usize {
+        self.b.len()
+    }
+}
+
+/// Coefficients over the control points of the k-th tau-derivative at tau = 0 (`end` false) or 1,
+/// divided by n!/(n-k)!.
+fn deriv_row(k: usize, end: bool) -> [f64; NCOEF] {
+    // The k-th forward difference; the derivative is n!/(n-k)! times it. The factor is left out so
+    // the rows are O(1) (it is put back on the right-hand sides that carry physical values).
+    let n = DEGREE;
+    let mut r = [0.0; NCOEF];
+    for m in 0..=k {
+        let sign = if (k - m).is_multiple_of(2) { 1.0 } else { -1.0 };
+        let idx = if end { n - k + m } else { m };
+        r[idx] += sign * binom(k, m);
+    }
+    r
+}
+
+/// n!/(n-k)! for the degree n = 7.
+fn dfac(k: usize) -> f64 {
+    (0..k).map(|j| (DEGREE - j) as f64).product()
+}
+
+/// Bernstein basis values at tau.
+fn bernstein_at(tau: f64) -> [f64; NCOEF] {
+    let n = DEGREE;
+    let mut r = [0.0; NCOEF];
+    for (m, v) in r.iter_mut().enumerate() {
+        *v = binom(n, m) * tau.powi(m as i32) * (1.0 - tau).powi((n - m) as i32);
+    }
+    r
+}
+
+fn check_corridor(c: &Corridor, legs: usize) -> Result<(), TrajError> {
+    if c.deltas_m.len() != legs {
+        return Err(TrajError::LengthMismatch {
+            what: "corridor deltas",
+            expected: legs,
+            got: c.deltas_m.len(),
+        });
+    }
+    for (i, &d) in c.deltas_m.iter().enumerate() {
+        if !d.is_finite() {
+            return Err(TrajError::BadParameter {
+                name: "corridor.deltas_m",
+                detail: format!("delta {i} is {d}"),
+            });
+        }
+        if d <= 0.0 {
+            return Err(TrajError::CorridorInfeasible {
+                detail: format!("delta {i} is {d} m; a corridor needs a positive width"),
+            });
+        }
+    }
+    if c.mode == CorridorMode::Sampled && c.samples_per_segment == 0 {
+        return Err(TrajError::BadParameter {
+            name: "corridor.samples_per_segment",
+            detail: "sampled mode needs at least one sample per segment".into(),
+        });
+    }
+    Ok(())
+}
+
+/// Solves the corridor QP at given durations.
+pub fn solve(
+    waypoints: &[Vec3],
+    durations: &[f64],
+    boundary: &Boundary,
+    dwell: &[usize],
+    corridor: &Corridor,
+) -> Result<TrajPlan, TrajError> {
+    let dwell = minsnap::check_problem(waypoints, durations, dwell)?;
+    let m = durations.len();
+    check_corridor(corridor, m)?;
+    let lens: Vec<f64> = waypoints.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
+    if let Some((index, &length_m)) = lens.iter().enumerate().find(|(_, l)| **l < 1e-3) {
+        return Err(TrajError::ShortLeg { index, length_m });
+    }
+    // Reference cost for the objective scale: the UQP optimum at the same durations.
+    // The UQP optimum at the same durations: its cost scales the objective, and the variables are
+    // offsets from its control points (it satisfies every equality, so the QP starts near feasible and
+    // its objective is O(1) instead of a large cancellation).
+    let uqp = minsnap::solve(waypoints, durations, boundary, &dwell, Solver::Banded)?;
+    let jref = uqp.cost.max(1e-12);
+    let (start, end) = minsnap::boundary_ends(boundary);
+    let rel: Vec<Vec3> = waypoints.windows(2).map(|w| w[1] - w[0]).collect();
+    let dirs: Vec<Vec3> = rel.iter().zip(&lens).map(|(d, l)| d / *l).collect();
+    let nvar = 3 * NI * m;
+    let bs = basis();
+    let mut xref = vec![0.0; nvar];
+    for (i, seg) in uqp.trajectory.segments.iter().enumerate() {
+        for (a, c) in [&seg.coeffs.x, &seg.coeffs.y, &seg.coeffs.z]
+            .into_iter()
+            .enumerate()
+        {
+            let mut u = unit_coeffs(c, seg.duration_s);
+            u[0] -= waypoints[i][a];
+            let ctrl = power_to_bernstein(&u);
+            for mm in 1..=NI {
+                xref[var(i, a, mm)] = ctrl[mm];
+            }
+        }
+    }
+
+    // Objective: 1/2 y^T P y + q^T y, upper triangle of P.
+    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    let mut q = vec![0.0; nvar];
+    for i in 0..m {
+        let w = durations[i].powi(-7) / jref;
+        for a in 0..3 {
+            for r in 1..=NI {
+                for c in r..=NI {
+                    pi.push(var(i, a, r));
+                    pj.push(var(i, a, c));
+                    pv.push(2.0 * w * bs.qb[r][c]);
+                }
+                q[var(i, a, r)] += 2.0 * w * bs.qb[r][DEGREE] * rel[i][a];
+            }
+        }
+    }
+    // Shift to y = x - xref: q <- q + P xref (P symmetric; the triplets hold its upper triangle).
+    for ((&r, &c), &v) in pi.iter().zip(&pj).zip(&pv) {
+        q[r] += v * xref[c];
+        if r != c {
+            q[c] += v * xref[r];
+        }
+    }
+    let p = CscMatrix::new_from_triplets(nvar, nvar, pi, pj, pv);
+
+    // Equalities.
+    let mut eq = Rows::default();
+    let drow: Vec<([f64; NCOEF], [f64; NCOEF])> = (0..=4)
+        .map(|k| (deriv_row(k, false), deriv_row(k, true)))
+        .collect();
+    let is_dwell = |j: usize| dwell.binary_search(&j).is_ok();
+    for j in 1..m {
+        // Joint j between segment j - 1 (end) and j (start).
+        let (ta, tb) = (durations[j - 1], durations[j]);
+        let kmax = if is_dwell(j) { 3 } else { 4 };
+        for k in 1..=kmax {
+            // (T_a / T_b)^k, with the row divided by max(1, ratio) so its entries stay O(1).
+            let ratio = (ta / tb).powi(k as i32);
+            let norm = 1.0 / ratio.max(1.0);
+            for a in 0..3 {
+                let row = eq.next_row();
+                let mut c0 = drow[k].1;
+                c0.iter_mut().for_each(|v| *v *= norm);
+                let fixed = eq.push_ctrl(row, j - 1, a, &c0, rel[j - 1][a]);
+                let mut c = drow[k].0;
+                c.iter_mut().for_each(|v| *v *= -ratio * norm);
+                let fixed2 = eq.push_ctrl(row, j, a, &c, rel[j][a]);
+                eq.b.push(-fixed - fixed2);
+            }
+        }
+        if is_dwell(j) {
+            for k in 1..=3 {
+                for a in 0..3 {
+                    let row = eq.next_row();
+                    let fixed = eq.push_ctrl(row, j - 1, a, &drow[k].1, rel[j - 1][a]);
+                    eq.b.push(-fixed);
+                }
+            }
+        }
+    }
+    for k in 1..=3 {
+        for a in 0..3 {
+            let row = eq.next_row();
+            let fixed = eq.push_ctrl(row, 0, a, &drow[k].0, rel[0][a]);
+            eq.b.push(start[k - 1][a] * durations[0].powi(k as i32) / dfac(k) - fixed);
+            let row = eq.next_row();
+            let fixed = eq.push_ctrl(row, m - 1, a, &drow[k].1, rel[m - 1][a]);
+            eq.b.push(end[k - 1][a] * durations[m - 1].powi(k as i32) / dfac(k) - fixed);
+        }
+    }
+    let n_eq = eq.b.len();
+
+    // Inequalities, appended after the equalities (A x + s = b, s >= 0 means A x <= b).
+    let mut all = eq;
+    for i in 0..m {
+        let t = dirs[i];
+        let perp = nalgebra::Matrix3::identity() - t * t.transpose();
+        let delta = corridor.deltas_m[i];
+        match corridor.mode {
+            CorridorMode::Exact => {
+                for mm in 1..=NI {
+                    for a in 0..3 {
+                        for sign in [1.0, -1.0] {
+                            let row = all.next_row();
+                            for bax in 0..3 {
+                                if perp[(a, bax)] != 0.0 {
+                                    all.i.push(row);
+                                    all.j.push(var(i, bax, mm));
+                                    all.v.push(sign * perp[(a, bax)]);
+                                }
+                            }
+                            all.b.push(delta);
+                        }
+                    }
+                    for (sign, bound) in [(1.0, lens[i] + delta), (-1.0, delta)] {
+                        let row = all.next_row();
+                        for bax in 0..3 {
+                            if t[bax] != 0.0 {
+                                all.i.push(row);
+                                all.j.push(var(i, bax, mm));
+                                all.v.push(sign * t[bax]);
+                            }
+                        }
+                        all.b.push(bound);
+                    }
+                }
+            }
+            CorridorMode::Sampled => {
+                let nc = corridor.samples_per_segment;
+                for s in 1..=nc {
+                    let bern = bernstein_at(s as f64 / (nc + 1) as f64);
+                    for a in 0..3 {
+                        // d_a = sum_b perp[a][b] sum_m B_m x_{m,b}; the m = 7 term is fixed.
+                        let fixed: f64 = (0..3)
+                            .map(|bax| perp[(a, bax)] * bern[DEGREE] * rel[i][bax])
+                            .sum();
+                        for sign in [1.0, -1.0] {
+                            let row = all.next_row();
+                            for bax in 0..3 {
+                                if perp[(a, bax)] == 0.0 {
+                                    continue;
+                                }
+                                for mm in 1..=NI {
+                                    all.i.push(row);
+                                    all.j.push(var(i, bax, mm));
+                                    all.v.push(sign * perp[(a, bax)] * bern[mm]);
+                                }
+                            }
+                            all.b.push(delta - sign * fixed);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let n_ineq = all.b.len() - n_eq;
+    // Shift to y = x - xref: b <- b - A xref.
+    for ((&r, &c), &v) in all.i.iter().zip(&all.j).zip(&all.v) {
+        all.b[r] -= v * xref[c];
+    }
+    let a_mat = CscMatrix::new_from_triplets(all.b.len(), nvar, all.i, all.j, all.v);
+    let cones = [ZeroConeT(n_eq), NonnegativeConeT(n_ineq)];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .build()
+        .map_err(|e| TrajError::Solver {
+            detail: format!("settings: {e}"),
+        })?;
+    let mut solver = DefaultSolver::new(&p, &q, &a_mat, &all.b, &cones, settings).map_err(|e| {
+        TrajError::Solver {
+            detail: format!("setup: {e:?}"),
+        }
+    })?;
+    solver.solve();
+    let sol = &solver.solution;
+    let status = match sol.status {
+        SolverStatus::Solved => "solved",
+        SolverStatus::AlmostSolved => "almost_solved",
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            return Err(TrajError::CorridorInfeasible {
+                detail: format!(
+                    "the QP solver proved the {:?} corridor infeasible at these durations",
+                    corridor.mode
+                ),
+            });
+        }
+        other => {
+            return Err(TrajError::Solver {
+                detail: format!("clarabel stopped with {other:?}"),
+            });
+        }
+    };
+    if sol.x.iter().any(|v| !v.is_finite()) {
+        return Err(TrajError::Solver {
+            detail: "non-finite solution".into(),
+        });
+    }
+    // Back to physical-time power form.
+    let mut segments = Vec::with_capacity(m);
+    for i in 0..m {
+        let t = durations[i];
+        let mut polys = [[0.0; NCOEF]; 3];
+        for a in 0..3 {
+            let mut ctrl = [0.0; NCOEF];
+            for mm in 1..=NI {
+                ctrl[mm] = xref[var(i, a, mm)] + sol.x[var(i, a, mm)];
+            }
+            ctrl[DEGREE] = rel[i][a];
+            let mut c = [0.0; NCOEF];
+            let mut s = 1.0;
+            for k in 0..NCOEF {
+                c[k] = (0..NCOEF).map(|mm| bs.b[k][mm] * ctrl[mm]).sum::<f64>() * s;
+                s /= t;
+            }
+            c[0] += waypoints[i][a];
+            polys[a] = c;
+        }
+        segments.push(Segment {
+            duration_s: t,
+            coeffs: Coeffs {
+                x: polys[0],
+                y: polys[1],
+                z: polys[2],
+                yaw: [0.0; NCOEF],
+            },
+        });
+    }
+    let trajectory = Trajectory { segments };
+    let residual = residual(&trajectory, waypoints, boundary, &dwell, Some(corridor));
+    let report = SolveReport {
+        mode: match corridor.mode {
+            CorridorMode::Exact => "exact",
+            CorridorMode::Sampled => "sampled",
+        }
+        .into(),
+        status: status.into(),
+        iterations: sol.iterations,
+        residual,
+        cost: minsnap::snap_cost(&trajectory),
+        time_scale: 1.0,
+        ..Default::default()
+    };
+    Ok(TrajPlan { trajectory, report })
+}
+
+/// The largest constraint violation of a trajectory: waypoints, continuity of orders 0..4 (4 skipped
+/// at dwell joints), boundary and dwell derivatives, and the corridor (on the Bernstein control points
+/// in `Exact` mode, at the samples in `Sampled` mode; skipped for `None`). In metres or the
+/// derivative's unit.
+pub fn residual(
+    traj: &Trajectory,
+    waypoints: &[Vec3],
+    boundary: &Boundary,
+    dwell: &[usize],
+    corridor: Option<&Corridor>,
+) -> f64 {
+    let segs = &traj.segments;
+    let mut r: f64 = 0.0;
+    for (i, s) in segs.iter().enumerate() {
+        r = r.max((s.eval(0.0, 0) - waypoints[i]).norm());
+        r = r.max((s.eval(s.duration_s, 0) - waypoints[i + 1]).norm());
+    }
+    for j in 1..segs.len() {
+        let (a, b) = (&segs[j - 1], &segs[j]);
+        let kmax = if dwell.contains(&j) { 3 } else { 4 };
+        for k in 1..=kmax {
+            r = r.max((a.eval(a.duration_s, k) - b.eval(0.0, k)).norm());
+        }
+        if dwell.contains(&j) {
+            for k in 1..=3 {
+                r = r.max(a.eval(a.duration_s, k).norm());
+            }
+        }
+    }
+    if let (Some(s), Some(e)) = (segs.first(), segs.last()) {
+        let z = Vec3::zeros();
+        for (k, (vs, ve)) in [
+            (boundary.start_vel, boundary.end_vel),
+            (boundary.start_acc, boundary.end_acc),
+            (z, z),
+        ]
+        .iter()
+        .enumerate()
+        {
+            r = r.max((s.eval(0.0, k + 1) - vs).norm());
+            r = r.max((e.eval(e.duration_s, k + 1) - ve).norm());
+        }
+    }
+    let Some(corridor) = corridor else {
+        return r.max(0.0);
+    };
+    for (i, s) in segs.iter().enumerate() {
+        let (r0, r1) = (waypoints[i], waypoints[i + 1]);
+        let len = (r1 - r0).norm();
+        let t = (r1 - r0) / len;
+        let delta = corridor.deltas_m[i];
+        let pts: Vec<Vec3> = match corridor.mode {
+            CorridorMode::Exact => {
+                let ctrl: Vec<Vec<f64>> = [&s.coeffs.x, &s.coeffs.y, &s.coeffs.z]
+                    .iter()
+                    .zip([r0.x, r0.y, r0.z])
+                    .map(|(c, o)| {
+                        let mut u = unit_coeffs(c, s.duration_s);
+                        u[0] -= o;
+                        power_to_bernstein(&u)
+                    })
+                    .collect();
+                (0..NCOEF)
+                    .map(|mm| Vec3::new(ctrl[0][mm], ctrl[1][mm], ctrl[2][mm]))
+                    .collect()
+            }
+            CorridorMode::Sampled => {
+                let nc = corridor.samples_per_segment;
+                (1..=nc)
+                    .map(|j| s.eval(s.duration_s * j as f64 / (nc + 1) as f64, 0) - r0)
+                    .collect()
+            }
+        };
+        for p in pts {
+            let along = p.dot(&t);
+            let d = p - t * along;
+            r = r.max(d.amax() - delta);
+            if corridor.mode == CorridorMode::Exact {
+                r = r.max(along - len - delta).max(-along - delta);
+            }
+        }
+    }
+    r.max(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::traj::minsnap::tests::random_case;
+
+    fn corridor(mode: CorridorMode, m: usize, delta: f64) -> Corridor {
+        Corridor {
+            mode,
+            deltas_m: vec![delta; m],
+            samples_per_segment: 6,
+        }
+    }
+
+    /// Largest perpendicular offset (inf-norm) and distance to the leg over `n` samples per segment.
+    fn deviation(tr: &Trajectory, w: &[Vec3], leg: usize, n: usize) -> (f64, f64) {
+        let s = &tr.segments[leg];
+        let (r0, r1) = (w[leg], w[leg + 1]);
+        let t = (r1 - r0).normalize();
+        let (mut dinf, mut dist) = (0.0f64, 0.0f64);
+        for k in 0..=n {
+            let p = s.eval(s.duration_s * k as f64 / n as f64, 0);
+            let rel = p - r0;
+            dinf = dinf.max((rel - t * rel.dot(&t)).amax());
+            dist = dist.max(crate::math::point_segment_distance(&p, &r0, &r1).0);
+        }
+        (dinf, dist)
+    }
+
+    #[test]
+    fn exact_mode_bounds_every_instant() {
+        let (w, t) = random_case(12, 21);
+        // Sharp random turns at fixed durations: 1 m is feasible here, 0.5 m is not (C4 joints).
+        let delta = 1.0;
+        let c = corridor(CorridorMode::Exact, 12, delta);
+        let plan = solve(&w, &t, &Boundary::default(), &[4], &c).unwrap();
+        let tr = &plan.trajectory;
+        for leg in 0..12 {
+            let (dinf, dist) = deviation(tr, &w, leg, 600);
+            assert!(dinf <= delta + 1e-6, "leg {leg}: {dinf}");
+            assert!(dist <= 2.0 * delta + 1e-6, "leg {leg}: {dist}");
+        }
+        // Snap may jump at the dwell joint (the vehicle stops there): check orders 0..3 everywhere and
+        // 4 away from it.
+        for k in 0..=3 {
+            assert!(
+                tr.continuity_jump(k) < 1e-6,
+                "order {k}: {}",
+                tr.continuity_jump(k)
+            );
+        }
+        for (j, pair) in tr.segments.windows(2).enumerate() {
+            if j + 1 != 4 {
+                let (a, b) = (pair[0].eval(pair[0].duration_s, 4), pair[1].eval(0.0, 4));
+                assert!((a - b).norm() < 1e-6 * a.norm().max(1.0), "joint {}", j + 1);
+            }
+        }
+        for (p, q) in tr.joints().iter().zip(&w) {
+            assert!((p - q).norm() < 1e-9);
+        }
+        assert!(plan.report.residual < 1e-6, "{:?}", plan.report);
+        assert_eq!(plan.report.mode, "exact");
+        assert!(plan.report.iterations > 0);
+        let uqp = minsnap::solve(&w, &t, &Boundary::default(), &[4], Solver::Banded).unwrap();
+        assert!(plan.report.cost >= uqp.cost * (1.0 - 1e-6));
+        // The dwell joint is at rest.
+        for k in 1..=3 {
+            assert!(tr.segments[4].eval(0.0, k).norm() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn sampled_mode_bounds_the_samples() {
+        let (w, t) = random_case(10, 22);
+        let delta = 0.4;
+        let c = corridor(CorridorMode::Sampled, 10, delta);
+        let plan = solve(&w, &t, &Boundary::default(), &[], &c).unwrap();
+        assert_eq!(plan.report.mode, "sampled");
+        assert!(plan.report.residual < 1e-6, "{:?}", plan.report);
+        for k in 0..=4 {
+            assert!(plan.trajectory.continuity_jump(k) < 1e-6);
+        }
+    }
+
+    #[test]
+    fn a_wide_corridor_is_the_uqp() {
+        let (w, t) = random_case(8, 23);
+        let uqp = minsnap::solve(&w, &t, &Boundary::default(), &[], Solver::Banded).unwrap();
+        for mode in [CorridorMode::Exact, CorridorMode::Sampled] {
+            let plan = solve(&w, &t, &Boundary::default(), &[], &corridor(mode, 8, 1e4)).unwrap();
+            let rel = (plan.report.cost - uqp.cost).abs() / uqp.cost;
+            assert!(rel < 1e-5, "{mode:?}: {} vs {}", plan.report.cost, uqp.cost);
+        }
+    }
+
+    #[test]
+    fn infeasible_and_bad_inputs_are_typed() {
+        let (w, t) = random_case(4, 24);
+        let b = Boundary::default();
+        let mut c = corridor(CorridorMode::Exact, 4, 0.5);
+        c.deltas_m[2] = 0.0;
+        assert!(matches!(
+            solve(&w, &t, &b, &[], &c),
+            Err(TrajError::CorridorInfeasible { .. })
+        ));
+        c.deltas_m[2] = f64::NAN;
+        assert!(matches!(
+            solve(&w, &t, &b, &[], &c),
+            Err(TrajError::BadParameter { .. })
+        ));
+        c.deltas_m.pop();
+        assert!(matches!(
+            solve(&w, &t, &b, &[], &c),
+            Err(TrajError::LengthMismatch { .. })
+        ));
+        let mut s = corridor(CorridorMode::Sampled, 4, 0.5);
+        s.samples_per_segment = 0;
+        assert!(matches!(
+            solve(&w, &t, &b, &[], &s),
+            Err(TrajError::BadParameter { .. })
+        ));
+        // A start velocity across the first leg cannot stay inside a 1 cm corridor.
+        let leg = (w[1] - w[0]).normalize();
+        let across = leg.cross(&Vec3::z()).normalize() * 50.0;
+        let fast = Boundary {
+            start_vel: across,
+            ..Default::default()
+        };
+        let c = corridor(CorridorMode::Exact, 4, 0.01);
+        assert!(matches!(
+            solve(&w, &t, &fast, &[], &c),
+            Err(TrajError::CorridorInfeasible { .. })
+        ));
+        let mut dup = w.clone();
+        dup[2] = dup[1];
+        assert!(matches!(
+            solve(&dup, &t, &b, &[], &c),
+            Err(TrajError::ShortLeg { index: 1, .. })
+        ));
+    }
+}

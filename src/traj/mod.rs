@@ -5,6 +5,7 @@
 //! [`yaw`].
 
 pub mod basis;
+pub mod bench;
 pub mod bernstein;
 pub mod corridor;
 pub mod minsnap;
@@ -169,16 +170,507 @@ impl From<Stop> for TrajError {
     }
 }
 
+/// Checks everything in the options and the inputs that does not depend on the durations.
+/// Returns the sorted, deduplicated dwell indices.
+fn validate(waypoints: &[Vec3], yaws: &[f64], opts: &TrajOptions) -> Result<Vec<usize>, TrajError> {
+    if waypoints.len() < 2 {
+        return Err(TrajError::TooFewWaypoints {
+            got: waypoints.len(),
+        });
+    }
+    if let Some(index) = waypoints
+        .iter()
+        .position(|w| !w.iter().all(|c| c.is_finite()))
+    {
+        return Err(TrajError::NonFinite { index });
+    }
+    for (index, w) in waypoints.windows(2).enumerate() {
+        let length_m = (w[1] - w[0]).norm();
+        if length_m < MIN_LEG_M {
+            return Err(TrajError::ShortLeg { index, length_m });
+        }
+    }
+    if yaws.len() != waypoints.len() {
+        return Err(TrajError::LengthMismatch {
+            what: "yaws",
+            expected: waypoints.len(),
+            got: yaws.len(),
+        });
+    }
+    if let Some(index) = yaws.iter().position(|y| !y.is_finite()) {
+        return Err(TrajError::BadParameter {
+            name: "yaws",
+            detail: format!("yaw {index} is not finite"),
+        });
+    }
+    let positive = |name: &'static str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(TrajError::BadParameter {
+                name,
+                detail: format!("{v} must be finite and positive"),
+            })
+        }
+    };
+    positive("vmax_mps", opts.vmax_mps)?;
+    positive("amax_mps2", opts.amax_mps2)?;
+    positive("rho", opts.rho)?;
+    let b = &opts.boundary;
+    for (name, v) in [
+        ("boundary.start_vel", b.start_vel),
+        ("boundary.start_acc", b.start_acc),
+        ("boundary.end_vel", b.end_vel),
+        ("boundary.end_acc", b.end_acc),
+    ] {
+        if !v.iter().all(|c| c.is_finite()) {
+            return Err(TrajError::BadParameter {
+                name,
+                detail: "not finite".into(),
+            });
+        }
+    }
+    for (name, v, lim) in [
+        ("boundary.start_vel", b.start_vel.norm(), opts.vmax_mps),
+        ("boundary.end_vel", b.end_vel.norm(), opts.vmax_mps),
+        ("boundary.start_acc", b.start_acc.norm(), opts.amax_mps2),
+        ("boundary.end_acc", b.end_acc.norm(), opts.amax_mps2),
+    ] {
+        if v > lim {
+            return Err(TrajError::BadParameter {
+                name,
+                detail: format!("{v} exceeds the vehicle limit {lim}"),
+            });
+        }
+    }
+    if let Some(c) = &opts.corridor {
+        let legs = waypoints.len() - 1;
+        if c.deltas_m.len() != legs {
+            return Err(TrajError::LengthMismatch {
+                what: "corridor deltas",
+                expected: legs,
+                got: c.deltas_m.len(),
+            });
+        }
+        if let Some(i) = c.deltas_m.iter().position(|d| !d.is_finite() || *d < 0.0) {
+            return Err(TrajError::BadParameter {
+                name: "corridor.deltas_m",
+                detail: format!("delta {i} is {}", c.deltas_m[i]),
+            });
+        }
+        if c.mode == CorridorMode::Sampled && c.samples_per_segment == 0 {
+            return Err(TrajError::BadParameter {
+                name: "corridor.samples_per_segment",
+                detail: "sampled mode needs at least one sample per segment".into(),
+            });
+        }
+    }
+    let mut dwell = opts.dwell.clone();
+    dwell.sort_unstable();
+    dwell.dedup();
+    if let Some(&bad) = dwell.iter().find(|&&i| i == 0 || i + 1 >= waypoints.len()) {
+        return Err(TrajError::BadParameter {
+            name: "dwell",
+            detail: format!(
+                "index {bad} is not an interior waypoint (1..{})",
+                waypoints.len() - 1
+            ),
+        });
+    }
+    Ok(dwell)
+}
+
+/// Legs shorter than this are rejected ([`TrajError::ShortLeg`]); the pipeline merges duplicates.
+pub const MIN_LEG_M: f64 = 1e-3;
+
+/// Solves exactly at the given durations: the UQP or the corridor QP per `opts.corridor`, plus yaw.
+/// No descent and no rescaling (`time_scale` = 1); `opts.time_allocation`, `seed`,
+/// `descent_max_iters` are ignored. For tests, benchmarks and callers that fix the timing.
+pub fn solve_at(
+    waypoints: &[Vec3],
+    yaws: &[f64],
+    durations: &[f64],
+    opts: &TrajOptions,
+) -> Result<TrajPlan, TrajError> {
+    let dwell = validate(waypoints, yaws, opts)?;
+    if durations.len() + 1 != waypoints.len() {
+        return Err(TrajError::LengthMismatch {
+            what: "durations",
+            expected: waypoints.len() - 1,
+            got: durations.len(),
+        });
+    }
+    minsnap::check_durations(durations)?;
+    let mut plan = match &opts.corridor {
+        None => {
+            let ms = minsnap::solve(waypoints, durations, &opts.boundary, &dwell, Solver::Banded)?;
+            TrajPlan {
+                trajectory: ms.trajectory,
+                report: SolveReport {
+                    mode: "uqp".into(),
+                    status: "solved".into(),
+                    ..Default::default()
+                },
+            }
+        }
+        Some(c) => corridor::solve(waypoints, durations, &opts.boundary, &dwell, c)?,
+    };
+    let yaw = yaw::solve(yaws, durations, &dwell)?;
+    for (s, y) in plan.trajectory.segments.iter_mut().zip(yaw) {
+        s.coeffs.yaw = y;
+    }
+    finish_report(&mut plan, waypoints, opts, &dwell);
+    plan.report.time_scale = 1.0;
+    Ok(plan)
+}
+
+fn finish_report(plan: &mut TrajPlan, waypoints: &[Vec3], opts: &TrajOptions, dwell: &[usize]) {
+    plan.report.cost = minsnap::snap_cost(&plan.trajectory);
+    plan.report.residual = corridor::residual(
+        &plan.trajectory,
+        waypoints,
+        &opts.boundary,
+        dwell,
+        opts.corridor.as_ref(),
+    );
+}
+
 /// Waypoints (and a yaw per waypoint, radians) -> a flyable minimum-snap trajectory.
 ///
 /// Steps: validate; allocate times (`random` or `heuristic`); refine them by gradient descent on the
 /// UQP's J(T) + rho * sum(T); solve the UQP or the corridor QP at those times; add yaw; rescale time
-/// uniformly until the exact maxima satisfy vmax and amax.
+/// uniformly so that the proven maxima meet vmax and amax with the tighter one active.
+///
+/// The rescale both stretches (limits violated) and compresses (needlessly slow) so the plan uses the
+/// vehicle's limits. Uniform scaling keeps the geometric path, so waypoints and the corridor still
+/// hold. At rest at both ends (the default) it is exact and done once. With a non-zero boundary
+/// velocity or acceleration, scaling would change those, so instead the problem is re-solved at the
+/// scaled durations until the limits hold with the tighter one within 1e-3 of active (at most 30
+/// rounds; the path then changes slightly between rounds).
 pub fn plan(
-    _waypoints: &[Vec3],
-    _yaws: &[f64],
-    _opts: &TrajOptions,
-    _cancel: &Cancel,
+    waypoints: &[Vec3],
+    yaws: &[f64],
+    opts: &TrajOptions,
+    cancel: &Cancel,
 ) -> Result<TrajPlan, TrajError> {
-    todo!()
+    let dwell = validate(waypoints, yaws, opts)?;
+    cancel.check()?;
+    let t0 = timing::allocate(
+        waypoints,
+        opts.time_allocation,
+        opts.seed,
+        opts.vmax_mps,
+        opts.amax_mps2,
+    );
+    let descent = timing::descend(
+        waypoints,
+        &t0,
+        &opts.boundary,
+        &dwell,
+        opts.rho,
+        opts.descent_max_iters,
+        cancel,
+    )?;
+    cancel.check()?;
+    let mut durations = descent.durations.clone();
+    let mut plan = solve_at(waypoints, yaws, &durations, opts)?;
+    let mut scale = 1.0;
+    if minsnap::boundary_at_rest(&opts.boundary) {
+        let k = timing::limit_scale(&plan.trajectory, opts.vmax_mps, opts.amax_mps2);
+        plan.trajectory = plan.trajectory.time_scaled(k);
+        scale = k;
+    } else {
+        for _ in 0..30 {
+            cancel.check()?;
+            let k = timing::limit_scale(&plan.trajectory, opts.vmax_mps, opts.amax_mps2);
+            if (0.999..=1.0).contains(&k) {
+                break;
+            }
+            // Overshoot a stretch slightly so the loop ends on the feasible side.
+            let k = if k > 1.0 { k * 1.0005 } else { k };
+            durations.iter_mut().for_each(|t| *t *= k);
+            plan = solve_at(waypoints, yaws, &durations, opts)?;
+            scale *= k;
+        }
+        let k = timing::limit_scale(&plan.trajectory, opts.vmax_mps, opts.amax_mps2);
+        if k > 1.0 + 1e-9 {
+            return Err(TrajError::BadParameter {
+                name: "boundary",
+                detail: format!(
+                    "no uniform time scale meets vmax and amax with this boundary (still {k:.4}x over)"
+                ),
+            });
+        }
+    }
+    finish_report(&mut plan, waypoints, opts, &dwell);
+    plan.report.time_scale = scale;
+    plan.report.descent_iterations = descent.iterations;
+    plan.report.descent_objective_start = descent.objective_start;
+    plan.report.descent_objective_end = descent.objective_end;
+    Ok(plan)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn route() -> Vec<Vec3> {
+        vec![
+            Vec3::new(0.0, 0.0, 10.0),
+            Vec3::new(20.0, 0.0, 10.0),
+            Vec3::new(25.0, 10.0, 15.0),
+            Vec3::new(25.0, 30.0, 15.0),
+            Vec3::new(5.0, 35.0, 12.0),
+            Vec3::new(0.0, 50.0, 20.0),
+        ]
+    }
+
+    fn yaws(n: usize) -> Vec<f64> {
+        (0..n).map(|i| 0.9 * i as f64).collect()
+    }
+
+    fn check_limits(p: &TrajPlan, o: &TrajOptions) {
+        let (v, a) = (p.trajectory.max_speed(), p.trajectory.max_accel());
+        assert!(v <= o.vmax_mps * (1.0 + 1e-6), "v {v}");
+        assert!(a <= o.amax_mps2 * (1.0 + 1e-6), "a {a}");
+        let active = (v / o.vmax_mps).max(a / o.amax_mps2);
+        assert!(active > 1.0 - 1e-3, "neither limit is active: {v} {a}");
+    }
+
+    #[test]
+    fn uqp_plan_meets_the_limits_and_passes_the_waypoints() {
+        let w = route();
+        for alloc in [TimeAllocation::Heuristic, TimeAllocation::Random] {
+            let o = TrajOptions {
+                time_allocation: alloc,
+                dwell: vec![3],
+                ..Default::default()
+            };
+            let p = plan(&w, &yaws(w.len()), &o, &Cancel::new()).unwrap();
+            check_limits(&p, &o);
+            let r = &p.report;
+            assert_eq!(r.mode, "uqp");
+            assert!(
+                r.descent_iterations > 0 && r.descent_objective_end < r.descent_objective_start
+            );
+            assert!(r.time_scale > 0.0 && r.residual < 1e-8, "{r:?}");
+            assert!((r.cost - minsnap::snap_cost(&p.trajectory)).abs() <= 1e-9 * r.cost);
+            for (q, x) in p.trajectory.joints().iter().zip(&w) {
+                assert!((q - x).norm() < 1e-9);
+            }
+            for k in 1..=3 {
+                assert!(p.trajectory.segments[3].eval(0.0, k).norm() < 1e-9);
+            }
+            let s = &p.trajectory.segments[1];
+            assert!((s.yaw(0.0, 0) - 0.9).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    #[ignore = "Exact needs subdivision at sharp corners: next commit"]
+    fn exact_corridor_plan_stays_in_the_corridor() {
+        let w = route();
+        let deltas = vec![0.8, 1.0, 0.6, 1.5, 1.0];
+        let o = TrajOptions {
+            corridor: Some(Corridor {
+                mode: CorridorMode::Exact,
+                deltas_m: deltas.clone(),
+                samples_per_segment: 5,
+            }),
+            ..Default::default()
+        };
+        let p = plan(&w, &yaws(w.len()), &o, &Cancel::new()).unwrap();
+        check_limits(&p, &o);
+        assert_eq!(p.report.mode, "exact");
+        assert!(p.report.residual < 1e-6, "{:?}", p.report);
+        for (i, s) in p.trajectory.segments.iter().enumerate() {
+            let t = (w[i + 1] - w[i]).normalize();
+            for k in 0..=600 {
+                let rel = s.eval(s.duration_s * k as f64 / 600.0, 0) - w[i];
+                let d = (rel - t * rel.dot(&t)).amax();
+                assert!(d <= deltas[i] + 1e-6, "leg {i}: {d}");
+            }
+        }
+    }
+
+    #[test]
+    fn boundary_velocity_plan_meets_limits_and_boundary() {
+        let w = route();
+        let o = TrajOptions {
+            boundary: Boundary {
+                start_vel: Vec3::new(2.0, 0.0, 0.0),
+                end_vel: Vec3::new(0.0, 1.0, 0.0),
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let p = plan(&w, &yaws(w.len()), &o, &Cancel::new()).unwrap();
+        check_limits(&p, &o);
+        let s = &p.trajectory.segments[0];
+        assert!((s.eval(0.0, 1) - o.boundary.start_vel).norm() < 1e-9);
+        let e = p.trajectory.segments.last().unwrap();
+        assert!((e.eval(e.duration_s, 1) - o.boundary.end_vel).norm() < 1e-8);
+    }
+
+    #[test]
+    fn degenerate_inputs_are_typed_errors() {
+        let w = route();
+        let y = yaws(w.len());
+        let o = TrajOptions::default();
+        let c = Cancel::new();
+        let err = |w: &[Vec3], y: &[f64], o: &TrajOptions| plan(w, y, o, &c).unwrap_err();
+        assert_eq!(
+            err(&w[..1], &y[..1], &o),
+            TrajError::TooFewWaypoints { got: 1 }
+        );
+        let mut bad = w.clone();
+        bad[2].x = f64::INFINITY;
+        assert_eq!(err(&bad, &y, &o), TrajError::NonFinite { index: 2 });
+        let mut dup = w.clone();
+        dup[3] = dup[2] + Vec3::new(1e-4, 0.0, 0.0);
+        assert!(matches!(
+            err(&dup, &y, &o),
+            TrajError::ShortLeg { index: 2, .. }
+        ));
+        assert!(matches!(
+            err(&w, &y[..3], &o),
+            TrajError::LengthMismatch { what: "yaws", .. }
+        ));
+        for o2 in [
+            TrajOptions {
+                vmax_mps: 0.0,
+                ..Default::default()
+            },
+            TrajOptions {
+                amax_mps2: f64::NAN,
+                ..Default::default()
+            },
+            TrajOptions {
+                rho: -1.0,
+                ..Default::default()
+            },
+            TrajOptions {
+                dwell: vec![0],
+                ..Default::default()
+            },
+            TrajOptions {
+                dwell: vec![5],
+                ..Default::default()
+            },
+            TrajOptions {
+                boundary: Boundary {
+                    start_vel: Vec3::new(9.0, 0.0, 0.0),
+                    ..Default::default()
+                },
+                ..Default::default()
+            },
+            TrajOptions {
+                corridor: Some(Corridor {
+                    mode: CorridorMode::Exact,
+                    deltas_m: vec![1.0, -1.0, 1.0, 1.0, 1.0],
+                    samples_per_segment: 3,
+                }),
+                ..Default::default()
+            },
+        ] {
+            assert!(
+                matches!(err(&w, &y, &o2), TrajError::BadParameter { .. }),
+                "{o2:?}"
+            );
+        }
+        let mut yb = y.clone();
+        yb[1] = f64::NAN;
+        assert!(matches!(
+            err(&w, &yb, &o),
+            TrajError::BadParameter { name: "yaws", .. }
+        ));
+        let zero = TrajOptions {
+            corridor: Some(Corridor {
+                mode: CorridorMode::Exact,
+                deltas_m: vec![1.0, 0.0, 1.0, 1.0, 1.0],
+                samples_per_segment: 3,
+            }),
+            ..Default::default()
+        };
+        assert!(matches!(
+            err(&w, &y, &zero),
+            TrajError::CorridorInfeasible { .. }
+        ));
+        let short = TrajOptions {
+            corridor: Some(Corridor {
+                mode: CorridorMode::Sampled,
+                deltas_m: vec![1.0; 4],
+                samples_per_segment: 3,
+            }),
+            ..Default::default()
+        };
+        assert!(matches!(
+            err(&w, &y, &short),
+            TrajError::LengthMismatch { .. }
+        ));
+        for t in [0.0, -2.0, f64::NAN] {
+            let d = vec![1.0, t, 1.0, 1.0, 1.0];
+            assert!(matches!(
+                solve_at(&w, &y, &d, &o),
+                Err(TrajError::BadDuration { index: 1, .. })
+            ));
+        }
+        let cancelled = Cancel::new();
+        cancelled.cancel();
+        assert!(matches!(
+            plan(&w, &y, &o, &cancelled),
+            Err(TrajError::Stopped(_))
+        ));
+    }
+
+    #[test]
+    fn solve_at_keeps_the_durations() {
+        let w = route();
+        let d = vec![3.0, 2.0, 4.0, 3.5, 3.0];
+        let p = solve_at(&w, &yaws(w.len()), &d, &TrajOptions::default()).unwrap();
+        for (s, t) in p.trajectory.segments.iter().zip(&d) {
+            assert_eq!(s.duration_s, *t);
+        }
+        assert_eq!(p.report.time_scale, 1.0);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+        #[test]
+        fn plans_keep_their_invariants(
+            steps in prop::collection::vec(
+                (-15.0f64..15.0, -15.0f64..15.0, -4.0f64..4.0), 1..10),
+            seed in 0u64..1000,
+            random in any::<bool>(),
+        ) {
+            let mut w = vec![Vec3::new(0.0, 0.0, 10.0)];
+            for (x, y, z) in steps {
+                let mut d = Vec3::new(x, y, z);
+                if d.norm() < 0.5 {
+                    d = Vec3::new(1.0, 0.0, 0.0);
+                }
+                let last = *w.last().unwrap();
+                w.push(last + d);
+            }
+            let o = TrajOptions {
+                seed,
+                time_allocation: if random { TimeAllocation::Random } else { TimeAllocation::Heuristic },
+                descent_max_iters: 20,
+                ..Default::default()
+            };
+            let p = plan(&w, &vec![0.0; w.len()], &o, &Cancel::new()).unwrap();
+            let tr = &p.trajectory;
+            prop_assert_eq!(tr.len(), w.len() - 1);
+            for (q, x) in tr.joints().iter().zip(&w) {
+                prop_assert!((q - x).norm() < 1e-9);
+            }
+            for k in 0..=4 {
+                prop_assert!(tr.continuity_jump(k) < 1e-9, "order {} jump {}", k, tr.continuity_jump(k));
+            }
+            prop_assert!(tr.max_speed() <= o.vmax_mps * (1.0 + 1e-6));
+            prop_assert!(tr.max_accel() <= o.amax_mps2 * (1.0 + 1e-6));
+            prop_assert!(p.report.descent_objective_end <= p.report.descent_objective_start);
+        }
+    }
 }

@@ -1,0 +1,192 @@
+//! Timing helpers for the trajectory engine, shared by `benches/traj.rs` and `quayplan bench traj`.
+//!
+//! Waypoints and durations are generated from the seed before the clock starts; only the solve is
+//! timed. The figure is the median over `repeats`.
+
+use super::corridor;
+use super::minsnap::{self, Banded, Ends};
+use super::{Corridor, CorridorMode, Segment, Solver};
+use crate::math::Vec3;
+use crate::rng::SplitMix64;
+use serde::Serialize;
+use std::time::Instant;
+
+/// One timing of the unconstrained QP.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BenchResult {
+    pub segments: usize,
+    pub solver: Solver,
+    /// Median wall time of one solve (all three axes), seconds.
+    pub seconds: f64,
+    pub us_per_segment: f64,
+}
+
+/// One timing of the corridor QP.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CorridorBenchResult {
+    pub segments: usize,
+    pub mode: CorridorMode,
+    pub seconds: f64,
+    pub iterations: u32,
+    pub status: String,
+}
+
+/// A random walk of `segments` legs (each 2-20 m) and durations U(1, 4) s.
+pub fn random_problem(segments: usize, seed: u64) -> (Vec<Vec3>, Vec<f64>) {
+    let mut rng = SplitMix64::new(seed);
+    let mut p = Vec3::new(0.0, 0.0, 20.0);
+    let mut w = Vec::with_capacity(segments + 1);
+    w.push(p);
+    for _ in 0..segments {
+        let d = Vec3::new(rng.normal(), rng.normal(), 0.3 * rng.normal());
+        let d = d / d.norm().max(1e-9) * rng.uniform(2.0, 20.0);
+        p += d;
+        w.push(p);
+    }
+    let t = (0..segments).map(|_| rng.uniform(1.0, 4.0)).collect();
+    (w, t)
+}
+
+/// A smoother route for the corridor benchmark, like the pipeline's: legs of 5-20 m whose heading
+/// turns by at most 60 degrees, mostly level, with trapezoidal durations (vmax 6 m/s, amax 3 m/s^2).
+pub fn corridor_problem(segments: usize, seed: u64) -> (Vec<Vec3>, Vec<f64>) {
+    let mut rng = SplitMix64::new(seed);
+    let mut p = Vec3::new(0.0, 0.0, 20.0);
+    let mut heading: f64 = 0.0;
+    let mut w = Vec::with_capacity(segments + 1);
+    w.push(p);
+    for _ in 0..segments {
+        heading += rng.uniform(-1.0, 1.0) * std::f64::consts::FRAC_PI_3;
+        let climb = rng.uniform(-0.2, 0.2);
+        let d = Vec3::new(heading.cos(), heading.sin(), climb).normalize();
+        p += d * rng.uniform(5.0, 20.0);
+        w.push(p);
+    }
+    let t = super::timing::allocate(&w, super::TimeAllocation::Heuristic, seed, 6.0, 3.0);
+    (w, t)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Median time of the UQP at `segments` segments (at least one repeat).
+pub fn uqp(segments: usize, solver: Solver, repeats: usize, seed: u64) -> BenchResult {
+    let segments = segments.max(1);
+    let (w, t) = random_problem(segments, seed);
+    let pos: Vec<[f64; 3]> = w.iter().map(|p| [p.x, p.y, p.z]).collect();
+    let mut times = Vec::with_capacity(repeats.max(1));
+    let mut ws = Banded::<3>::new();
+    let mut out: Vec<Segment> = Vec::new();
+    let ends = Ends {
+        start: [[0.0; 3]; 3],
+        end: [[0.0; 3]; 3],
+        dwell: &[],
+    };
+    for _ in 0..repeats.max(1) {
+        let t0 = Instant::now();
+        match solver {
+            Solver::Banded => {
+                let c = minsnap::solve_banded_into(&mut ws, &pos, &t, &ends, &mut out)
+                    .expect("random problem solves");
+                std::hint::black_box(c);
+            }
+            Solver::Dense => {
+                let r = minsnap::solve(&w, &t, &Default::default(), &[], Solver::Dense)
+                    .expect("random problem solves");
+                std::hint::black_box(r.cost);
+            }
+        }
+        times.push(t0.elapsed().as_secs_f64());
+    }
+    let seconds = median(times);
+    BenchResult {
+        segments,
+        solver,
+        seconds,
+        us_per_segment: seconds * 1e6 / segments as f64,
+    }
+}
+
+/// Median time of the corridor QP at `segments` segments of [`corridor_problem`], corridor
+/// half-width 1 m on every leg, 5 samples per segment in `Sampled` mode.
+pub fn corridor(
+    segments: usize,
+    mode: CorridorMode,
+    repeats: usize,
+    seed: u64,
+) -> CorridorBenchResult {
+    let segments = segments.max(1);
+    let (w, t) = corridor_problem(segments, seed);
+    let c = Corridor {
+        mode,
+        deltas_m: vec![1.0; segments],
+        samples_per_segment: 5,
+    };
+    let mut times = Vec::with_capacity(repeats.max(1));
+    let mut last = None;
+    for _ in 0..repeats.max(1) {
+        let t0 = Instant::now();
+        let r = corridor::solve(&w, &t, &Default::default(), &[], &c);
+        times.push(t0.elapsed().as_secs_f64());
+        last = Some(r);
+    }
+    let (iterations, status) = match last {
+        Some(Ok(r)) => (r.report.iterations, r.report.status),
+        Some(Err(e)) => (0, format!("error: {e}")),
+        None => (0, "none".into()),
+    };
+    CorridorBenchResult {
+        segments,
+        mode,
+        seconds: median(times),
+        iterations,
+        status,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bench_helpers_run_and_serialize() {
+        let r = uqp(20, Solver::Banded, 3, 1);
+        let j = serde_json::to_string(&r).unwrap();
+        assert!(
+            j.starts_with("{\"segments\":20,\"solver\":\"banded\",\"seconds\":"),
+            "{j}"
+        );
+        assert!(j.contains("\"us_per_segment\":"));
+        let d = uqp(5, Solver::Dense, 1, 1);
+        assert_eq!(d.solver, Solver::Dense);
+    }
+
+    /// `cargo test --release --lib traj::bench::tests::perf -- --ignored --nocapture`
+    #[test]
+    #[ignore]
+    fn perf() {
+        for m in [10, 1000, 10_000, 100_000, 1_000_000] {
+            let r = uqp(m, Solver::Banded, 5, 1);
+            println!("{}", serde_json::to_string(&r).unwrap());
+        }
+        println!(
+            "{}",
+            serde_json::to_string(&uqp(1000, Solver::Dense, 1, 1)).unwrap()
+        );
+        for m in [50, 150, 500] {
+            for mode in [CorridorMode::Exact, CorridorMode::Sampled] {
+                println!("{:?}", corridor(m, mode, 3, 1));
+            }
+        }
+    }
+}
