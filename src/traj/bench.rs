@@ -79,33 +79,103 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
+/// A prepared UQP instance: waypoints, durations and the reusable buffers, so that [`UqpCase::run`]
+/// times only the solve (rest to rest, no dwell, all three axes, coefficients written out).
+pub struct UqpCase {
+    pub waypoints: Vec<Vec3>,
+    pub durations: Vec<f64>,
+    pos: Vec<[f64; 3]>,
+    ws: Banded<3>,
+    out: Vec<Segment>,
+}
+
+impl UqpCase {
+    pub fn new(segments: usize, seed: u64) -> Self {
+        let (waypoints, durations) = random_problem(segments.max(1), seed);
+        let pos = waypoints.iter().map(|p| [p.x, p.y, p.z]).collect();
+        Self {
+            waypoints,
+            durations,
+            pos,
+            ws: Banded::new(),
+            out: Vec::new(),
+        }
+    }
+
+    /// One solve; returns the snap cost.
+    pub fn run(&mut self, solver: Solver) -> f64 {
+        match solver {
+            Solver::Banded => {
+                let ends = Ends {
+                    start: [[0.0; 3]; 3],
+                    end: [[0.0; 3]; 3],
+                    dwell: &[],
+                };
+                minsnap::solve_banded_into(
+                    &mut self.ws,
+                    &self.pos,
+                    &self.durations,
+                    &ends,
+                    &mut self.out,
+                )
+                .expect("random problem solves")
+            }
+            Solver::Dense => {
+                minsnap::solve(
+                    &self.waypoints,
+                    &self.durations,
+                    &Default::default(),
+                    &[],
+                    Solver::Dense,
+                )
+                .expect("random problem solves")
+                .cost
+            }
+        }
+    }
+}
+
+/// A prepared corridor instance ([`corridor_problem`], delta 1 m, 5 samples per segment).
+pub struct CorridorCase {
+    pub waypoints: Vec<Vec3>,
+    pub durations: Vec<f64>,
+    pub corridor: Corridor,
+}
+
+impl CorridorCase {
+    pub fn new(segments: usize, mode: CorridorMode, seed: u64) -> Self {
+        let segments = segments.max(1);
+        let (waypoints, durations) = corridor_problem(segments, seed);
+        Self {
+            waypoints,
+            durations,
+            corridor: Corridor {
+                mode,
+                deltas_m: vec![1.0; segments],
+                samples_per_segment: 5,
+            },
+        }
+    }
+
+    pub fn run(&self) -> Result<super::TrajPlan, super::TrajError> {
+        corridor::solve(
+            &self.waypoints,
+            &self.durations,
+            &Default::default(),
+            &[],
+            &self.corridor,
+        )
+    }
+}
+
 /// Median time of the UQP at `segments` segments (at least one repeat).
 pub fn uqp(segments: usize, solver: Solver, repeats: usize, seed: u64) -> BenchResult {
     let segments = segments.max(1);
-    let (w, t) = random_problem(segments, seed);
-    let pos: Vec<[f64; 3]> = w.iter().map(|p| [p.x, p.y, p.z]).collect();
+    let mut case = UqpCase::new(segments, seed);
     let mut times = Vec::with_capacity(repeats.max(1));
-    let mut ws = Banded::<3>::new();
-    let mut out: Vec<Segment> = Vec::new();
-    let ends = Ends {
-        start: [[0.0; 3]; 3],
-        end: [[0.0; 3]; 3],
-        dwell: &[],
-    };
     for _ in 0..repeats.max(1) {
         let t0 = Instant::now();
-        match solver {
-            Solver::Banded => {
-                let c = minsnap::solve_banded_into(&mut ws, &pos, &t, &ends, &mut out)
-                    .expect("random problem solves");
-                std::hint::black_box(c);
-            }
-            Solver::Dense => {
-                let r = minsnap::solve(&w, &t, &Default::default(), &[], Solver::Dense)
-                    .expect("random problem solves");
-                std::hint::black_box(r.cost);
-            }
-        }
+        std::hint::black_box(case.run(solver));
         times.push(t0.elapsed().as_secs_f64());
     }
     let seconds = median(times);
@@ -126,17 +196,12 @@ pub fn corridor(
     seed: u64,
 ) -> CorridorBenchResult {
     let segments = segments.max(1);
-    let (w, t) = corridor_problem(segments, seed);
-    let c = Corridor {
-        mode,
-        deltas_m: vec![1.0; segments],
-        samples_per_segment: 5,
-    };
+    let case = CorridorCase::new(segments, mode, seed);
     let mut times = Vec::with_capacity(repeats.max(1));
     let mut last = None;
     for _ in 0..repeats.max(1) {
         let t0 = Instant::now();
-        let r = corridor::solve(&w, &t, &Default::default(), &[], &c);
+        let r = case.run();
         times.push(t0.elapsed().as_secs_f64());
         last = Some(r);
     }

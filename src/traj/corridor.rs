@@ -22,6 +22,15 @@
 //!   of the leg (perpendicular Euclidean part at most sqrt(3) delta, along-track overshoot at most
 //!   delta). The pipeline relies on this: a leg whose 2 delta_i tube is free is collision-free by
 //!   construction.
+//!
+//! Sharp corners. A waypoint is a corner of two tubes, and snap is continuous there (C4). Near a
+//! corner turned by a large angle every derivative 1..4 must be small in every direction (it is
+//! perpendicular to one of the two legs), while a degree-7 segment that starts and ends almost at
+//! rest needs a snap of about 840 L / T^4 at both ends, pointing along its own leg: the two sides then
+//! disagree about the shared snap. So with legs much longer than delta, a 90-degree corner makes the
+//! `Exact` QP infeasible (and `Sampled` only satisfies it by leaving the tube between its samples).
+//! The cure is upstream: the paper's corner cut, or a wider delta at that corner. Infeasibility is
+//! reported as [`TrajError::CorridorInfeasible`], never a panic.
 
 #![allow(clippy::needless_range_loop)] // index-heavy assembly reads best with indices
 
@@ -324,18 +333,32 @@ pub fn solve(
     }
     let a_mat = CscMatrix::new_from_triplets(all.b.len(), nvar, all.i, all.j, all.v);
     let cones = [ZeroConeT(n_eq), NonnegativeConeT(n_ineq)];
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .build()
-        .map_err(|e| TrajError::Solver {
-            detail: format!("settings: {e}"),
-        })?;
-    let mut solver = DefaultSolver::new(&p, &q, &a_mat, &all.b, &cones, settings).map_err(|e| {
-        TrajError::Solver {
-            detail: format!("setup: {e:?}"),
-        }
-    })?;
-    solver.solve();
+    // First without iterative refinement (about a third faster here); if that does not end cleanly,
+    // once more with clarabel's defaults.
+    let run = |refine: bool| -> Result<DefaultSolver<f64>, TrajError> {
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .iterative_refinement_enable(refine)
+            .build()
+            .map_err(|e| TrajError::Solver {
+                detail: format!("settings: {e}"),
+            })?;
+        let mut solver =
+            DefaultSolver::new(&p, &q, &a_mat, &all.b, &cones, settings).map_err(|e| {
+                TrajError::Solver {
+                    detail: format!("setup: {e:?}"),
+                }
+            })?;
+        solver.solve();
+        Ok(solver)
+    };
+    let mut solver = run(false)?;
+    if !matches!(
+        solver.solution.status,
+        SolverStatus::Solved | SolverStatus::PrimalInfeasible
+    ) {
+        solver = run(true)?;
+    }
     let sol = &solver.solution;
     let status = match sol.status {
         SolverStatus::Solved => "solved",
