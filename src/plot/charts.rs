@@ -1,0 +1,377 @@
+//! The time-series and bar plots of one plan: deviation, histogram, speed, tracking.
+
+use super::data::{PlanSamples, decimate_minmax, finite_max, finite_mean, finite_range};
+use super::{
+    BLUE, DrawResult, FONT, GREEN, MAX_SERIES_POINTS, ORANGE, PURPLE, RED, fmt_num, padded,
+};
+use crate::pipeline::PlanResult;
+use crate::sim::Tracking;
+use plotters::coord::Shift;
+use plotters::prelude::{
+    ChartBuilder, Color, DashedLineSeries, DrawingArea, EmptyElement, IntoDrawingArea, LineSeries,
+    PathElement, RGBColor, Rectangle, SVGBackend, SeriesLabelPosition, Text, TextStyle, WHITE,
+};
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+
+const W: u32 = 960;
+const H: u32 = 540;
+const H2: u32 = 760;
+
+/// "Deviation from the route - quayplan, 12 segments".
+fn subtitle(result: &PlanResult) -> String {
+    format!(
+        "{}, {} segments",
+        result.method.as_str(),
+        result.trajectory.segments.len()
+    )
+}
+
+/// A horizontal dashed line at `y` across `x0..x1` (a few dozen short polylines).
+fn hline(
+    x0: f64,
+    x1: f64,
+    y: f64,
+    color: RGBColor,
+) -> DashedLineSeries<std::vec::IntoIter<(f64, f64)>, i32> {
+    DashedLineSeries::new(vec![(x0, y), (x1, y)], 10, 6, color.stroke_width(2))
+}
+
+fn solid_legend(color: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 21, y)], color.stroke_width(2))
+}
+
+/// (legend label, colour, points) of one drawn series.
+type Line = (String, RGBColor, Vec<(f64, f64)>);
+
+/// One time-series panel: lines, dashed horizontal lines, axes and legend.
+struct Panel<'s> {
+    caption: Option<String>,
+    x_desc: &'s str,
+    y_desc: &'s str,
+    x_range: (f64, f64),
+    /// (label, colour, points)
+    lines: Vec<Line>,
+    /// (label, colour, y)
+    dashed: Vec<(String, RGBColor, f64)>,
+    /// Start the y axis at zero.
+    from_zero: bool,
+}
+
+impl Panel<'_> {
+    fn draw(&self, area: &Area<'_>) -> DrawResult<()> {
+        let ys = self
+            .lines
+            .iter()
+            .flat_map(|l| l.2.iter().map(|p| p.1))
+            .chain(self.dashed.iter().map(|d| d.2));
+        let (mut y0, y1) = padded(finite_range(ys), 0.08, 1e-6);
+        if self.from_zero {
+            y0 = 0.0;
+        }
+        let (x0, x1) = padded(Some(self.x_range), 0.0, 1e-6);
+        let mut b = ChartBuilder::on(area);
+        b.margin(14).x_label_area_size(46).y_label_area_size(74);
+        if let Some(c) = &self.caption {
+            b.caption(c, (FONT, 18));
+        }
+        let mut chart = b.build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .x_desc(self.x_desc)
+            .y_desc(self.y_desc)
+            .axis_desc_style((FONT, 15))
+            .label_style((FONT, 13))
+            .light_line_style(WHITE.mix(0.0))
+            .bold_line_style(RGBColor(220, 220, 220))
+            .x_labels(10)
+            .y_labels(8)
+            .draw()?;
+        for (label, color, pts) in &self.lines {
+            chart
+                .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?
+                .label(label.as_str())
+                .legend(solid_legend(*color));
+        }
+        for (label, color, y) in &self.dashed {
+            let color = *color;
+            if y.is_finite() {
+                chart
+                    .draw_series(hline(x0, x1, *y, color))?
+                    .label(label.as_str())
+                    .legend(move |(x, y)| {
+                        EmptyElement::at((x, y))
+                            + PathElement::new(vec![(0, 0), (8, 0)], color.stroke_width(2))
+                            + PathElement::new(vec![(13, 0), (21, 0)], color.stroke_width(2))
+                    });
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(150, 150, 150))
+            .label_font((FONT, 14))
+            .draw()?;
+        Ok(())
+    }
+}
+
+fn svg(
+    size: (u32, u32),
+    title: &str,
+    body: impl FnOnce(&Area<'_>) -> DrawResult<()>,
+) -> DrawResult<String> {
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let inner = root.titled(title, (FONT, 22))?;
+        body(&inner)?;
+        root.present()?;
+    }
+    Ok(buf)
+}
+
+fn x_span(t: &[f64]) -> (f64, f64) {
+    finite_range(t.iter().copied()).unwrap_or((0.0, 1.0))
+}
+
+/// Figure 8: distance of every sample to the nearest point of the route, with the mean dashed.
+pub(super) fn deviation(result: &PlanResult, s: &PlanSamples) -> DrawResult<String> {
+    let mean = finite_mean(&s.deviation);
+    let max = finite_max(&s.deviation);
+    let panel = Panel {
+        caption: None,
+        x_desc: "time t (s)",
+        y_desc: "deviation from route (m)",
+        x_range: x_span(&s.t),
+        lines: vec![(
+            format!("deviation per sample (max {} m)", fmt_num(max)),
+            BLUE,
+            decimate_minmax(&s.t, &s.deviation, MAX_SERIES_POINTS),
+        )],
+        dashed: vec![(format!("mean {} m", fmt_num(mean)), RED, mean)],
+        from_zero: true,
+    };
+    let title = format!("Deviation from the route ({})", subtitle(result));
+    svg((W, H), &title, |a| panel.draw(a))
+}
+
+/// Human label of a histogram bin: "0-5 m", ">= 10 m".
+pub(crate) fn bin_label(lo: f64, hi: Option<f64>) -> String {
+    match hi {
+        Some(hi) => format!("{}-{} m", fmt_num(lo), fmt_num(hi)),
+        None => format!(">= {} m", fmt_num(lo)),
+    }
+}
+
+/// Table 5: share of samples per deviation bin, in percent.
+pub(super) fn histogram(result: &PlanResult) -> DrawResult<String> {
+    let bins = &result.metrics.deviation_histogram;
+    let n = bins.len();
+    let shares: Vec<f64> = bins
+        .iter()
+        .map(|b| {
+            if b.share.is_finite() {
+                (b.share * 100.0).max(0.0)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let top = shares.iter().copied().fold(0.0, f64::max).max(1.0) * 1.15;
+    let title = format!("Deviation distribution ({})", subtitle(result));
+    svg((W, H), &title, |area| {
+        let mut chart = ChartBuilder::on(area)
+            .margin(14)
+            .x_label_area_size(56)
+            .y_label_area_size(74)
+            .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..top)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(0)
+            .y_desc("share of samples (%)")
+            .x_desc("deviation from route, per bin (m)")
+            .axis_desc_style((FONT, 15))
+            .label_style((FONT, 13))
+            .light_line_style(WHITE.mix(0.0))
+            .bold_line_style(RGBColor(220, 220, 220))
+            .y_labels(8)
+            .draw()?;
+        let legend = format!("share of samples in bin (n = {} bins)", n);
+        chart
+            .draw_series(shares.iter().enumerate().map(|(i, v)| {
+                let x = i as f64;
+                Rectangle::new([(x - 0.35, 0.0), (x + 0.35, *v)], BLUE.filled())
+            }))?
+            .label(legend)
+            .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], BLUE.filled()));
+        let above = TextStyle::from((FONT, 14)).pos(Pos::new(HPos::Center, VPos::Bottom));
+        chart.draw_series(
+            shares
+                .iter()
+                .enumerate()
+                .map(|(i, v)| Text::new(format!("{v:.1} %"), (i as f64, *v), above.clone())),
+        )?;
+        // Bin names under the axis, one per bar.
+        let below = TextStyle::from((FONT, 14)).pos(Pos::new(HPos::Center, VPos::Top));
+        for (i, b) in bins.iter().enumerate() {
+            let (px, py) = chart.backend_coord(&(i as f64, 0.0));
+            let (bx, by) = area.get_base_pixel();
+            let (px, py) = (px - bx, py - by);
+            area.draw(&Text::new(
+                bin_label(b.lo_m, b.hi_m),
+                (px, py + 6),
+                below.clone(),
+            ))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(150, 150, 150))
+            .label_font((FONT, 14))
+            .draw()?;
+        Ok(())
+    })
+}
+
+/// Speed and acceleration magnitude against time, with the limits of the plan dashed.
+pub(super) fn speed(result: &PlanResult, s: &PlanSamples) -> DrawResult<String> {
+    let speed: Vec<f64> = s.vel.iter().map(|v| v.norm()).collect();
+    let accel: Vec<f64> = s.acc.iter().map(|a| a.norm()).collect();
+    let p = &result.params;
+    let xr = x_span(&s.t);
+    let top = Panel {
+        caption: Some("Speed".to_string()),
+        x_desc: "time t (s)",
+        y_desc: "speed |v| (m/s)",
+        x_range: xr,
+        lines: vec![(
+            format!("speed (max {} m/s)", fmt_num(finite_max(&speed))),
+            BLUE,
+            decimate_minmax(&s.t, &speed, MAX_SERIES_POINTS),
+        )],
+        dashed: vec![(format!("vmax {} m/s", fmt_num(p.vmax_mps)), RED, p.vmax_mps)],
+        from_zero: true,
+    };
+    let bottom = Panel {
+        caption: Some("Acceleration".to_string()),
+        x_desc: "time t (s)",
+        y_desc: "acceleration |a| (m/s²)",
+        x_range: xr,
+        lines: vec![(
+            format!("acceleration (max {} m/s²)", fmt_num(finite_max(&accel))),
+            ORANGE,
+            decimate_minmax(&s.t, &accel, MAX_SERIES_POINTS),
+        )],
+        dashed: vec![(
+            format!("amax {} m/s²", fmt_num(p.amax_mps2)),
+            RED,
+            p.amax_mps2,
+        )],
+        from_zero: true,
+    };
+    let title = format!("Speed and acceleration ({})", subtitle(result));
+    svg((W, H2), &title, |area| {
+        let (a, b) = area.split_vertically(area.dim_in_pixel().1 / 2);
+        top.draw(&a)?;
+        bottom.draw(&b)
+    })
+}
+
+/// Wraps an angle difference to (-pi, pi].
+fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let r = (a + PI).rem_euclid(TAU) - PI;
+    if r == -PI { PI } else { r }
+}
+
+/// Figure 10: actual minus desired position per axis, and the yaw error, of the simulated flight.
+pub(super) fn tracking(result: &PlanResult, tr: &Tracking) -> DrawResult<String> {
+    let t: Vec<f64> = tr.samples.iter().map(|s| s.t_s).collect();
+    let axis = |k: usize| -> Vec<f64> {
+        tr.samples
+            .iter()
+            .map(|s| s.actual_m[k] - s.desired_m[k])
+            .collect()
+    };
+    let yaw: Vec<f64> = tr
+        .samples
+        .iter()
+        .map(|s| wrap_angle(s.yaw_actual_rad - s.yaw_desired_rad))
+        .collect();
+    let xr = x_span(&t);
+    let lines = [("x", BLUE), ("y", ORANGE), ("z", GREEN)]
+        .iter()
+        .enumerate()
+        .map(|(k, (name, c))| {
+            let e = axis(k);
+            let peak = e
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .map(f64::abs)
+                .fold(0.0, f64::max);
+            (
+                format!("{name} error (max |e| {} m)", fmt_num(peak)),
+                *c,
+                decimate_minmax(&t, &e, MAX_SERIES_POINTS),
+            )
+        })
+        .collect();
+    let top = Panel {
+        caption: Some("Position error, actual - desired".to_string()),
+        x_desc: "time t (s)",
+        y_desc: "position error (m)",
+        x_range: xr,
+        lines,
+        dashed: Vec::new(),
+        from_zero: false,
+    };
+    let peak_yaw = yaw
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .map(f64::abs)
+        .fold(0.0, f64::max);
+    let bottom = Panel {
+        caption: Some("Yaw error, actual - desired".to_string()),
+        x_desc: "time t (s)",
+        y_desc: "yaw error (rad)",
+        x_range: xr,
+        lines: vec![(
+            format!("yaw error (max |e| {} rad)", fmt_num(peak_yaw)),
+            PURPLE,
+            decimate_minmax(&t, &yaw, MAX_SERIES_POINTS),
+        )],
+        dashed: Vec::new(),
+        from_zero: false,
+    };
+    let title = format!(
+        "Tracking error of the simulated flight ({}, RMS {} m)",
+        subtitle(result),
+        fmt_num(tr.rms_position_error_m)
+    );
+    svg((W, H2), &title, |area| {
+        let (a, b) = area.split_vertically(area.dim_in_pixel().1 / 2);
+        top.draw(&a)?;
+        bottom.draw(&b)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::wrap_angle;
+
+    #[test]
+    fn angles_wrap_into_half_open_interval() {
+        use std::f64::consts::PI;
+        assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(-0.5) + 0.5).abs() < 1e-12);
+        assert!((wrap_angle(2.0 * PI + 0.25) - 0.25).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,424 @@
+//! The numbers behind the plots and the CSV: bounded sampling, deviation from the route,
+//! decimation, polyline simplification, convex hulls and the colour scale.
+
+use crate::math::{Vec3, point_segment_distance, v3};
+use crate::pipeline::PlanResult;
+use std::collections::HashMap;
+
+/// Used when neither the caller nor the plan gives a usable sampling step.
+pub(crate) const DEFAULT_DT_S: f64 = 0.1;
+
+/// The sampling step: `dt` if positive and finite, else `fallback`, else [`DEFAULT_DT_S`];
+/// stretched so that at most `max_samples` samples cover `duration_s` (endpoints included).
+pub(crate) fn bounded_dt(dt: f64, fallback: f64, duration_s: f64, max_samples: usize) -> f64 {
+    let usable = |v: f64| v.is_finite() && v > 0.0;
+    let mut dt = if usable(dt) {
+        dt
+    } else if usable(fallback) {
+        fallback
+    } else {
+        DEFAULT_DT_S
+    };
+    if usable(duration_s) {
+        let min_dt = duration_s / max_samples.saturating_sub(2).max(1) as f64;
+        if dt < min_dt {
+            dt = min_dt;
+        }
+    }
+    dt
+}
+
+/// The trajectory of a plan sampled on a uniform time grid, with the deviation from the route.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct PlanSamples {
+    pub t: Vec<f64>,
+    pub pos: Vec<Vec3>,
+    pub vel: Vec<Vec3>,
+    pub acc: Vec<Vec3>,
+    pub yaw: Vec<f64>,
+    /// Distance to the nearest point of the route polyline, NaN when the route is empty.
+    pub deviation: Vec<f64>,
+}
+
+impl PlanSamples {
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+}
+
+/// Samples `result.trajectory` every `dt` seconds (see [`bounded_dt`]), at most `max_samples`.
+pub(crate) fn sample_plan(result: &PlanResult, dt: f64, max_samples: usize) -> PlanSamples {
+    let traj = &result.trajectory;
+    let duration = traj.duration_s();
+    if traj.is_empty() || !duration.is_finite() || duration < 0.0 {
+        return PlanSamples::default();
+    }
+    let dt = bounded_dt(dt, result.params.sample_dt_s, duration, max_samples);
+    let route = RouteDistance::new(&result.route.waypoints);
+    let mut out = PlanSamples::default();
+    for s in traj.sample(dt).into_iter().take(max_samples.max(1)) {
+        let st = s.state;
+        out.t.push(s.t);
+        out.pos.push(st.pos);
+        out.vel.push(st.vel);
+        out.acc.push(st.acc);
+        out.yaw.push(st.yaw);
+        out.deviation.push(route.distance(&st.pos));
+    }
+    out
+}
+
+/// Mean of the finite values, NaN if there are none.
+pub(crate) fn finite_mean(v: &[f64]) -> f64 {
+    let (sum, n) = v
+        .iter()
+        .filter(|x| x.is_finite())
+        .fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    if n == 0 { f64::NAN } else { sum / n as f64 }
+}
+
+/// Largest finite value, NaN if there are none.
+pub(crate) fn finite_max(v: &[f64]) -> f64 {
+    v.iter()
+        .copied()
+        .filter(|x| x.is_finite())
+        .fold(f64::NAN, f64::max)
+}
+
+/// (min, max) of the finite values, None if there are none.
+pub(crate) fn finite_range(v: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
+    v.into_iter()
+        .filter(|x| x.is_finite())
+        .fold(None, |acc, x| match acc {
+            None => Some((x, x)),
+            Some((lo, hi)) => Some((lo.min(x), hi.max(x))),
+        })
+}
+
+/// Distance queries against the route polyline. Long routes get a uniform grid so a query
+/// touches only the legs near the point instead of all of them.
+pub(crate) struct RouteDistance {
+    pts: Vec<Vec3>,
+    grid: Option<Grid>,
+}
+
+struct Grid {
+    h: f64,
+    origin: Vec3,
+    cells: HashMap<(i64, i64, i64), Vec<u32>>,
+}
+
+/// Below this many legs a query simply checks them all.
+const BRUTE_FORCE_LEGS: usize = 32;
+/// Rings of cells searched before falling back to checking every leg.
+const MAX_RING: i64 = 6;
+
+impl RouteDistance {
+    /// Non-finite waypoints are skipped.
+    pub fn new(waypoints: &[[f64; 3]]) -> Self {
+        let pts: Vec<Vec3> = waypoints
+            .iter()
+            .filter(|w| w.iter().all(|c| c.is_finite()))
+            .map(|w| v3(*w))
+            .collect();
+        let legs = pts.len().saturating_sub(1);
+        let grid = (legs > BRUTE_FORCE_LEGS).then(|| Grid::build(&pts));
+        Self { pts, grid }
+    }
+
+    /// Distance from `p` to the nearest point of the polyline (NaN for an empty route).
+    pub fn distance(&self, p: &Vec3) -> f64 {
+        match self.pts.len() {
+            0 => f64::NAN,
+            1 => (p - self.pts[0]).norm(),
+            _ => match &self.grid {
+                Some(g) => g.query(&self.pts, p).unwrap_or_else(|| self.brute(p)),
+                None => self.brute(p),
+            },
+        }
+    }
+
+    fn brute(&self, p: &Vec3) -> f64 {
+        self.pts
+            .windows(2)
+            .map(|w| point_segment_distance(p, &w[0], &w[1]).0)
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+impl Grid {
+    fn build(pts: &[Vec3]) -> Self {
+        let mut lo = pts[0];
+        let mut hi = pts[0];
+        for p in pts {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        let legs = pts.len() - 1;
+        let total: f64 = pts.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        let extent = (hi - lo).max();
+        // Cells about one mean leg long keep the sample count near 3 per leg.
+        let h = (total / legs as f64).max(extent / 256.0).max(1e-9);
+        let mut g = Grid {
+            h,
+            origin: lo,
+            cells: HashMap::new(),
+        };
+        for (i, w) in pts.windows(2).enumerate() {
+            let len = (w[1] - w[0]).norm();
+            // Samples no more than h/2 apart: every point of the leg is within h/4 of one.
+            let n = ((len / (0.5 * h)).ceil() as usize).max(1);
+            let mut last = None;
+            for k in 0..=n {
+                let q = w[0] + (w[1] - w[0]) * (k as f64 / n as f64);
+                let c = g.cell(&q);
+                if last != Some(c) {
+                    let v = g.cells.entry(c).or_default();
+                    if v.last() != Some(&(i as u32)) {
+                        v.push(i as u32);
+                    }
+                    last = Some(c);
+                }
+            }
+        }
+        g
+    }
+
+    fn cell(&self, p: &Vec3) -> (i64, i64, i64) {
+        let f = |v: f64, o: f64| ((v - o) / self.h).floor().clamp(-1e15, 1e15) as i64;
+        (
+            f(p.x, self.origin.x),
+            f(p.y, self.origin.y),
+            f(p.z, self.origin.z),
+        )
+    }
+
+    /// The nearest distance, or None when the point is too far from every leg for the grid.
+    fn query(&self, pts: &[Vec3], p: &Vec3) -> Option<f64> {
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            return Some(f64::NAN);
+        }
+        let c = self.cell(p);
+        let mut best = f64::INFINITY;
+        for r in 0..=MAX_RING {
+            for dx in -r..=r {
+                for dy in -r..=r {
+                    for dz in -r..=r {
+                        if dx.abs().max(dy.abs()).max(dz.abs()) != r {
+                            continue;
+                        }
+                        if let Some(legs) = self.cells.get(&(c.0 + dx, c.1 + dy, c.2 + dz)) {
+                            for &i in legs {
+                                let i = i as usize;
+                                let d = point_segment_distance(p, &pts[i], &pts[i + 1]).0;
+                                best = best.min(d);
+                            }
+                        }
+                    }
+                }
+            }
+            // Any leg not seen yet is at least r h - h/4 away.
+            if best <= (r as f64 - 0.25) * self.h {
+                return Some(best);
+            }
+        }
+        None
+    }
+}
+
+/// At most about `max_points` points of the series (x ascending), keeping each bucket's minimum
+/// and maximum so that peaks survive. Non-finite points are dropped.
+pub(crate) fn decimate_minmax(x: &[f64], y: &[f64], max_points: usize) -> Vec<(f64, f64)> {
+    let pts: Vec<(f64, f64)> = x
+        .iter()
+        .zip(y)
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+        .map(|(a, b)| (*a, *b))
+        .collect();
+    let max_points = max_points.max(2);
+    if pts.len() <= max_points {
+        return pts;
+    }
+    let buckets = max_points / 2;
+    let n = pts.len();
+    let mut out = Vec::with_capacity(max_points);
+    for b in 0..buckets {
+        let (s, e) = (b * n / buckets, ((b + 1) * n / buckets).min(n));
+        if s >= e {
+            continue;
+        }
+        let chunk = &pts[s..e];
+        let (mut imin, mut imax) = (0, 0);
+        for (i, p) in chunk.iter().enumerate() {
+            if p.1 < chunk[imin].1 {
+                imin = i;
+            }
+            if p.1 > chunk[imax].1 {
+                imax = i;
+            }
+        }
+        let (a, b2) = (imin.min(imax), imin.max(imax));
+        out.push(chunk[a]);
+        if b2 != a {
+            out.push(chunk[b2]);
+        }
+    }
+    out
+}
+
+/// Ramer-Douglas-Peucker: drops points closer than `eps` to the simplified line. Keeps the ends.
+pub(crate) fn simplify(points: &[(f64, f64)], eps: f64) -> Vec<(f64, f64)> {
+    let n = points.len();
+    if n <= 2 || eps.is_nan() || eps <= 0.0 {
+        return points.to_vec();
+    }
+    let mut keep = vec![false; n];
+    keep[0] = true;
+    keep[n - 1] = true;
+    let mut stack = vec![(0usize, n - 1)];
+    while let Some((a, b)) = stack.pop() {
+        if b <= a + 1 {
+            continue;
+        }
+        let (pa, pb) = (points[a], points[b]);
+        let (mut far, mut dmax) = (a, -1.0);
+        for (i, p) in points.iter().enumerate().take(b).skip(a + 1) {
+            let d = dist_to_segment_2d(*p, pa, pb);
+            if d > dmax {
+                dmax = d;
+                far = i;
+            }
+        }
+        if dmax > eps {
+            keep[far] = true;
+            stack.push((a, far));
+            stack.push((far, b));
+        }
+    }
+    points
+        .iter()
+        .zip(keep)
+        .filter_map(|(p, k)| k.then_some(*p))
+        .collect()
+}
+
+fn dist_to_segment_2d(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (abx, aby) = (b.0 - a.0, b.1 - a.1);
+    let l2 = abx * abx + aby * aby;
+    let s = if l2 > 0.0 {
+        (((p.0 - a.0) * abx + (p.1 - a.1) * aby) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let (qx, qy) = (a.0 + abx * s - p.0, a.1 + aby * s - p.1);
+    (qx * qx + qy * qy).sqrt()
+}
+
+/// Convex hull (counter-clockwise, not closed) of the finite points, by the monotone chain.
+pub(crate) fn convex_hull(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut p: Vec<(f64, f64)> = points
+        .iter()
+        .copied()
+        .filter(|q| q.0.is_finite() && q.1.is_finite())
+        .collect();
+    p.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    p.dedup();
+    if p.len() <= 2 {
+        return p;
+    }
+    let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| {
+        (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
+    };
+    let mut hull: Vec<(f64, f64)> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &(f64, f64)>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for &q in iter {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// A perceptually ordered dark-blue -> teal -> green -> yellow scale, u in [0, 1].
+pub(crate) fn colormap(u: f64) -> (u8, u8, u8) {
+    const STOPS: [(u8, u8, u8); 6] = [
+        (68, 1, 84),
+        (65, 68, 135),
+        (42, 120, 142),
+        (34, 168, 132),
+        (122, 209, 81),
+        (253, 231, 37),
+    ];
+    let u = if u.is_finite() {
+        u.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let f = u * (STOPS.len() - 1) as f64;
+    let i = (f.floor() as usize).min(STOPS.len() - 2);
+    let w = f - i as f64;
+    let mix = |a: u8, b: u8| (a as f64 + (b as f64 - a as f64) * w).round() as u8;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    (mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_distance_matches_brute_force() {
+        let wps: Vec<[f64; 3]> = (0..200)
+            .map(|i| {
+                let a = i as f64 * 0.37;
+                [10.0 * a.cos() + i as f64, 10.0 * a.sin(), (i % 7) as f64]
+            })
+            .collect();
+        let rd = RouteDistance::new(&wps);
+        assert!(rd.grid.is_some());
+        for k in 0..500 {
+            let p = Vec3::new(
+                (k as f64 * 1.7) % 230.0 - 10.0,
+                (k as f64 * 3.1) % 60.0 - 30.0,
+                (k as f64 * 0.9) % 40.0 - 10.0,
+            );
+            let (a, b) = (rd.distance(&p), rd.brute(&p));
+            assert!((a - b).abs() < 1e-9, "{p:?}: {a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn decimation_keeps_peaks_and_bounds_count() {
+        let x: Vec<f64> = (0..10_000).map(|i| i as f64).collect();
+        let mut y = vec![0.0; 10_000];
+        y[4321] = 9.0;
+        let d = decimate_minmax(&x, &y, 500);
+        assert!(d.len() <= 500);
+        assert!(d.iter().any(|p| p.1 == 9.0));
+        assert!(d.windows(2).all(|w| w[0].0 < w[1].0));
+    }
+
+    #[test]
+    fn simplify_and_hull() {
+        let line: Vec<(f64, f64)> = (0..100).map(|i| (i as f64, 0.0)).collect();
+        assert_eq!(simplify(&line, 0.1).len(), 2);
+        let sq = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0), (0.5, 0.5)];
+        assert_eq!(convex_hull(&sq).len(), 4);
+        assert!(bounded_dt(0.1, 0.1, 1.0e6, 1000) >= 1.0e6 / 998.0);
+    }
+}

@@ -1,0 +1,207 @@
+//! Synthetic plans for the plot and export tests: hand-made degree-7 segments along a zig-zag
+//! route, each leg bulging up from the straight line so the deviation is known.
+
+use crate::eval::{HistogramBin, Metrics};
+use crate::pipeline::{Method, PlanParams, PlanResult, RouteOut};
+use crate::scene::{FlightVolume, Obstacle, Scene};
+use crate::sim::{Tracking, TrackingSample};
+use crate::traj::poly::Segment;
+use crate::traj::{Coeffs, SolveReport, TimeAllocation, Trajectory};
+use std::collections::BTreeMap;
+
+pub const LEG_S: f64 = 2.0;
+
+pub fn params() -> PlanParams {
+    PlanParams {
+        corridor_width_m: 3.0,
+        preprocess_d_m: 2.0,
+        safety_margin_m: 1.0,
+        vmax_mps: 6.0,
+        amax_mps2: 3.0,
+        seed: 7,
+        sample_dt_s: 0.1,
+        time_allocation: TimeAllocation::Heuristic,
+        dwell: Vec::new(),
+        histogram_edges_m: vec![0.0, 5.0, 10.0],
+        grid_resolution_m: 1.0,
+        corridor_samples: 10,
+        time_weight: 1.0,
+        max_collision_rounds: 5,
+    }
+}
+
+pub fn scene() -> Scene {
+    Scene {
+        name: Some("test crane".into()),
+        obstacles: vec![
+            Obstacle::Box {
+                name: Some("portal leg".into()),
+                center: [20.0, 4.0, 15.0],
+                half_extents: [1.0, 1.0, 15.0],
+                yaw_deg: Some(30.0),
+                quaternion: None,
+            },
+            Obstacle::Capsule {
+                name: Some("forestay".into()),
+                a: [0.0, 12.0, 0.0],
+                b: [30.0, 12.0, 40.0],
+                radius: 0.5,
+            },
+            Obstacle::Cylinder {
+                name: Some("pillar".into()),
+                base_center: [40.0, -4.0, 0.0],
+                axis: [0.0, 0.0, 1.0],
+                radius: 1.5,
+                height: 30.0,
+            },
+        ],
+        vulnerable_points: Vec::new(),
+        start: [0.0, 0.0, 20.0],
+        end: [50.0, 8.0, 25.0],
+        expert_order: None,
+        volume: FlightVolume {
+            min: [-10.0, -20.0, 0.0],
+            max: [100.0, 30.0, 60.0],
+        },
+        safety_margin_m: 1.0,
+    }
+}
+
+fn waypoint(i: usize) -> [f64; 3] {
+    [
+        10.0 * i as f64,
+        if i.is_multiple_of(2) { 0.0 } else { 8.0 },
+        20.0 + (i % 3) as f64 * 5.0,
+    ]
+}
+
+/// Bulge height of leg i, metres.
+pub fn bump(i: usize) -> f64 {
+    0.5 * (i % 4) as f64
+}
+
+/// A rest-to-rest septic from a to b over T, plus 16 bump tau^2 (1 - tau)^2 in z.
+fn leg(a: [f64; 3], b: [f64; 3], t: f64, bump: f64, yaw0: f64) -> Segment {
+    let axis = |k: usize| {
+        let d = b[k] - a[k];
+        let mut c = [
+            a[k],
+            0.0,
+            0.0,
+            0.0,
+            35.0 * d / t.powi(4),
+            -84.0 * d / t.powi(5),
+            70.0 * d / t.powi(6),
+            -20.0 * d / t.powi(7),
+        ];
+        if k == 2 {
+            c[2] += 16.0 * bump / t.powi(2);
+            c[3] += -32.0 * bump / t.powi(3);
+            c[4] += 16.0 * bump / t.powi(4);
+        }
+        c
+    };
+    Segment {
+        duration_s: t,
+        coeffs: Coeffs {
+            x: axis(0),
+            y: axis(1),
+            z: axis(2),
+            yaw: [yaw0, 0.05, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        },
+    }
+}
+
+/// A plan of `legs` segments; `simulate` adds a synthetic tracking record.
+pub fn plan(legs: usize, simulate: bool) -> PlanResult {
+    let waypoints: Vec<[f64; 3]> = (0..=legs).map(waypoint).collect();
+    let labels = (0..=legs)
+        .map(|i| match i {
+            0 => Some("start".to_string()),
+            i if i == legs => Some("end".to_string()),
+            i if i.is_multiple_of(2) => Some(format!("L{i}")),
+            _ => None,
+        })
+        .collect();
+    let segments: Vec<Segment> = (0..legs)
+        .map(|i| {
+            leg(
+                waypoint(i),
+                waypoint(i + 1),
+                LEG_S,
+                bump(i),
+                0.05 * LEG_S * i as f64,
+            )
+        })
+        .collect();
+    let trajectory = Trajectory { segments };
+    let max_dev = (0..legs).map(bump).fold(0.0, f64::max);
+    let tracking = simulate.then(|| {
+        let n = (trajectory.duration_s() / 0.1) as usize;
+        let samples = (0..=n)
+            .map(|k| {
+                let t = k as f64 * 0.1;
+                let d = trajectory.position(t);
+                TrackingSample {
+                    t_s: t,
+                    desired_m: [d.x, d.y, d.z],
+                    actual_m: [
+                        d.x + 0.05 * t.sin(),
+                        d.y - 0.03 * (0.7 * t).cos(),
+                        d.z + 0.02,
+                    ],
+                    yaw_desired_rad: 0.05 * t,
+                    yaw_actual_rad: 0.05 * t + 0.01 * (2.0 * t).sin(),
+                    thrust_ratio: 0.5,
+                }
+            })
+            .collect();
+        Tracking {
+            flight_time_s: trajectory.duration_s(),
+            max_position_error_m: 0.06,
+            rms_position_error_m: 0.04,
+            sample_dt_s: 0.1,
+            samples,
+            ..Default::default()
+        }
+    });
+    PlanResult {
+        method: Method::Quayplan,
+        params: params(),
+        route: RouteOut { waypoints, labels },
+        metrics: Metrics {
+            collisions_detected: 1,
+            mean_deviation_m: 0.4,
+            mean_perpendicular_deviation_m: 0.3,
+            max_deviation_m: max_dev,
+            length_m: 10.0 * legs as f64 * 1.3,
+            route_length_m: 10.0 * legs as f64 * 1.28,
+            duration_s: trajectory.duration_s(),
+            min_clearance_m: 2.0,
+            max_speed_mps: 5.0,
+            max_accel_mps2: 2.5,
+            segments: legs,
+            deviation_histogram: vec![
+                HistogramBin {
+                    lo_m: 0.0,
+                    hi_m: Some(5.0),
+                    share: 0.8,
+                },
+                HistogramBin {
+                    lo_m: 5.0,
+                    hi_m: Some(10.0),
+                    share: 0.15,
+                },
+                HistogramBin {
+                    lo_m: 10.0,
+                    hi_m: None,
+                    share: 0.05,
+                },
+            ],
+        },
+        trajectory,
+        solver: SolveReport::default(),
+        timing_ms: BTreeMap::new(),
+        tracking,
+    }
+}

@@ -1,0 +1,246 @@
+//! SVG plots of plans and comparisons (paper Figures 7, 8, 10 and Table 5), drawn with plotters'
+//! SVG backend. Text is written as `<text>` elements and laid out with plotters' built-in size
+//! estimate, so no system fonts are needed.
+//!
+//! Every plot bounds its size: the trajectory is sampled at the plan's `sample_dt_s` but at most
+//! [`MAX_SAMPLES`] times, each time series is decimated to a few thousand points keeping peaks, and
+//! the polylines of the scene views are simplified to below a pixel.
+
+mod charts;
+mod comparison;
+pub(crate) mod data;
+#[cfg(test)]
+pub(crate) mod fixtures;
+mod scene;
+#[cfg(test)]
+mod svgcheck;
+#[cfg(test)]
+mod tests;
+
+use crate::pipeline::{ComparisonResult, PlanResult};
+use crate::scene::Scene;
+use plotters::style::RGBColor;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// Most trajectory samples a plan plot evaluates.
+pub const MAX_SAMPLES: usize = 20_000;
+/// Most points one time series is drawn with.
+pub const MAX_SERIES_POINTS: usize = 3_000;
+
+/// The plots of one plan, by their URL names (`GET /v1/plans/{id}/plots/{kind}.svg`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum PlotKind {
+    /// Obstacles, route and trajectory (coloured by deviation) in top, side and front views.
+    Scene,
+    /// Deviation from the route per sample against time, with the mean dashed.
+    Deviation,
+    /// Share of samples per deviation bin.
+    Histogram,
+    /// Speed and acceleration magnitude against time, with the limits dashed.
+    Speed,
+    /// Tracking error per axis and yaw error of the simulated flight.
+    Tracking,
+}
+
+impl PlotKind {
+    pub const ALL: [PlotKind; 5] = [
+        PlotKind::Scene,
+        PlotKind::Deviation,
+        PlotKind::Histogram,
+        PlotKind::Speed,
+        PlotKind::Tracking,
+    ];
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            PlotKind::Scene => "scene",
+            PlotKind::Deviation => "deviation",
+            PlotKind::Histogram => "histogram",
+            PlotKind::Speed => "speed",
+            PlotKind::Tracking => "tracking",
+        }
+    }
+}
+
+/// The plots of a comparison, by their URL names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ComparisonPlotKind {
+    /// Mean deviation, max deviation, length and collisions per method (average and maximum).
+    Comparison,
+}
+
+impl ComparisonPlotKind {
+    pub const ALL: [ComparisonPlotKind; 1] = [ComparisonPlotKind::Comparison];
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ComparisonPlotKind::Comparison => "comparison",
+        }
+    }
+}
+
+impl fmt::Display for PlotKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl fmt::Display for ComparisonPlotKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Accepts the bare name or the name with `.svg` (`"scene"`, `"scene.svg"`).
+fn parse_name<T: Copy>(
+    s: &str,
+    all: &[T],
+    name: impl Fn(&T) -> &'static str,
+) -> Result<T, PlotError> {
+    let bare = s.strip_suffix(".svg").unwrap_or(s);
+    all.iter()
+        .find(|k| name(k) == bare)
+        .copied()
+        .ok_or_else(|| PlotError::UnknownKind {
+            name: s.to_string(),
+            expected: all.iter().map(&name).collect::<Vec<_>>().join(", "),
+        })
+}
+
+impl FromStr for PlotKind {
+    type Err = PlotError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        parse_name(s, &PlotKind::ALL, PlotKind::as_str)
+    }
+}
+
+impl FromStr for ComparisonPlotKind {
+    type Err = PlotError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        parse_name(s, &ComparisonPlotKind::ALL, ComparisonPlotKind::as_str)
+    }
+}
+
+/// Why a plot could not be drawn.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlotError {
+    /// The plot does not exist for this result (e.g. `tracking` without simulation): a 404/409.
+    #[error("plot `{kind}` is not available: {reason}")]
+    NotAvailable { kind: &'static str, reason: String },
+    /// The name is not a plot (from `FromStr`).
+    #[error("unknown plot `{name}`; expected one of: {expected}")]
+    UnknownKind { name: String, expected: String },
+    /// plotters failed while drawing (a bug, not the caller's fault).
+    #[error("drawing the plot failed: {0}")]
+    Render(String),
+}
+
+pub(crate) type DrawResult<T> = Result<T, Box<dyn std::error::Error>>;
+
+fn render_error(e: Box<dyn std::error::Error>) -> PlotError {
+    PlotError::Render(e.to_string())
+}
+
+/// One plot of a finished plan as an SVG document. `scene` is the scene the plan was made for
+/// (only the `scene` plot uses it).
+pub fn render_plan(
+    kind: PlotKind,
+    scene: &Scene,
+    result: &PlanResult,
+) -> Result<String, PlotError> {
+    let not_available = |reason: &str| PlotError::NotAvailable {
+        kind: kind.as_str(),
+        reason: reason.to_string(),
+    };
+    match kind {
+        PlotKind::Tracking => {
+            let tracking = result.tracking.as_ref().ok_or_else(|| {
+                not_available("the plan was not simulated (set \"simulate\": true)")
+            })?;
+            if tracking.samples.is_empty() {
+                return Err(not_available("the simulation returned no samples"));
+            }
+            charts::tracking(result, tracking).map_err(render_error)
+        }
+        PlotKind::Histogram => {
+            if result.metrics.deviation_histogram.is_empty() {
+                return Err(not_available("the plan has no deviation histogram"));
+            }
+            charts::histogram(result).map_err(render_error)
+        }
+        PlotKind::Scene | PlotKind::Deviation | PlotKind::Speed => {
+            let samples = data::sample_plan(result, result.params.sample_dt_s, MAX_SAMPLES);
+            match kind {
+                PlotKind::Scene => scene::draw(scene, result, &samples).map_err(render_error),
+                _ if samples.is_empty() => Err(not_available("the plan has no trajectory")),
+                PlotKind::Deviation => {
+                    if result.route.waypoints.is_empty() {
+                        return Err(not_available("the plan has no route to deviate from"));
+                    }
+                    charts::deviation(result, &samples).map_err(render_error)
+                }
+                _ => charts::speed(result, &samples).map_err(render_error),
+            }
+        }
+    }
+}
+
+/// One plot of a comparison as an SVG document.
+pub fn render_comparison(
+    kind: ComparisonPlotKind,
+    result: &ComparisonResult,
+) -> Result<String, PlotError> {
+    match kind {
+        ComparisonPlotKind::Comparison => {
+            if result.methods.is_empty() {
+                return Err(PlotError::NotAvailable {
+                    kind: kind.as_str(),
+                    reason: "the comparison holds no methods".to_string(),
+                });
+            }
+            comparison::draw(result).map_err(render_error)
+        }
+    }
+}
+
+// Shared look.
+pub(crate) const FONT: &str = "sans-serif";
+pub(crate) const BLUE: RGBColor = RGBColor(31, 119, 180);
+pub(crate) const ORANGE: RGBColor = RGBColor(255, 127, 14);
+pub(crate) const GREEN: RGBColor = RGBColor(44, 160, 44);
+pub(crate) const RED: RGBColor = RGBColor(214, 39, 40);
+pub(crate) const PURPLE: RGBColor = RGBColor(148, 103, 189);
+pub(crate) const DARK: RGBColor = RGBColor(34, 34, 34);
+pub(crate) const GREY: RGBColor = RGBColor(96, 96, 96);
+
+/// A range padded by `frac` on both sides and at least `min_span` wide.
+pub(crate) fn padded(range: Option<(f64, f64)>, frac: f64, min_span: f64) -> (f64, f64) {
+    let (lo, hi) = range.unwrap_or((0.0, 1.0));
+    let span = (hi - lo).max(0.0);
+    if span < min_span {
+        let c = 0.5 * (lo + hi);
+        return (c - 0.5 * min_span, c + 0.5 * min_span);
+    }
+    (lo - frac * span, hi + frac * span)
+}
+
+/// Numbers for labels: few digits, no noise.
+pub(crate) fn fmt_num(v: f64) -> String {
+    if !v.is_finite() {
+        return "n/a".to_string();
+    }
+    let a = v.abs();
+    if a != 0.0 && !(1e-3..1e5).contains(&a) {
+        format!("{v:.2e}")
+    } else if a >= 100.0 {
+        format!("{v:.0}")
+    } else if a >= 10.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.2}")
+    }
+}

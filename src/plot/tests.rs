@@ -1,0 +1,421 @@
+//! Structure of every plot: well-formed SVG with title, axis labels with units, legend texts
+//! and the expected series; bounded size for long plans; NotAvailable where it applies.
+
+use super::svgcheck::{Element, parse};
+use super::*;
+use crate::pipeline::{ComparisonResult, Method, MethodComparison, Summary, Trial};
+
+fn check(svg: &str) -> Vec<Element> {
+    assert!(svg.starts_with("<svg"), "{}", &svg[..svg.len().min(80)]);
+    parse(svg).unwrap_or_else(|e| panic!("not well-formed: {e}"))
+}
+
+fn texts(e: &[Element]) -> Vec<&str> {
+    e.iter()
+        .filter(|e| e.name == "text")
+        .map(|e| e.text.as_str())
+        .collect()
+}
+
+fn has_text(e: &[Element], needle: &str) -> bool {
+    texts(e).iter().any(|t| t.contains(needle))
+}
+
+fn assert_texts(e: &[Element], needles: &[&str]) {
+    for n in needles {
+        assert!(has_text(e, n), "missing text {n:?} in {:?}", texts(e));
+    }
+}
+
+/// Polylines stroked in `c` (plotters writes colours as upper-case hex).
+fn polylines(e: &[Element], c: RGBColor) -> usize {
+    let hex = format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2);
+    e.iter()
+        .filter(|e| e.name == "polyline" && e.attr("stroke") == Some(hex.as_str()))
+        .count()
+}
+
+fn points(el: &Element) -> usize {
+    el.attr("points")
+        .map_or(0, |p| p.split_whitespace().count())
+}
+
+fn render(kind: PlotKind, plan: &PlanResult) -> Vec<Element> {
+    check(&render_plan(kind, &fixtures::scene(), plan).unwrap())
+}
+
+#[test]
+fn kinds_parse_from_url_names() {
+    for k in PlotKind::ALL {
+        assert_eq!(k.as_str().parse::<PlotKind>().unwrap(), k);
+        assert_eq!(format!("{k}.svg").parse::<PlotKind>().unwrap(), k);
+    }
+    assert_eq!(
+        "comparison".parse::<ComparisonPlotKind>().unwrap(),
+        ComparisonPlotKind::Comparison
+    );
+    let e = "scenery".parse::<PlotKind>().unwrap_err();
+    assert!(matches!(e, PlotError::UnknownKind { .. }));
+    assert!(
+        e.to_string()
+            .contains("scene, deviation, histogram, speed, tracking")
+    );
+}
+
+#[test]
+fn scene_plot_has_three_views_obstacles_route_and_colour_scale() {
+    let plan = fixtures::plan(6, false);
+    let e = render(PlotKind::Scene, &plan);
+    assert_texts(
+        &e,
+        &[
+            "Scene, route and trajectory",
+            "Top view (x-y)",
+            "Side view (x-z)",
+            "Front view (y-z)",
+            "x (m)",
+            "y (m)",
+            "z (m)",
+            "straight route",
+            "obstacle outline",
+            "start",
+            "end",
+            "coloured by deviation from the route (m)",
+        ],
+    );
+    // Three obstacles, filled and outlined, in each of three views.
+    assert_eq!(e.iter().filter(|e| e.name == "polygon").count(), 9);
+    assert_eq!(polylines(&e, GREY), 9 + 5, "outlines + 5 colour-bar ticks");
+    // The route once per view and once in the legend.
+    assert_eq!(polylines(&e, DARK), 3 + 1);
+    // Trajectory runs are coloured by the scale: more than one colour, several runs per view.
+    let scale: Vec<String> = (0..16)
+        .map(|c| {
+            let c = scene::class_color(c);
+            format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2)
+        })
+        .collect();
+    let runs: Vec<&Element> = e
+        .iter()
+        .filter(|e| {
+            e.name == "polyline"
+                && e.attr("stroke")
+                    .is_some_and(|s| scale.iter().any(|c| c == s))
+        })
+        .collect();
+    assert!(runs.len() >= 6, "{}", runs.len());
+    let colours: std::collections::BTreeSet<_> = runs.iter().map(|r| r.attr("stroke")).collect();
+    assert!(colours.len() >= 3);
+    // Start, end, and the colour bar of 16 swatches.
+    let circles = e.iter().filter(|e| e.name == "circle").count();
+    assert!(circles >= 6 + 3, "{circles}");
+    assert!(e.iter().filter(|e| e.name == "rect").count() >= 16);
+}
+
+#[test]
+fn deviation_plot_has_series_mean_and_units() {
+    let plan = fixtures::plan(6, false);
+    let e = render(PlotKind::Deviation, &plan);
+    assert_texts(
+        &e,
+        &[
+            "Deviation from the route",
+            "time t (s)",
+            "deviation from route (m)",
+            "deviation per sample",
+            "mean ",
+        ],
+    );
+    let series: Vec<&Element> = e
+        .iter()
+        .filter(|e| e.name == "polyline" && e.attr("stroke") == Some("#1F77B4"))
+        .collect();
+    // The series and its legend swatch.
+    assert_eq!(series.len(), 2);
+    assert!(series.iter().map(|s| points(s)).max().unwrap() >= 100);
+    // The dashed mean: many short red pieces.
+    assert!(polylines(&e, RED) >= 10);
+}
+
+#[test]
+fn histogram_plot_has_one_bar_per_bin_with_percent() {
+    let plan = fixtures::plan(6, false);
+    let e = render(PlotKind::Histogram, &plan);
+    assert_texts(
+        &e,
+        &[
+            "Deviation distribution",
+            "share of samples (%)",
+            "(m)",
+            "0.00-5.00 m",
+            "5.00-10.0 m",
+            ">= 10.0 m",
+            "80.0 %",
+            "15.0 %",
+            "5.0 %",
+            "share of samples in bin",
+        ],
+    );
+    let bars = e
+        .iter()
+        .filter(|e| e.name == "rect" && e.attr("fill") == Some("#1F77B4"))
+        .count();
+    assert_eq!(bars, 3 + 1, "three bins and the legend swatch");
+}
+
+#[test]
+fn speed_plot_has_both_panels_and_dashed_limits() {
+    let plan = fixtures::plan(6, false);
+    let e = render(PlotKind::Speed, &plan);
+    assert_texts(
+        &e,
+        &[
+            "Speed and acceleration",
+            "speed |v| (m/s)",
+            "acceleration |a| (m/s²)",
+            "time t (s)",
+            "vmax 6.00 m/s",
+            "amax 3.00 m/s²",
+            "speed (max",
+            "acceleration (max",
+        ],
+    );
+    assert_eq!(polylines(&e, BLUE), 2);
+    assert_eq!(polylines(&e, ORANGE), 2);
+    assert!(polylines(&e, RED) >= 20, "two dashed limit lines");
+}
+
+#[test]
+fn tracking_plot_needs_a_simulation() {
+    let plan = fixtures::plan(6, false);
+    let err = render_plan(PlotKind::Tracking, &fixtures::scene(), &plan).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            PlotError::NotAvailable {
+                kind: "tracking",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let sim = fixtures::plan(6, true);
+    let e = render(PlotKind::Tracking, &sim);
+    assert_texts(
+        &e,
+        &[
+            "Tracking error",
+            "position error (m)",
+            "yaw error (rad)",
+            "time t (s)",
+            "x error",
+            "y error",
+            "z error",
+            "yaw error (max",
+        ],
+    );
+    for c in [BLUE, ORANGE, GREEN, PURPLE] {
+        assert_eq!(polylines(&e, c), 2, "series and legend swatch");
+    }
+}
+
+#[test]
+fn empty_trajectory_is_not_available_but_the_scene_still_draws() {
+    let mut plan = fixtures::plan(3, false);
+    plan.trajectory.segments.clear();
+    plan.metrics.deviation_histogram.clear();
+    for k in [PlotKind::Deviation, PlotKind::Speed, PlotKind::Histogram] {
+        let r = render_plan(k, &fixtures::scene(), &plan);
+        assert!(matches!(r, Err(PlotError::NotAvailable { .. })), "{k}");
+    }
+    check(&render_plan(PlotKind::Scene, &fixtures::scene(), &plan).unwrap());
+}
+
+#[test]
+fn non_finite_values_do_not_break_plots() {
+    let mut plan = fixtures::plan(3, true);
+    plan.params.vmax_mps = f64::NAN;
+    plan.metrics.deviation_histogram[0].share = f64::INFINITY;
+    plan.metrics.max_deviation_m = f64::NAN;
+    if let Some(t) = plan.tracking.as_mut() {
+        t.samples[3].actual_m[0] = f64::NAN;
+    }
+    for k in PlotKind::ALL {
+        check(&render_plan(k, &fixtures::scene(), &plan).unwrap());
+    }
+}
+
+#[test]
+fn long_plan_renders_under_size_bound() {
+    let plan = fixtures::plan(2_000, true);
+    let scene = fixtures::scene();
+    for k in PlotKind::ALL {
+        let svg = render_plan(k, &scene, &plan).unwrap();
+        check(&svg);
+        assert!(svg.len() < 2_000_000, "{k}: {} bytes", svg.len());
+        let e = parse(&svg).unwrap();
+        let most = e
+            .iter()
+            .filter(|e| e.name == "polyline")
+            .map(points)
+            .max()
+            .unwrap_or(0);
+        assert!(
+            most <= MAX_SERIES_POINTS + 2,
+            "{k}: {most} points in one polyline"
+        );
+    }
+}
+
+fn summary(scale: f64) -> Summary {
+    Summary {
+        collisions_detected: 1.0 * scale,
+        mean_deviation_m: 0.5 * scale,
+        max_deviation_m: 2.0 * scale,
+        length_m: 300.0 * scale,
+        duration_s: 90.0,
+        min_clearance_m: 1.5,
+        share_first_bin: 0.9,
+    }
+}
+
+fn comparison() -> ComparisonResult {
+    ComparisonResult {
+        trials: 3,
+        seed: 10,
+        params: fixtures::params(),
+        methods: Method::ALL
+            .iter()
+            .enumerate()
+            .map(|(i, m)| MethodComparison {
+                method: *m,
+                trials: (0..3)
+                    .map(|k| Trial {
+                        seed: 10 + k,
+                        metrics: (i != 2 || k != 1).then(Default::default),
+                        error: (i == 2 && k == 1).then(|| "corridor infeasible".to_string()),
+                    })
+                    .collect(),
+                average: summary(1.0 + i as f64),
+                maximum: summary(1.5 + i as f64),
+            })
+            .collect(),
+    }
+}
+
+#[test]
+fn comparison_plot_has_four_panels_with_grouped_bars() {
+    let svg = render_comparison(ComparisonPlotKind::Comparison, &comparison()).unwrap();
+    let e = check(&svg);
+    assert_texts(
+        &e,
+        &[
+            "Method comparison (3 trials per method, seeds 10..12)",
+            "Mean deviation",
+            "Max deviation",
+            "Trajectory length",
+            "Collisions detected",
+            "mean deviation (m)",
+            "max deviation (m)",
+            "length (m)",
+            "collisions (count)",
+            "quayplan",
+            "corridor",
+            "uqp (1/3 failed)",
+            "average",
+            "maximum",
+        ],
+    );
+    let bars = |c: RGBColor| {
+        let hex = format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2);
+        e.iter()
+            .filter(|e| e.name == "rect" && e.attr("fill") == Some(hex.as_str()))
+            .count()
+    };
+    // 4 panels x (3 methods + legend swatch).
+    assert_eq!(bars(BLUE), 16);
+    assert_eq!(bars(ORANGE), 16);
+    let empty = ComparisonResult {
+        methods: Vec::new(),
+        ..comparison()
+    };
+    assert!(matches!(
+        render_comparison(ComparisonPlotKind::Comparison, &empty),
+        Err(PlotError::NotAvailable { .. })
+    ));
+}
+
+#[test]
+fn sampled_deviation_follows_the_fixture() {
+    let plan = fixtures::plan(4, false);
+    let s = data::sample_plan(&plan, 0.05, MAX_SAMPLES);
+    assert_eq!(s.deviation[0], 0.0);
+    let max = data::finite_max(&s.deviation);
+    // Leg 3 bulges 1.5 m in z on a leg that also climbs, so the distance is a bit less.
+    assert!(max > 1.0 && max <= 1.5 + 1e-9, "{max}");
+}
+
+mod web {
+    const HTML: &str = include_str!("../service/web/index.html");
+    const JS: &str = include_str!("../service/web/app.js");
+    const CSS: &str = include_str!("../service/web/style.css");
+
+    #[test]
+    fn page_uses_only_same_origin_urls() {
+        for (name, src) in [("index.html", HTML), ("app.js", JS), ("style.css", CSS)] {
+            let lower = src.to_ascii_lowercase();
+            for bad in ["http://", "https://", "//cdn", "@import"] {
+                assert!(!lower.contains(bad), "{name} contains {bad}");
+            }
+        }
+        // Every src/href in the page is relative or absolute-path.
+        for attr in ["src=\"", "href=\""] {
+            for part in HTML.split(attr).skip(1) {
+                let url = &part[..part.find('"').unwrap()];
+                assert!(!url.contains("//") && !url.contains(':'), "{url}");
+            }
+        }
+        assert!(HTML.contains("src=\"app.js\"") && HTML.contains("href=\"style.css\""));
+    }
+
+    #[test]
+    fn page_holds_the_ids_the_browser_test_waits_for() {
+        for id in [
+            "id=\"metrics\"",
+            "id=\"plot-scene\"",
+            "id=\"plan-form\"",
+            "id=\"cancel\"",
+            "id=\"status\"",
+        ] {
+            assert!(HTML.contains(id), "{id}");
+        }
+        for needle in [
+            "dataset.state",
+            "autorun",
+            "EventSource",
+            "/v1/plans",
+            "samples.csv",
+            "problem",
+        ] {
+            assert!(JS.contains(needle), "{needle}");
+        }
+        let elems = super::parse(HTML.trim_start_matches("<!doctype html>").trim());
+        assert!(elems.is_ok(), "index.html is not well-formed: {elems:?}");
+    }
+}
+
+/// `cargo test --lib plot::tests::write_examples -- --ignored` writes every plot of the fixtures
+/// to `$TMPDIR/quayplan-plots/` for looking at.
+#[test]
+#[ignore]
+fn write_examples() {
+    let dir = std::env::temp_dir().join("quayplan-plots");
+    std::fs::create_dir_all(&dir).unwrap();
+    let plan = fixtures::plan(12, true);
+    for k in PlotKind::ALL {
+        let svg = render_plan(k, &fixtures::scene(), &plan).unwrap();
+        std::fs::write(dir.join(format!("{k}.svg")), svg).unwrap();
+    }
+    let svg = render_comparison(ComparisonPlotKind::Comparison, &comparison()).unwrap();
+    std::fs::write(dir.join("comparison.svg"), svg).unwrap();
+}
