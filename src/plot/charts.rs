@@ -2,7 +2,8 @@
 
 use super::data::{PlanSamples, decimate_minmax, finite_max, finite_mean, finite_range};
 use super::{
-    BLUE, DrawResult, FONT, GREEN, MAX_SERIES_POINTS, ORANGE, PURPLE, RED, fmt_num, padded,
+    BLUE, DrawResult, FONT, GREEN, MAX_SERIES_POINTS, ORANGE, PURPLE, RED, fmt_num, fmt_short,
+    padded,
 };
 use crate::pipeline::PlanResult;
 use crate::sim::Tracking;
@@ -66,7 +67,9 @@ impl Panel<'_> {
             .iter()
             .flat_map(|l| l.2.iter().map(|p| p.1))
             .chain(self.dashed.iter().map(|d| d.2));
-        let (mut y0, y1) = padded(finite_range(ys), 0.08, 1e-6);
+        let (mut y0, mut y1) = padded(finite_range(ys), 0.06, 1e-6);
+        // Head room for the legend in the upper right.
+        y1 += 0.2 * (y1 - y0);
         if self.from_zero {
             y0 = 0.0;
         }
@@ -74,15 +77,15 @@ impl Panel<'_> {
         let mut b = ChartBuilder::on(area);
         b.margin(14).x_label_area_size(46).y_label_area_size(74);
         if let Some(c) = &self.caption {
-            b.caption(c, (FONT, 18));
+            b.caption(c, (FONT, 20));
         }
         let mut chart = b.build_cartesian_2d(x0..x1, y0..y1)?;
         chart
             .configure_mesh()
             .x_desc(self.x_desc)
             .y_desc(self.y_desc)
-            .axis_desc_style((FONT, 15))
-            .label_style((FONT, 13))
+            .axis_desc_style((FONT, 17))
+            .label_style((FONT, 15))
             .light_line_style(WHITE.mix(0.0))
             .bold_line_style(RGBColor(220, 220, 220))
             .x_labels(10)
@@ -112,7 +115,7 @@ impl Panel<'_> {
             .position(SeriesLabelPosition::UpperRight)
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(150, 150, 150))
-            .label_font((FONT, 14))
+            .label_font((FONT, 16))
             .draw()?;
         Ok(())
     }
@@ -127,7 +130,7 @@ fn svg(
     {
         let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
         root.fill(&WHITE)?;
-        let inner = root.titled(title, (FONT, 22))?;
+        let inner = root.titled(title, (FONT, 24))?;
         body(&inner)?;
         root.present()?;
     }
@@ -162,8 +165,8 @@ pub(super) fn deviation(result: &PlanResult, s: &PlanSamples) -> DrawResult<Stri
 /// Human label of a histogram bin: "0-5 m", ">= 10 m".
 pub(crate) fn bin_label(lo: f64, hi: Option<f64>) -> String {
     match hi {
-        Some(hi) => format!("{}-{} m", fmt_num(lo), fmt_num(hi)),
-        None => format!(">= {} m", fmt_num(lo)),
+        Some(hi) => format!("{}–{} m", fmt_short(lo), fmt_short(hi)),
+        None => format!("≥ {} m", fmt_short(lo)),
     }
 }
 
@@ -195,8 +198,8 @@ pub(super) fn histogram(result: &PlanResult) -> DrawResult<String> {
             .x_labels(0)
             .y_desc("share of samples (%)")
             .x_desc("deviation from route, per bin (m)")
-            .axis_desc_style((FONT, 15))
-            .label_style((FONT, 13))
+            .axis_desc_style((FONT, 17))
+            .label_style((FONT, 15))
             .light_line_style(WHITE.mix(0.0))
             .bold_line_style(RGBColor(220, 220, 220))
             .y_labels(8)
@@ -233,7 +236,7 @@ pub(super) fn histogram(result: &PlanResult) -> DrawResult<String> {
             .position(SeriesLabelPosition::UpperRight)
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(150, 150, 150))
-            .label_font((FONT, 14))
+            .label_font((FONT, 16))
             .draw()?;
         Ok(())
     })

@@ -71,7 +71,7 @@ pub(super) fn draw(result: &ComparisonResult) -> DrawResult<String> {
                 .seed
                 .saturating_add(u64::from(result.trials.max(1)) - 1)
         );
-        let inner = root.titled(&title, (FONT, 22))?;
+        let inner = root.titled(&title, (FONT, 24))?;
         let cells = inner.split_evenly((2, 2));
         for (col, area) in COLUMNS.iter().zip(&cells) {
             let avg: Vec<f64> = result
@@ -88,7 +88,7 @@ pub(super) fn draw(result: &ComparisonResult) -> DrawResult<String> {
             let top = if top > 0.0 { top * 1.2 } else { 1.0 };
             let mut chart = ChartBuilder::on(area)
                 .margin(12)
-                .caption(col.title, (FONT, 18))
+                .caption(col.title, (FONT, 20))
                 .x_label_area_size(50)
                 .y_label_area_size(74)
                 .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..top)?;
@@ -98,8 +98,8 @@ pub(super) fn draw(result: &ComparisonResult) -> DrawResult<String> {
                 .x_labels(0)
                 .x_desc("method")
                 .y_desc(col.y_desc)
-                .axis_desc_style((FONT, 15))
-                .label_style((FONT, 12))
+                .axis_desc_style((FONT, 17))
+                .label_style((FONT, 14))
                 .light_line_style(WHITE.mix(0.0))
                 .bold_line_style(RGBColor(220, 220, 220))
                 .y_labels(6)
@@ -135,7 +135,7 @@ pub(super) fn draw(result: &ComparisonResult) -> DrawResult<String> {
                 .position(SeriesLabelPosition::UpperLeft)
                 .background_style(WHITE.mix(0.85))
                 .border_style(RGBColor(150, 150, 150))
-                .label_font((FONT, 13))
+                .label_font((FONT, 15))
                 .draw()?;
         }
         root.present()?;

@@ -244,3 +244,13 @@ pub(crate) fn fmt_num(v: f64) -> String {
         format!("{v:.2}")
     }
 }
+
+/// Short numbers for category labels: "5", "2.5", "0.25" (no trailing zeros).
+pub(crate) fn fmt_short(v: f64) -> String {
+    let s = fmt_num(v);
+    if s.contains('.') && !s.contains('e') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}

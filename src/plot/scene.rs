@@ -20,7 +20,9 @@ type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 const W: u32 = 1200;
 const H: u32 = 1000;
 /// Trajectory samples drawn per view before simplification.
-const MAX_VIEW_SAMPLES: usize = 4_000;
+const MAX_VIEW_SAMPLES: usize = 3_000;
+/// Fewest steps in one coloured run of the trajectory.
+const MIN_RUN: usize = 4;
 /// Colour classes of the trajectory: consecutive samples of one class form one polyline.
 const CLASSES: usize = 16;
 /// Above this many inspection points, their markers are left out.
@@ -197,7 +199,7 @@ pub(super) fn draw(scene: &Scene, result: &PlanResult, s: &PlanSamples) -> DrawR
                 .map(|n| format!(", {n}"))
                 .unwrap_or_default()
         );
-        let inner = root.titled(&title, (FONT, 22))?;
+        let inner = root.titled(&title, (FONT, 24))?;
         let cells = inner.split_evenly((2, 2));
         for (k, view) in VIEWS.iter().enumerate() {
             draw_view(&cells[k], k, view, scene, result, s, &prep)?;
@@ -256,7 +258,7 @@ fn draw_view(
 
     let mut chart = ChartBuilder::on(area)
         .margin(10)
-        .caption(view.title, (FONT, 18))
+        .caption(view.title, (FONT, 20))
         .x_label_area_size(42)
         .y_label_area_size(58)
         .build_cartesian_2d(ur.0..ur.1, vr.0..vr.1)?;
@@ -264,8 +266,8 @@ fn draw_view(
         .configure_mesh()
         .x_desc(AXIS[view.u])
         .y_desc(AXIS[view.v])
-        .axis_desc_style((FONT, 15))
-        .label_style((FONT, 12))
+        .axis_desc_style((FONT, 17))
+        .label_style((FONT, 14))
         .light_line_style(WHITE.mix(0.0))
         .bold_line_style(RGBColor(230, 230, 230))
         .x_labels(8)
@@ -299,18 +301,20 @@ fn draw_view(
 
     // Trajectory: one polyline per run of samples in the same colour class, each run ending
     // on the first sample of the next so the curve stays connected.
+    // A run spans at least MIN_RUN steps (coloured by its middle sample), which bounds the
+    // polyline count when the deviation changes fast.
     let mut i = 0;
     while i + 1 < traj.len() {
         let class = traj[i].1;
         let mut j = i + 1;
-        while j + 1 < traj.len() && traj[j].1 == class {
+        while j + 1 < traj.len() && (traj[j].1 == class || j - i < MIN_RUN) {
             j += 1;
         }
         let run: Vec<(f64, f64)> = traj[i..=j].iter().map(|t| t.0).collect();
         let run = simplify(&run, eps);
         chart.draw_series(std::iter::once(PathElement::new(
             run,
-            class_color(class).stroke_width(3),
+            class_color(traj[(i + j) / 2].1).stroke_width(3),
         )))?;
         i = j;
     }
@@ -357,7 +361,7 @@ fn draw_legend(
     area.draw(&Text::new(
         "straight route (inspection points and A* detours)",
         (x0 + 42, y),
-        text(14),
+        text(16),
     ))?;
     y += row;
     area.draw(&Rectangle::new(
@@ -371,23 +375,23 @@ fn draw_legend(
     area.draw(&Text::new(
         "obstacle outline (projected)",
         (x0 + 42, y),
-        text(14),
+        text(16),
     ))?;
     y += row;
     area.draw(&Circle::new((x0 + 15, y), 6, BLUE.filled()))?;
-    area.draw(&Text::new("start", (x0 + 42, y), text(14)))?;
+    area.draw(&Text::new("start", (x0 + 42, y), text(16)))?;
     y += row;
     area.draw(&Circle::new((x0 + 15, y), 6, GREEN.filled()))?;
-    area.draw(&Text::new("end", (x0 + 42, y), text(14)))?;
+    area.draw(&Text::new("end", (x0 + 42, y), text(16)))?;
     y += row;
     area.draw(&Circle::new((x0 + 15, y), 3, DARK.stroke_width(1)))?;
-    area.draw(&Text::new("inspection point", (x0 + 42, y), text(14)))?;
+    area.draw(&Text::new("inspection point", (x0 + 42, y), text(16)))?;
     y += row + 12;
 
     area.draw(&Text::new(
         "trajectory, coloured by deviation from the route (m)",
         (x0, y),
-        text(14),
+        text(16),
     ))?;
     y += 22;
     let bar_w = 420;
@@ -439,7 +443,7 @@ fn draw_legend(
         ),
     ];
     for l in lines {
-        area.draw(&Text::new(l, (x0, y), text(13)))?;
+        area.draw(&Text::new(l, (x0, y), text(15)))?;
         y += 22;
     }
     Ok(())

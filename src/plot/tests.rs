@@ -147,9 +147,9 @@ fn histogram_plot_has_one_bar_per_bin_with_percent() {
             "Deviation distribution",
             "share of samples (%)",
             "(m)",
-            "0.00-5.00 m",
-            "5.00-10.0 m",
-            ">= 10.0 m",
+            "0–5 m",
+            "5–10 m",
+            "≥ 10 m",
             "80.0 %",
             "15.0 %",
             "5.0 %",
@@ -252,6 +252,7 @@ fn long_plan_renders_under_size_bound() {
     for k in PlotKind::ALL {
         let svg = render_plan(k, &scene, &plan).unwrap();
         check(&svg);
+        eprintln!("{k}: {} bytes", svg.len());
         assert!(svg.len() < 2_000_000, "{k}: {} bytes", svg.len());
         let e = parse(&svg).unwrap();
         let most = e
@@ -418,4 +419,11 @@ fn write_examples() {
     }
     let svg = render_comparison(ComparisonPlotKind::Comparison, &comparison()).unwrap();
     std::fs::write(dir.join("comparison.svg"), svg).unwrap();
+    let job = serde_json::json!({"id": "example", "status": "succeeded", "result": plan});
+    std::fs::write(dir.join("job.json"), job.to_string()).unwrap();
+    std::fs::write(
+        dir.join("samples.csv"),
+        crate::export::samples_csv(&plan, 0.1),
+    )
+    .unwrap();
 }

@@ -426,7 +426,10 @@
       rows.push(["Samples deviating " + range, fmt(100 * b.share, 1) + " %"]);
     }
     const s = result.solver;
-    if (s) rows.push(["Solver", [s.mode, s.status].filter(Boolean).join(", ") + (s.iterations ? ", " + s.iterations + " iterations" : "")]);
+    if (s && (s.mode || s.status)) {
+      const iters = s.iterations ? ", " + s.iterations + " iterations" : "";
+      rows.push(["Solver", [s.mode, s.status].filter(Boolean).join(", ") + iters]);
+    }
     const t = result.tracking;
     if (t) {
       rows.push(["Tracking: RMS position error", fmt(t.rms_position_error_m, 3) + " m"]);
