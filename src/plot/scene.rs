@@ -27,6 +27,8 @@ const MIN_RUN: usize = 4;
 const CLASSES: usize = 16;
 /// Above this many inspection points, their markers are left out.
 const MAX_MARKERS: usize = 300;
+/// Above this many obstacles only their outlines are drawn, to keep the file small.
+const MAX_FILLED: usize = 400;
 const OBSTACLE_FILL: RGBColor = RGBColor(150, 150, 150);
 
 /// One orthographic view: which world axes go right and up.
@@ -274,15 +276,18 @@ fn draw_view(
         .y_labels(8)
         .draw()?;
 
+    let filled = prep.obstacles.len() <= MAX_FILLED;
     for ob in &prep.obstacles {
         let hull = &ob[k];
         if hull.len() < 2 {
             continue;
         }
-        chart.draw_series(std::iter::once(Polygon::new(
-            hull.clone(),
-            OBSTACLE_FILL.mix(0.35).filled(),
-        )))?;
+        if filled {
+            chart.draw_series(std::iter::once(Polygon::new(
+                hull.clone(),
+                OBSTACLE_FILL.mix(0.35).filled(),
+            )))?;
+        }
         let mut closed = hull.clone();
         closed.push(hull[0]);
         chart.draw_series(std::iter::once(PathElement::new(

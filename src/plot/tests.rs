@@ -113,6 +113,51 @@ fn scene_plot_has_three_views_obstacles_route_and_colour_scale() {
 }
 
 #[test]
+fn scene_plot_draws_every_obstacle_shape_even_degenerate_ones() {
+    use crate::scene::Obstacle;
+    let mut scene = fixtures::scene();
+    scene.obstacles = vec![
+        Obstacle::Box {
+            name: None,
+            center: [5.0, 5.0, 5.0],
+            half_extents: [1.0, 2.0, 3.0],
+            yaw_deg: None,
+            quaternion: Some([0.0, 0.0, 0.3826834, 0.9238795]),
+        },
+        Obstacle::Box {
+            name: None,
+            center: [5.0, 5.0, 5.0],
+            half_extents: [1.0, 1.0, 1.0],
+            yaw_deg: None,
+            quaternion: Some([0.0, 0.0, 0.0, 0.0]),
+        },
+        Obstacle::Cylinder {
+            name: None,
+            base_center: [0.0, 0.0, 0.0],
+            axis: [0.0, 0.0, 0.0],
+            radius: 1.0,
+            height: 5.0,
+        },
+        Obstacle::Mesh {
+            name: None,
+            vertices: vec![
+                [0.0, 0.0, 0.0],
+                [4.0, 0.0, 0.0],
+                [0.0, 4.0, 2.0],
+                [f64::NAN, 0.0, 0.0],
+            ],
+            triangles: vec![[0, 1, 2]],
+        },
+    ];
+    let svg = render_plan(PlotKind::Scene, &scene, &fixtures::plan(3, false)).unwrap();
+    let e = check(&svg);
+    // Every obstacle in every view; the NaN vertex is dropped, a zero quaternion or axis falls
+    // back to identity or +z.
+    assert_eq!(e.iter().filter(|e| e.name == "polygon").count(), 12);
+    assert!(!svg.contains("NaN"));
+}
+
+#[test]
 fn deviation_plot_has_series_mean_and_units() {
     let plan = fixtures::plan(6, false);
     let e = render(PlotKind::Deviation, &plan);
