@@ -290,12 +290,40 @@
       if (job && TERMINAL.includes(job.status)) finish(job);
       else poll(0);
     });
-    source.onerror = () => {
-      // The stream broke (or the server closed it without "done"): ask directly instead.
+    source.onerror = async () => {
+      // The stream broke (or the server closed it without "done"): ask once, then listen again;
+      // after a few breaks, poll instead.
       if (!current || current.finished || current.source !== source) return;
       source.close();
       current.source = null;
-      poll(0);
+      current.retries = (current.retries || 0) + 1;
+      if (current.retries > 3) {
+        poll(500);
+        return;
+      }
+      const id = current.id;
+      try {
+        const res = await fetch(selfUrl(), { headers: { Accept: "application/json" } });
+        if (!current || current.id !== id || current.finished) return;
+        if (!res.ok) {
+          fail(await readProblem(res), "error", "Could not read the plan");
+          return;
+        }
+        const job = await res.json();
+        if (TERMINAL.includes(job.status)) {
+          finish(job);
+        } else {
+          onProgress(job);
+          current.timer = setTimeout(() => {
+            if (current && current.id === id && !current.finished) {
+              current.timer = null;
+              watch();
+            }
+          }, 300 * current.retries);
+        }
+      } catch (e) {
+        poll(1000);
+      }
     };
   }
 
