@@ -4,6 +4,9 @@ use crate::pipeline::PlanResult;
 use crate::plot::data::sample_plan;
 use std::fmt::Write;
 
+/// The media type of [`samples_csv`] (RFC 4180, with a header row).
+pub const CSV_CONTENT_TYPE: &str = "text/csv; charset=utf-8; header=present";
+
 /// The CSV header, one column per field of a row.
 pub const SAMPLES_CSV_HEADER: &str = "t_s,x_m,y_m,z_m,yaw_rad,vx_mps,vy_mps,vz_mps,deviation_m";
 

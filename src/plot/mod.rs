@@ -5,6 +5,16 @@
 //! Every plot bounds its size: the trajectory is sampled at the plan's `sample_dt_s` but at most
 //! [`MAX_SAMPLES`] times, each time series is decimated to a few thousand points keeping peaks, and
 //! the polylines of the scene views are simplified to below a pixel.
+//!
+//! Serving (for the HTTP layer):
+//! - `GET /v1/plans/{id}/plots/{kind}.svg`: `kind.parse::<PlotKind>()` (takes `scene` or
+//!   `scene.svg`), then [`render_plan`] with the plan's scene; answer with [`SVG_CONTENT_TYPE`].
+//!   [`PlotError::UnknownKind`] and [`PlotError::NotAvailable`] are the client's 404 (or 409 for
+//!   `tracking` on an unsimulated plan), [`PlotError::Render`] is a 500. Rendering a
+//!   2,000-segment plan takes well under a second: still, run it on a blocking thread.
+//! - Comparisons the same way with [`ComparisonPlotKind`] and [`render_comparison`].
+//! - The web page lives in `src/service/web/`: `index.html` at `/`, and next to it `app.js` and
+//!   `style.css` (the page refers to them relatively, as `app.js` and `style.css`).
 
 mod charts;
 mod comparison;
@@ -23,6 +33,9 @@ use plotters::style::RGBColor;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
+
+/// The media type of every plot.
+pub const SVG_CONTENT_TYPE: &str = "image/svg+xml";
 
 /// Most trajectory samples a plan plot evaluates.
 pub const MAX_SAMPLES: usize = 20_000;
