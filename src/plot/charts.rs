@@ -3,7 +3,7 @@
 use super::data::{PlanSamples, decimate_minmax, finite_max, finite_mean, finite_range};
 use super::{
     BLUE, DrawResult, FONT, GREEN, MAX_SERIES_POINTS, ORANGE, PURPLE, RED, fmt_num, fmt_short,
-    padded,
+    fmt_tick, padded, ticks,
 };
 use crate::pipeline::PlanResult;
 use crate::sim::Tracking;
@@ -80,8 +80,11 @@ impl Panel<'_> {
             b.caption(c, (FONT, 20));
         }
         let mut chart = b.build_cartesian_2d(x0..x1, y0..y1)?;
+        let (xf, yf) = (ticks(x1 - x0), ticks(y1 - y0));
         chart
             .configure_mesh()
+            .x_label_formatter(&xf)
+            .y_label_formatter(&yf)
             .x_desc(self.x_desc)
             .y_desc(self.y_desc)
             .axis_desc_style((FONT, 17))
@@ -194,6 +197,7 @@ pub(super) fn histogram(result: &PlanResult) -> DrawResult<String> {
             .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..top)?;
         chart
             .configure_mesh()
+            .y_label_formatter(&fmt_tick)
             .disable_x_mesh()
             .x_labels(0)
             .y_desc("share of samples (%)")

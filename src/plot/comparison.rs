@@ -1,7 +1,7 @@
 //! The methods of a comparison side by side: small multiples of the paper's Table 3 columns,
 //! each with the average and the maximum over the successful trials.
 
-use super::{BLUE, DrawResult, FONT, ORANGE, fmt_num};
+use super::{BLUE, DrawResult, FONT, ORANGE, fmt_num, fmt_tick};
 use crate::pipeline::{ComparisonResult, Summary};
 use plotters::prelude::{
     ChartBuilder, Color, IntoDrawingArea, RGBColor, Rectangle, SVGBackend, SeriesLabelPosition,
@@ -94,6 +94,7 @@ pub(super) fn draw(result: &ComparisonResult) -> DrawResult<String> {
                 .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..top)?;
             chart
                 .configure_mesh()
+                .y_label_formatter(&fmt_tick)
                 .disable_x_mesh()
                 .x_labels(0)
                 .x_desc("method")

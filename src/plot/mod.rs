@@ -267,3 +267,35 @@ pub(crate) fn fmt_short(v: f64) -> String {
         s
     }
 }
+
+/// A tick formatter for an axis spanning `span`: values within a billionth of the span of zero
+/// (float noise of the tick arithmetic) read "0".
+pub(crate) fn ticks(span: f64) -> impl Fn(&f64) -> String {
+    let eps = if span.is_finite() {
+        span.abs() * 1e-9
+    } else {
+        0.0
+    };
+    move |v: &f64| {
+        if v.abs() <= eps {
+            "0".to_string()
+        } else {
+            fmt_tick(v)
+        }
+    }
+}
+
+/// Axis tick labels: six significant digits, shortest form ("20000", "0.005", "2.5").
+pub(crate) fn fmt_tick(v: &f64) -> String {
+    if !v.is_finite() {
+        return String::new();
+    }
+    let r: f64 = format!("{v:.5e}").parse().unwrap_or(*v);
+    if r == 0.0 {
+        "0".to_string()
+    } else if r.abs() >= 1e6 || r.abs() < 1e-4 {
+        format!("{r:e}")
+    } else {
+        format!("{r}")
+    }
+}

@@ -4,7 +4,7 @@
 use super::data::{
     PlanSamples, colormap, convex_hull, finite_max, finite_mean, finite_range, simplify,
 };
-use super::{BLUE, DARK, DrawResult, FONT, GREEN, GREY, fmt_num, padded};
+use super::{BLUE, DARK, DrawResult, FONT, GREEN, GREY, fmt_num, padded, ticks};
 use crate::math::{UnitQuat, Vec3, v3};
 use crate::pipeline::PlanResult;
 use crate::scene::{Obstacle, Scene};
@@ -257,6 +257,7 @@ fn draw_view(
     );
     let (ur, vr) = equal_aspect(ur, vr, px);
     let eps = 0.5 * (ur.1 - ur.0) / px.0;
+    let (xf, yf) = (ticks(ur.1 - ur.0), ticks(vr.1 - vr.0));
 
     let mut chart = ChartBuilder::on(area)
         .margin(10)
@@ -266,6 +267,8 @@ fn draw_view(
         .build_cartesian_2d(ur.0..ur.1, vr.0..vr.1)?;
     chart
         .configure_mesh()
+        .x_label_formatter(&xf)
+        .y_label_formatter(&yf)
         .x_desc(AXIS[view.u])
         .y_desc(AXIS[view.v])
         .axis_desc_style((FONT, 17))

@@ -45,6 +45,19 @@ fn render(kind: PlotKind, plan: &PlanResult) -> Vec<Element> {
 }
 
 #[test]
+fn tick_labels_are_short() {
+    let t = |v: f64| fmt_tick(&v);
+    assert_eq!(t(20000.0), "20000");
+    assert_eq!(t(0.005), "0.005");
+    assert_eq!(t(0.1 + 0.2), "0.3");
+    assert_eq!(t(-0.0), "0");
+    assert_eq!(t(2.5e7), "2.5e7");
+    assert_eq!(fmt_short(10.0), "10");
+    assert_eq!(ticks(0.1)(&6.9e-18), "0");
+    assert_eq!(ticks(1e-12)(&6.9e-18), "6.9e-18");
+}
+
+#[test]
 fn kinds_parse_from_url_names() {
     for k in PlotKind::ALL {
         assert_eq!(k.as_str().parse::<PlotKind>().unwrap(), k);
@@ -464,6 +477,11 @@ fn write_examples() {
     }
     let svg = render_comparison(ComparisonPlotKind::Comparison, &comparison()).unwrap();
     std::fs::write(dir.join("comparison.svg"), svg).unwrap();
+    let long = fixtures::plan(2_000, false);
+    for k in [PlotKind::Scene, PlotKind::Deviation] {
+        let svg = render_plan(k, &fixtures::scene(), &long).unwrap();
+        std::fs::write(dir.join(format!("{k}-2000.svg")), svg).unwrap();
+    }
     let job = serde_json::json!({"id": "example", "status": "succeeded", "result": plan});
     std::fs::write(dir.join("job.json"), job.to_string()).unwrap();
     std::fs::write(
