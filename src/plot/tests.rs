@@ -461,6 +461,59 @@ mod web {
         let elems = super::parse(HTML.trim_start_matches("<!doctype html>").trim());
         assert!(elems.is_ok(), "index.html is not well-formed: {elems:?}");
     }
+
+    #[test]
+    fn every_form_control_has_a_label_and_ids_are_unique() {
+        let elems = super::parse(HTML.trim_start_matches("<!doctype html>").trim()).unwrap();
+        let fors: Vec<&str> = elems
+            .iter()
+            .filter(|e| e.name == "label")
+            .filter_map(|e| e.attr("for"))
+            .collect();
+        let controls: Vec<&str> = elems
+            .iter()
+            .filter(|e| matches!(e.name.as_str(), "input" | "select" | "textarea"))
+            .map(|e| e.attr("id").expect("form control without id"))
+            .collect();
+        assert!(controls.len() >= 12);
+        for id in &controls {
+            assert!(fors.contains(id), "no <label for={id:?}>");
+        }
+        let mut ids: Vec<&str> = elems.iter().filter_map(|e| e.attr("id")).collect();
+        let n = ids.len();
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), n, "duplicate ids");
+        // Every id the script looks up exists in the page.
+        for part in JS.split("$(\"").skip(1) {
+            let id = &part[..part.find('"').unwrap()];
+            if !id.ends_with('-') {
+                assert!(ids.contains(&id), "app.js uses missing id {id:?}");
+            }
+        }
+        // The ids it builds: one figure per plot kind, an input and an error slot per parameter.
+        for k in crate::plot::PlotKind::ALL {
+            assert!(ids.contains(&format!("plot-{k}").as_str()), "plot-{k}");
+        }
+        for p in [
+            "corridor_width_m",
+            "preprocess_d_m",
+            "safety_margin_m",
+            "vmax_mps",
+            "amax_mps2",
+            "sample_dt_s",
+            "seed",
+            "time_allocation",
+        ] {
+            assert!(
+                JS.contains(&format!("[\"{p}\"")),
+                "app.js does not send {p}"
+            );
+            for id in [format!("param-{p}"), format!("err-param-{p}")] {
+                assert!(ids.contains(&id.as_str()), "{id}");
+            }
+        }
+    }
 }
 
 /// `cargo test --lib plot::tests::write_examples -- --ignored` writes every plot of the fixtures
