@@ -5,13 +5,13 @@
 //! scene -> route -> preprocess -> optimize -> collision loop -> evaluate -> (simulate).
 
 pub mod cancel;
-pub mod eval;
-pub mod export;
 pub mod math;
-pub mod pipeline;
-pub mod plot;
 pub mod rng;
 pub mod route;
 pub mod scene;
 pub mod sim;
 pub mod traj;
+pub mod eval;
+pub mod pipeline;
+pub mod plot;
+pub mod export;
