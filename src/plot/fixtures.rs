@@ -3,7 +3,7 @@
 
 use crate::eval::{HistogramBin, Metrics};
 use crate::pipeline::{Method, PlanParams, PlanResult, RouteOut};
-use crate::scene::{FlightVolume, Obstacle, Scene};
+use crate::scene::{FlightVolume, Obstacle, Scene, VulnerablePoint};
 use crate::sim::{Tracking, TrackingSample};
 use crate::traj::poly::Segment;
 use crate::traj::{Coeffs, SolveReport, TimeAllocation, Trajectory};
@@ -55,7 +55,20 @@ pub fn scene() -> Scene {
                 height: 30.0,
             },
         ],
-        vulnerable_points: Vec::new(),
+        vulnerable_points: vec![
+            VulnerablePoint {
+                id: "L2".into(),
+                position: [20.0, 1.0, 25.0],
+                normal: Some([0.0, -1.0, 0.0]),
+                standoff_m: Some(1.0),
+            },
+            VulnerablePoint {
+                id: "L4".into(),
+                position: [40.0, -2.0, 20.0],
+                normal: None,
+                standoff_m: None,
+            },
+        ],
         start: [0.0, 0.0, 20.0],
         end: [50.0, 8.0, 25.0],
         expert_order: None,

@@ -10,8 +10,8 @@ use crate::pipeline::PlanResult;
 use crate::scene::{Obstacle, Scene};
 use plotters::coord::Shift;
 use plotters::prelude::{
-    ChartBuilder, Circle, Color, DrawingArea, IntoDrawingArea, PathElement, Polygon, RGBColor,
-    Rectangle, SVGBackend, Text, TextStyle, WHITE,
+    ChartBuilder, Circle, Color, Cross, DrawingArea, IntoDrawingArea, PathElement, Polygon,
+    RGBColor, Rectangle, SVGBackend, Text, TextStyle, WHITE,
 };
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -29,6 +29,7 @@ const CLASSES: usize = 16;
 const MAX_MARKERS: usize = 300;
 /// Above this many obstacles only their outlines are drawn, to keep the file small.
 const MAX_FILLED: usize = 400;
+const VULNERABLE: RGBColor = super::RED;
 const OBSTACLE_FILL: RGBColor = RGBColor(150, 150, 150);
 
 /// One orthographic view: which world axes go right and up.
@@ -342,6 +343,16 @@ fn draw_view(
                 .map(|p| Circle::new(p, 3, DARK.stroke_width(1))),
         )?;
     }
+    if scene.vulnerable_points.len() <= MAX_MARKERS {
+        chart.draw_series(
+            scene
+                .vulnerable_points
+                .iter()
+                .map(|vp| view.project(&v3(vp.position)))
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .map(|p| Cross::new(p, 4, VULNERABLE.stroke_width(2))),
+        )?;
+    }
     chart.draw_series(std::iter::once(Circle::new(ends[0], 6, BLUE.filled())))?;
     chart.draw_series(std::iter::once(Circle::new(ends[1], 6, GREEN.filled())))?;
     Ok(())
@@ -393,7 +404,18 @@ fn draw_legend(
     area.draw(&Text::new("end", (x0 + 42, y), text(16)))?;
     y += row;
     area.draw(&Circle::new((x0 + 15, y), 3, DARK.stroke_width(1)))?;
-    area.draw(&Text::new("inspection point", (x0 + 42, y), text(16)))?;
+    area.draw(&Text::new(
+        "inspection point (where the vehicle looks from)",
+        (x0 + 42, y),
+        text(16),
+    ))?;
+    y += row;
+    area.draw(&Cross::new((x0 + 15, y), 4, VULNERABLE.stroke_width(2)))?;
+    area.draw(&Text::new(
+        "vulnerable point (on the structure)",
+        (x0 + 42, y),
+        text(16),
+    ))?;
     y += row + 12;
 
     area.draw(&Text::new(
@@ -415,7 +437,7 @@ fn draw_legend(
         [(x0, y), (x0 + step * CLASSES as i32, y + 22)],
         GREY.stroke_width(1),
     ))?;
-    let tick = TextStyle::from((FONT, 13)).pos(Pos::new(HPos::Center, VPos::Top));
+    let tick = TextStyle::from((FONT, 15)).pos(Pos::new(HPos::Center, VPos::Top));
     for q in 0..=4 {
         let xa = x0 + step * CLASSES as i32 * q / 4;
         area.draw(&PathElement::new(

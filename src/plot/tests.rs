@@ -94,8 +94,15 @@ fn scene_plot_has_three_views_obstacles_route_and_colour_scale() {
             "start",
             "end",
             "coloured by deviation from the route (m)",
+            "vulnerable point",
         ],
     );
+    // Two vulnerable points per view plus the legend's: a cross is two lines.
+    let red_lines = e
+        .iter()
+        .filter(|e| e.name == "line" && e.attr("stroke") == Some("#D62728"))
+        .count();
+    assert_eq!(red_lines, 2 * (2 * 3 + 1));
     // Three obstacles, filled and outlined, in each of three views.
     assert_eq!(e.iter().filter(|e| e.name == "polygon").count(), 9);
     assert_eq!(polylines(&e, GREY), 9 + 5, "outlines + 5 colour-bar ticks");
