@@ -67,6 +67,23 @@ impl PlotKind {
         PlotKind::Tracking,
     ];
 
+    /// Whether [`render_plan`] can draw this plot for `result` (false means NotAvailable), for
+    /// listing plot links without rendering.
+    pub fn available_for(&self, result: &PlanResult) -> bool {
+        let d = result.trajectory.duration_s();
+        let has_traj = !result.trajectory.is_empty() && d.is_finite() && d >= 0.0;
+        match self {
+            PlotKind::Scene => true,
+            PlotKind::Deviation => has_traj && !result.route.waypoints.is_empty(),
+            PlotKind::Speed => has_traj,
+            PlotKind::Histogram => !result.metrics.deviation_histogram.is_empty(),
+            PlotKind::Tracking => result
+                .tracking
+                .as_ref()
+                .is_some_and(|t| !t.samples.is_empty()),
+        }
+    }
+
     pub fn as_str(&self) -> &'static str {
         match self {
             PlotKind::Scene => "scene",

@@ -297,6 +297,31 @@ fn empty_trajectory_is_not_available_but_the_scene_still_draws() {
 }
 
 #[test]
+fn availability_matches_rendering() {
+    let scene = fixtures::scene();
+    let mut empty = fixtures::plan(2, false);
+    empty.trajectory.segments.clear();
+    empty.metrics.deviation_histogram.clear();
+    let mut no_route = fixtures::plan(2, true);
+    no_route.route.waypoints.clear();
+    no_route.route.labels.clear();
+    for plan in [
+        fixtures::plan(2, false),
+        fixtures::plan(2, true),
+        empty,
+        no_route,
+    ] {
+        for k in PlotKind::ALL {
+            let r = render_plan(k, &scene, &plan);
+            assert_eq!(k.available_for(&plan), r.is_ok(), "{k}: {r:?}");
+            if let Err(e) = r {
+                assert!(matches!(e, PlotError::NotAvailable { .. }), "{k}: {e}");
+            }
+        }
+    }
+}
+
+#[test]
 fn non_finite_values_do_not_break_plots() {
     let mut plan = fixtures::plan(3, true);
     plan.params.vmax_mps = f64::NAN;
