@@ -6,8 +6,10 @@
 
 pub mod cancel;
 pub mod eval;
+pub mod export;
 pub mod math;
 pub mod pipeline;
+pub mod plot;
 pub mod report;
 pub mod request;
 pub mod rng;
