@@ -101,7 +101,11 @@ impl FieldIssue {
 /// The defaults for a method.
 pub fn default_params(method: Method, scene: &Scene) -> PlanParams {
     PlanParams {
-        corridor_width_m: 1.0,
+        // Ours: 0.4 m keeps the mean deviation well under 0.3 m on the default crane (BENCHMARKS.md).
+        corridor_width_m: match method {
+            Method::Quayplan => 0.4,
+            Method::Corridor | Method::Uqp => 1.0,
+        },
         preprocess_d_m: 4.0,
         safety_margin_m: scene.safety_margin_m,
         vmax_mps: 6.0,

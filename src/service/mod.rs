@@ -91,6 +91,7 @@ impl AppState {
         (name = "comparisons", description = "The methods side by side over N trials"),
         (name = "scenes", description = "Built-in and parametric crane scenes"),
         (name = "operations", description = "Health, readiness and metrics"),
+        (name = "web", description = "The embedded web page"),
     )
 )]
 struct ApiDoc;
@@ -110,6 +111,12 @@ fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(routes::healthz))
         .routes(routes!(routes::readyz))
         .routes(routes!(routes::metrics))
+        .routes(routes!(routes::plan_plot))
+        .routes(routes!(routes::comparison_plot))
+        .routes(routes!(routes::plan_samples))
+        .routes(routes!(routes::index))
+        .routes(routes!(routes::app_js))
+        .routes(routes!(routes::style_css))
 }
 
 /// The OpenAPI document the code generates (committed as openapi/openapi.json).

@@ -503,3 +503,152 @@ pub async fn quay_scene(
     }
     Ok(Json(scene))
 }
+
+fn succeeded(
+    state: &AppState,
+    kind: JobKind,
+    id: &str,
+) -> Result<(super::jobs::Output, Option<Arc<Scene>>), ApiError> {
+    let s = find(state, kind, id)?;
+    match (s.status, s.output) {
+        (JobStatus::Succeeded, Some(o)) => Ok((o, s.scene)),
+        (status, _) => Err(ApiError::Conflict(format!(
+            "the job is {}, not succeeded: there is nothing to draw yet",
+            status.as_str()
+        ))),
+    }
+}
+
+fn plot_answer(
+    r: Result<Result<String, crate::plot::PlotError>, tokio::task::JoinError>,
+) -> Result<Response, ApiError> {
+    use crate::plot::PlotError;
+    match r.map_err(|_| ApiError::Internal)? {
+        Ok(svg) => {
+            let mut res = svg.into_response();
+            res.headers_mut().insert(
+                header::CONTENT_TYPE,
+                HeaderValue::from_static(crate::plot::SVG_CONTENT_TYPE),
+            );
+            Ok(res)
+        }
+        Err(e @ (PlotError::UnknownKind { .. } | PlotError::NotAvailable { .. })) => {
+            Err(ApiError::NotFound(e.to_string()))
+        }
+        Err(PlotError::Render(msg)) => {
+            tracing::error!(error = %msg, "plot rendering failed");
+            Err(ApiError::Internal)
+        }
+    }
+}
+
+/// An SVG plot of a finished plan: `scene.svg`, `deviation.svg`, `histogram.svg`, `speed.svg`, or
+/// `tracking.svg` (simulated plans only).
+#[utoipa::path(get, path = "/v1/plans/{id}/plots/{file}", tag = "plans",
+    params(("id" = String, Path, description = "Job id"),
+           ("file" = String, Path, description = "scene.svg, deviation.svg, histogram.svg, speed.svg or tracking.svg")),
+    responses(
+        (status = 200, description = "The plot", content_type = "image/svg+xml", body = String),
+        (status = 404, description = "Unknown job or plot", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The job has not succeeded", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn plan_plot(
+    State(state): State<AppState>,
+    Path((id, file)): Path<(String, String)>,
+) -> Result<Response, ApiError> {
+    let kind: crate::plot::PlotKind = file
+        .parse()
+        .map_err(|e: crate::plot::PlotError| ApiError::NotFound(e.to_string()))?;
+    let (out, scene) = succeeded(&state, JobKind::Plan, &id)?;
+    let super::jobs::Output::Plan(result) = out else {
+        return Err(ApiError::Internal);
+    };
+    let scene = scene.unwrap_or_else(|| Arc::new(crate::scene::quay_crane::default_scene()));
+    plot_answer(
+        tokio::task::spawn_blocking(move || crate::plot::render_plan(kind, &scene, &result)).await,
+    )
+}
+
+/// An SVG plot of a finished comparison: `comparison.svg`.
+#[utoipa::path(get, path = "/v1/comparisons/{id}/plots/{file}", tag = "comparisons",
+    params(("id" = String, Path, description = "Job id"), ("file" = String, Path, description = "comparison.svg")),
+    responses(
+        (status = 200, description = "The plot", content_type = "image/svg+xml", body = String),
+        (status = 404, description = "Unknown job or plot", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The job has not succeeded", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn comparison_plot(
+    State(state): State<AppState>,
+    Path((id, file)): Path<(String, String)>,
+) -> Result<Response, ApiError> {
+    let kind: crate::plot::ComparisonPlotKind = file
+        .parse()
+        .map_err(|e: crate::plot::PlotError| ApiError::NotFound(e.to_string()))?;
+    let (out, _) = succeeded(&state, JobKind::Comparison, &id)?;
+    let super::jobs::Output::Comparison(result) = out else {
+        return Err(ApiError::Internal);
+    };
+    plot_answer(
+        tokio::task::spawn_blocking(move || crate::plot::render_comparison(kind, &result)).await,
+    )
+}
+
+/// The trajectory sampled at the plan's `sample_dt_s`: t, position, yaw, velocity and deviation.
+#[utoipa::path(get, path = "/v1/plans/{id}/samples.csv", tag = "plans",
+    params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "CSV with header t_s,x_m,y_m,z_m,yaw_rad,vx_mps,vy_mps,vz_mps,deviation_m", content_type = "text/csv", body = String),
+        (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The job has not succeeded", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn plan_samples(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    let (out, _) = succeeded(&state, JobKind::Plan, &id)?;
+    let super::jobs::Output::Plan(result) = out else {
+        return Err(ApiError::Internal);
+    };
+    let csv = tokio::task::spawn_blocking(move || {
+        crate::export::samples_csv(&result, result.params.sample_dt_s)
+    })
+    .await
+    .map_err(|_| ApiError::Internal)?;
+    let mut res = csv.into_response();
+    res.headers_mut().insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static(crate::export::CSV_CONTENT_TYPE),
+    );
+    res.headers_mut().insert(
+        header::CONTENT_DISPOSITION,
+        HeaderValue::from_static("attachment; filename=\"samples.csv\""),
+    );
+    Ok(res)
+}
+
+fn asset(body: &'static str, content_type: &'static str) -> Response {
+    let mut r = body.into_response();
+    r.headers_mut()
+        .insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
+    r.headers_mut()
+        .insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
+    r
+}
+
+/// The web page: run a plan and look at it (embedded, works offline).
+#[utoipa::path(get, path = "/", tag = "web", responses((status = 200, description = "The page", content_type = "text/html", body = String)))]
+pub async fn index() -> Response {
+    asset(include_str!("web/index.html"), "text/html; charset=utf-8")
+}
+
+/// The page's script.
+#[utoipa::path(get, path = "/app.js", tag = "web", responses((status = 200, description = "JavaScript", content_type = "text/javascript", body = String)))]
+pub async fn app_js() -> Response {
+    asset(include_str!("web/app.js"), "text/javascript; charset=utf-8")
+}
+
+/// The page's style sheet.
+#[utoipa::path(get, path = "/style.css", tag = "web", responses((status = 200, description = "CSS", content_type = "text/css", body = String)))]
+pub async fn style_css() -> Response {
+    asset(include_str!("web/style.css"), "text/css; charset=utf-8")
+}

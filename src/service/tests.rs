@@ -58,7 +58,11 @@ async fn a_panicking_job_fails_with_500_and_the_worker_keeps_serving() {
     assert_eq!(v["error"]["status"], 500);
     assert!(!v.to_string().contains("injected fault"));
     // The same single worker still plans.
-    let good = pipeline::prepare(&PlanRequest::default()).unwrap();
+    let good = pipeline::prepare(&PlanRequest {
+        method: Some(crate::pipeline::Method::Uqp),
+        ..Default::default()
+    })
+    .unwrap();
     let id2 = state
         .jobs
         .submit(

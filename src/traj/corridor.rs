@@ -222,10 +222,11 @@ pub fn solve(
         .map(|k| (deriv_row(k, false), deriv_row(k, true)))
         .collect();
     let is_dwell = |j: usize| dwell.binary_search(&j).is_ok();
+    let orders = continuity_orders(waypoints, &dwell, Some(corridor));
     for j in 1..m {
         // Joint j between segment j - 1 (end) and j (start).
         let (ta, tb) = (durations[j - 1], durations[j]);
-        let kmax = if is_dwell(j) { 3 } else { 4 };
+        let kmax = orders[j];
         for k in 1..=kmax {
             // (T_a / T_b)^k, with the row divided by max(1, ratio) so its entries stay O(1).
             let ratio = (ta / tb).powi(k as i32);
@@ -430,6 +431,48 @@ pub fn solve(
     Ok(TrajPlan { trajectory, report })
 }
 
+/// The highest derivative kept continuous at each joint (index j = 1..M-1; entry 0 unused): 3 (jerk)
+/// at dwell joints and, in `Exact` mode, at corners too sharp for the two tubes to share a snap; 4
+/// (snap) elsewhere.
+///
+/// Why: near a corner every derivative must be nearly perpendicular-free for both legs, and a
+/// degree-7 piece has only 8 control points, so it cannot start and end with derivatives 1..4 all
+/// pinned (that needs 10). Through jerk, the rest-to-rest piece (4 control points at each end) always
+/// fits any tube, so the `Exact` QP is always feasible. A corner counts as sharp when it turns by
+/// more than 90 degrees, or when the shorter leg's offset across the other leg, L sin(theta), exceeds
+/// a quarter of the narrower delta: then a shared snap would have to leave one of the tubes.
+pub fn continuity_orders(
+    waypoints: &[Vec3],
+    dwell: &[usize],
+    corridor: Option<&Corridor>,
+) -> Vec<usize> {
+    let m = waypoints.len().saturating_sub(1);
+    let mut orders = vec![4; m.max(1)];
+    for j in 1..m {
+        if dwell.contains(&j) {
+            orders[j] = 3;
+            continue;
+        }
+        let Some(c) = corridor.filter(|c| c.mode == CorridorMode::Exact) else {
+            continue;
+        };
+        let (u, v) = (
+            waypoints[j] - waypoints[j - 1],
+            waypoints[j + 1] - waypoints[j],
+        );
+        let (lu, lv) = (u.norm(), v.norm());
+        if lu <= 0.0 || lv <= 0.0 {
+            continue;
+        }
+        let (cos, sin) = (u.dot(&v) / (lu * lv), u.cross(&v).norm() / (lu * lv));
+        let delta = c.deltas_m[j - 1].min(c.deltas_m[j]);
+        if cos < 0.0 || lu.min(lv) * sin > 0.25 * delta {
+            orders[j] = 3;
+        }
+    }
+    orders
+}
+
 /// The largest constraint violation of a trajectory: waypoints, continuity of orders 0..4 (4 skipped
 /// at dwell joints), boundary and dwell derivatives, and the corridor (on the Bernstein control points
 /// in `Exact` mode, at the samples in `Sampled` mode; skipped for `None`). In metres or the
@@ -447,9 +490,10 @@ pub fn residual(
         r = r.max((s.eval(0.0, 0) - waypoints[i]).norm());
         r = r.max((s.eval(s.duration_s, 0) - waypoints[i + 1]).norm());
     }
+    let orders = continuity_orders(waypoints, dwell, corridor);
     for j in 1..segs.len() {
         let (a, b) = (&segs[j - 1], &segs[j]);
-        let kmax = if dwell.contains(&j) { 3 } else { 4 };
+        let kmax = orders[j];
         for k in 1..=kmax {
             r = r.max((a.eval(a.duration_s, k) - b.eval(0.0, k)).norm());
         }

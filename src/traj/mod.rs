@@ -347,6 +347,11 @@ fn finish_report(plan: &mut TrajPlan, waypoints: &[Vec3], opts: &TrajOptions, dw
 /// velocity or acceleration, scaling would change those, so instead the problem is re-solved at the
 /// scaled durations until the limits hold with the tighter one within 1e-3 of active (at most 30
 /// rounds; the path then changes slightly between rounds).
+/// Rounds of per-segment re-timing for corridor plans, and how far each round moves towards equal
+/// limit use (1 = all the way; less damps the interaction between neighbouring segments).
+const RETIME_ROUNDS: usize = 3;
+const RETIME_GAIN: f64 = 0.6;
+
 pub fn plan(
     waypoints: &[Vec3],
     yaws: &[f64],
@@ -374,6 +379,32 @@ pub fn plan(
     cancel.check()?;
     let mut durations = descent.durations.clone();
     let mut plan = solve_at(waypoints, yaws, &durations, opts)?;
+    if opts
+        .corridor
+        .as_ref()
+        .is_some_and(|c| c.mode == CorridorMode::Exact)
+    {
+        // Ours, not the paper's (its methods keep their descended times). The descent balances the unconstrained cost, but a tight corridor makes the vehicle slow
+        // down at sharp corners, so a few segments would set the pace of the whole flight under a
+        // uniform rescale. Re-time each segment by how hard it pushes its own limits, and re-solve.
+        for _ in 0..RETIME_ROUNDS {
+            cancel.check()?;
+            let ratios: Vec<f64> = plan
+                .trajectory
+                .segments
+                .iter()
+                .map(|s| timing::segment_limit_ratio(s, opts.vmax_mps, opts.amax_mps2))
+                .collect();
+            let worst = ratios.iter().cloned().fold(0.0, f64::max);
+            if worst <= 0.0 {
+                break;
+            }
+            for (t, r) in durations.iter_mut().zip(&ratios) {
+                *t *= (r / worst).max(1e-3).powf(RETIME_GAIN) * worst;
+            }
+            plan = solve_at(waypoints, yaws, &durations, opts)?;
+        }
+    }
     let mut scale = 1.0;
     if minsnap::boundary_at_rest(&opts.boundary) {
         let k = timing::limit_scale(&plan.trajectory, opts.vmax_mps, opts.amax_mps2);

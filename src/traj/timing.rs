@@ -167,6 +167,14 @@ pub fn limit_scale(traj: &Trajectory, vmax: f64, amax: f64) -> f64 {
     if k.is_finite() && k > 0.0 { k } else { 1.0 }
 }
 
+/// How many times slower one segment must fly to meet vmax and amax (below 1: it could go faster).
+pub fn segment_limit_ratio(seg: &crate::traj::Segment, vmax: f64, amax: f64) -> f64 {
+    let v = seg.max_norm(1).upper;
+    let a = seg.max_norm(2).upper;
+    let k = (v / vmax).max((a / amax).sqrt());
+    if k.is_finite() && k > 0.0 { k } else { 1.0 }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
