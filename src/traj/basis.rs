@@ -29,18 +29,68 @@ pub struct Basis {
     pub qb: M8,
 }
 
-fn mat_mul(a: &M8, b: &M8) -> M8 {
-    let mut r = [[0.0; NCOEF]; NCOEF];
+/// An exact rational (small numbers only: the 8x8 unit-interval matrices).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Q128 {
+    n: i128,
+    d: i128,
+}
+
+fn gcd(a: i128, b: i128) -> i128 {
+    let (mut a, mut b) = (a.abs(), b.abs());
+    while b != 0 {
+        (a, b) = (b, a % b);
+    }
+    a.max(1)
+}
+
+impl Q128 {
+    fn new(n: i128, d: i128) -> Self {
+        let g = gcd(n, d) * d.signum();
+        Self { n: n / g, d: d / g }
+    }
+    fn int(n: i128) -> Self {
+        Self { n, d: 1 }
+    }
+    fn add(self, o: Self) -> Self {
+        Self::new(self.n * o.d + o.n * self.d, self.d * o.d)
+    }
+    fn sub(self, o: Self) -> Self {
+        self.add(Self::new(-o.n, o.d))
+    }
+    fn mul(self, o: Self) -> Self {
+        Self::new(self.n * o.n, self.d * o.d)
+    }
+    fn div(self, o: Self) -> Self {
+        Self::new(self.n * o.d, self.d * o.n)
+    }
+    fn f64(self) -> f64 {
+        self.n as f64 / self.d as f64
+    }
+}
+
+type QM = [[Q128; NCOEF]; NCOEF];
+
+fn q_zero() -> QM {
+    [[Q128::int(0); NCOEF]; NCOEF]
+}
+
+fn q_mul(a: &QM, b: &QM) -> QM {
+    let mut r = q_zero();
     for i in 0..NCOEF {
         for j in 0..NCOEF {
-            r[i][j] = (0..NCOEF).map(|k| a[i][k] * b[k][j]).sum();
+            let mut acc = Q128::int(0);
+            for k in 0..NCOEF {
+                acc = acc.add(a[i][k].mul(b[k][j]));
+            }
+            r[i][j] = acc;
         }
     }
     r
 }
 
-fn transpose(a: &M8) -> M8 {
-    let mut r = [[0.0; NCOEF]; NCOEF];
+fn q_transpose(a: &QM) -> QM {
+    let mut r = q_zero();
     for i in 0..NCOEF {
         for j in 0..NCOEF {
             r[i][j] = a[j][i];
@@ -49,30 +99,72 @@ fn transpose(a: &M8) -> M8 {
     r
 }
 
+/// Gauss-Jordan inverse in exact arithmetic (the matrix is invertible by construction).
+fn q_inverse(a: &QM) -> QM {
+    let mut m = *a;
+    let mut inv = q_zero();
+    for (i, row) in inv.iter_mut().enumerate() {
+        row[i] = Q128::int(1);
+    }
+    for col in 0..NCOEF {
+        let piv = (col..NCOEF)
+            .find(|&r| m[r][col].n != 0)
+            .expect("the Hermite map is invertible");
+        m.swap(col, piv);
+        inv.swap(col, piv);
+        let p = m[col][col];
+        for j in 0..NCOEF {
+            m[col][j] = m[col][j].div(p);
+            inv[col][j] = inv[col][j].div(p);
+        }
+        for r in 0..NCOEF {
+            if r != col && m[r][col].n != 0 {
+                let f = m[r][col];
+                for j in 0..NCOEF {
+                    m[r][j] = m[r][j].sub(f.mul(m[col][j]));
+                    inv[r][j] = inv[r][j].sub(f.mul(inv[col][j]));
+                }
+            }
+        }
+    }
+    inv
+}
+
+fn to_f64(a: &QM) -> M8 {
+    let mut r = [[0.0; NCOEF]; NCOEF];
+    for i in 0..NCOEF {
+        for j in 0..NCOEF {
+            r[i][j] = a[i][j].f64();
+        }
+    }
+    r
+}
+
+/// Built in exact rational arithmetic and rounded once: K = H^T Q H suffers heavy cancellation in
+/// floating point (entries of H^T Q H reach 1e9 for results of 1e3), which would show up as
+/// snap jumps at the joints of the optimum.
 fn build() -> Basis {
     let n = NCOEF;
-    let mut q = [[0.0; NCOEF]; NCOEF];
+    let fall = |i: usize, k: usize| falling(i, k) as i128;
+    let mut qq = q_zero();
     for i in 4..n {
         for j in 4..n {
-            q[i][j] = falling(i, 4) * falling(j, 4) / (i + j - 7) as f64;
+            qq[i][j] = Q128::new(fall(i, 4) * fall(j, 4), (i + j - 7) as i128);
         }
     }
     // Endpoint-derivative map of the monomials on [0, 1].
-    let mut a = nalgebra::SMatrix::<f64, 8, 8>::zeros();
+    let mut a = q_zero();
     for r in 0..4 {
-        a[(r, r)] = falling(r, r);
+        a[r][r] = Q128::int(fall(r, r));
         for k in r..n {
-            a[(4 + r, k)] = falling(k, r);
+            a[4 + r][k] = Q128::int(fall(k, r));
         }
     }
-    let hinv = a.try_inverse().expect("the Hermite map is invertible");
-    let mut h = [[0.0; NCOEF]; NCOEF];
-    for i in 0..n {
-        for j in 0..n {
-            h[i][j] = hinv[(i, j)];
-        }
-    }
-    let k = mat_mul(&transpose(&h), &mat_mul(&q, &h));
+    let hq = q_inverse(&a);
+    let kq = q_mul(&q_transpose(&hq), &q_mul(&qq, &hq));
+    let q = to_f64(&qq);
+    let h = to_f64(&hq);
+    let k = to_f64(&kq);
     let mut dk = k;
     for (r, row) in dk.iter_mut().enumerate() {
         for (c, v) in row.iter_mut().enumerate() {
@@ -80,14 +172,15 @@ fn build() -> Basis {
         }
     }
     let deg = n - 1;
-    let mut b = [[0.0; NCOEF]; NCOEF];
+    let mut bq = q_zero();
     for j in 0..n {
         for kk in j..n {
-            let sign = if (kk - j) % 2 == 0 { 1.0 } else { -1.0 };
-            b[kk][j] = binom(deg, j) * binom(deg - j, kk - j) * sign;
+            let sign = if (kk - j).is_multiple_of(2) { 1 } else { -1 };
+            bq[kk][j] = Q128::int(sign * (binom(deg, j) * binom(deg - j, kk - j)) as i128);
         }
     }
-    let qb = mat_mul(&transpose(&b), &mat_mul(&q, &b));
+    let b = to_f64(&bq);
+    let qb = to_f64(&q_mul(&q_transpose(&bq), &q_mul(&qq, &bq)));
     Basis { q, h, k, dk, b, qb }
 }
 

@@ -236,21 +236,34 @@ mod tests {
         assert_eq!(d.solver, Solver::Dense);
     }
 
+    /// The figures in BENCHMARKS.md:
     /// `cargo test --release --lib traj::bench::tests::perf -- --ignored --nocapture`
     #[test]
     #[ignore]
     fn perf() {
-        for m in [10, 1000, 10_000, 100_000, 1_000_000] {
-            let r = uqp(m, Solver::Banded, 5, 1);
+        let mut banded = std::collections::BTreeMap::new();
+        for m in [10, 100, 1000, 10_000, 100_000, 1_000_000] {
+            let reps = if m >= 100_000 { 7 } else { 21 };
+            let r = uqp(m, Solver::Banded, reps, 1);
             println!("{}", serde_json::to_string(&r).unwrap());
+            banded.insert(m, r.seconds);
         }
+        let d = uqp(1000, Solver::Dense, 3, 1);
+        println!("{}", serde_json::to_string(&d).unwrap());
         println!(
-            "{}",
-            serde_json::to_string(&uqp(1000, Solver::Dense, 1, 1)).unwrap()
+            "ratio t(1e6)/t(1e5) = {:.2}",
+            banded[&1_000_000] / banded[&100_000]
+        );
+        println!(
+            "ratio dense/banded at 1000 = {:.0}",
+            d.seconds / banded[&1000]
         );
         for m in [50, 150, 500] {
             for mode in [CorridorMode::Exact, CorridorMode::Sampled] {
-                println!("{:?}", corridor(m, mode, 3, 1));
+                println!(
+                    "{}",
+                    serde_json::to_string(&corridor(m, mode, 9, 1)).unwrap()
+                );
             }
         }
     }

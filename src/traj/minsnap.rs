@@ -80,6 +80,19 @@ impl<const D: usize> Banded<D> {
         durations: &[f64],
         ends: &Ends<'_, D>,
     ) -> Result<(), TrajError> {
+        self.solve_with(pos, durations, ends, |_, _| {})
+    }
+
+    /// [`Banded::solve`], calling `on_segment(i, h)` with each segment's [`Banded::hermite`] vector
+    /// as soon as the back substitution has finished it (in order M-1, ..., 0). Fusing the output
+    /// into the back substitution saves a pass over memory at large M.
+    pub fn solve_with(
+        &mut self,
+        pos: &[[f64; D]],
+        durations: &[f64],
+        ends: &Ends<'_, D>,
+        mut on_segment: impl FnMut(usize, &[[f64; NCOEF]; D]),
+    ) -> Result<(), TrajError> {
         let m = durations.len();
         debug_assert_eq!(pos.len(), m + 1);
         let k = &basis().k;
@@ -135,10 +148,11 @@ impl<const D: usize> Banded<D> {
                     for c in 1..4 {
                         a[r - 1][c - 1] += k[4 + r][4 + c] * tp[r + c];
                     }
+                    // K[r][0] = -K[r][4] for r >= 1 (constants have no snap): use the leg vector,
+                    // not absolute positions, so the rounding scales with the leg, not the origin.
                     let w0 = k[4 + r][0] * tp[r];
-                    let w4 = k[4 + r][4] * tp[r];
                     for ax in 0..D {
-                        rhs[r - 1][ax] -= w0 * pos[j - 1][ax] + w4 * pos[j][ax];
+                        rhs[r - 1][ax] -= w0 * (pos[j - 1][ax] - pos[j][ax]);
                     }
                     if let Some(u) = prev_fixed {
                         for c in 1..4 {
@@ -157,10 +171,9 @@ impl<const D: usize> Banded<D> {
                     for c in 1..4 {
                         a[r - 1][c - 1] += k[r][c] * tp[r + c];
                     }
-                    let w0 = k[r][0] * tp[r];
                     let w4 = k[r][4] * tp[r];
                     for ax in 0..D {
-                        rhs[r - 1][ax] -= w0 * pos[j][ax] + w4 * pos[j + 1][ax];
+                        rhs[r - 1][ax] -= w4 * (pos[j + 1][ax] - pos[j][ax]);
                     }
                     for c in 1..4 {
                         let w = k[r][4 + c] * tp[r + c];
@@ -239,6 +252,9 @@ impl<const D: usize> Banded<D> {
             let free = j != 0 && j != m && ends.dwell.binary_search(&j).is_err();
             if !free {
                 next_free = false;
+                if j < m {
+                    on_segment(j, &self.hermite(pos, durations, j));
+                }
                 continue;
             }
             let [l00, l10, l11, l20, l21, l22] = self.l[j];
@@ -264,6 +280,7 @@ impl<const D: usize> Banded<D> {
             }
             self.x[j] = y;
             next_free = true;
+            on_segment(j, &self.hermite(pos, durations, j));
         }
         Ok(())
     }
@@ -467,25 +484,36 @@ pub fn solve_banded_into(
     ends: &Ends<'_, 3>,
     out: &mut Vec<Segment>,
 ) -> Result<f64, TrajError> {
-    ws.solve(pos, durations, ends)?;
     let bs = basis();
-    out.clear();
-    out.reserve(durations.len());
+    let m = durations.len();
+    // Overwritten in place below; only (re)initialised when the length changes.
+    if out.len() != m {
+        out.clear();
+        out.resize(
+            m,
+            Segment {
+                duration_s: 0.0,
+                coeffs: Coeffs {
+                    x: [0.0; NCOEF],
+                    y: [0.0; NCOEF],
+                    z: [0.0; NCOEF],
+                    yaw: [0.0; NCOEF],
+                },
+            },
+        );
+    }
     let mut cost = 0.0;
-    for (i, &t) in durations.iter().enumerate() {
-        let h = ws.hermite(pos, durations, i);
+    ws.solve_with(pos, durations, ends, |i, h| {
+        let t = durations[i];
         let tp7 = powers(t)[0];
         cost += (quad8(&bs.k, &h[0]) + quad8(&bs.k, &h[1]) + quad8(&bs.k, &h[2])) * tp7;
-        out.push(Segment {
-            duration_s: t,
-            coeffs: Coeffs {
-                x: hermite_to_poly(bs, &h[0], t, pos[i][0]),
-                y: hermite_to_poly(bs, &h[1], t, pos[i][1]),
-                z: hermite_to_poly(bs, &h[2], t, pos[i][2]),
-                yaw: [0.0; NCOEF],
-            },
-        });
-    }
+        let s = &mut out[i];
+        s.duration_s = t;
+        s.coeffs.x = hermite_to_poly(bs, &h[0], t, pos[i][0]);
+        s.coeffs.y = hermite_to_poly(bs, &h[1], t, pos[i][1]);
+        s.coeffs.z = hermite_to_poly(bs, &h[2], t, pos[i][2]);
+        s.coeffs.yaw = [0.0; NCOEF];
+    })?;
     Ok(cost)
 }
 
@@ -498,22 +526,22 @@ pub fn cost_and_gradient<const D: usize>(
     ends: &Ends<'_, D>,
     grad: &mut Vec<f64>,
 ) -> Result<f64, TrajError> {
-    ws.solve(pos, durations, ends)?;
     let bs = basis();
     grad.clear();
+    grad.resize(durations.len(), 0.0);
     let mut cost = 0.0;
-    for (i, &t) in durations.iter().enumerate() {
-        let h = ws.hermite(pos, durations, i);
+    ws.solve_with(pos, durations, ends, |i, h| {
+        let t = durations[i];
         let tp7 = powers(t)[0];
         let (mut c, mut g) = (0.0, 0.0);
-        for hx in &h {
+        for hx in h {
             c += quad8(&bs.k, hx);
             g += quad8(&bs.dk, hx);
         }
         cost += c * tp7;
         // d/dT [T^-7 S(T) K S(T)] with h = S d: sum K_rc (s_r + s_c - 7) T^(s_r+s_c-8) d_r d_c.
-        grad.push(g * tp7 / t);
-    }
+        grad[i] = g * tp7 / t;
+    })?;
     Ok(cost)
 }
 
