@@ -168,9 +168,21 @@ impl CorridorCase {
     }
 }
 
-/// Median time of the UQP at `segments` segments (at least one repeat).
+/// The dense reference needs O(M^2) memory and O(M^3) time; beyond this it is not run.
+pub const DENSE_MAX_SEGMENTS: usize = 4000;
+
+/// Median time of the UQP at `segments` segments (at least one repeat). For [`Solver::Dense`] above
+/// [`DENSE_MAX_SEGMENTS`] nothing is run and `seconds` is NaN (JSON `null`).
 pub fn uqp(segments: usize, solver: Solver, repeats: usize, seed: u64) -> BenchResult {
     let segments = segments.max(1);
+    if solver == Solver::Dense && segments > DENSE_MAX_SEGMENTS {
+        return BenchResult {
+            segments,
+            solver,
+            seconds: f64::NAN,
+            us_per_segment: f64::NAN,
+        };
+    }
     let mut case = UqpCase::new(segments, seed);
     let mut times = Vec::with_capacity(repeats.max(1));
     for _ in 0..repeats.max(1) {
@@ -234,6 +246,15 @@ mod tests {
         assert!(j.contains("\"us_per_segment\":"));
         let d = uqp(5, Solver::Dense, 1, 1);
         assert_eq!(d.solver, Solver::Dense);
+        let big = uqp(DENSE_MAX_SEGMENTS + 1, Solver::Dense, 1, 1);
+        assert!(big.seconds.is_nan());
+        assert!(
+            serde_json::to_string(&big)
+                .unwrap()
+                .contains("\"seconds\":null")
+        );
+        let c = corridor(6, CorridorMode::Exact, 1, 2);
+        assert_eq!(c.status, "solved");
     }
 
     /// The figures in BENCHMARKS.md:

@@ -32,11 +32,11 @@ pub type JointDerivs<const D: usize> = [[f64; D]; 3];
 /// Reusable buffers of the banded solve (no per-segment allocation).
 #[derive(Clone, Debug, Default)]
 pub struct Banded<const D: usize> {
-    /// Cholesky factor of the Schur complement at each joint (lower, packed l00 l10 l11 l20 l21 l22).
-    l: Vec<[f64; 6]>,
-    /// G_j = L_j^-1 E_j, the coupling to the next joint.
-    g: Vec<[f64; 9]>,
-    /// Forward-substituted right-hand sides, then the solution (v, a, j) per joint.
+    /// F_j = L_j^-T L_j^-1 E_j (row-major), with L_j the Cholesky factor of the Schur complement at
+    /// joint j and E_j its coupling to joint j + 1, so that x_j = w_j - F_j x_{j+1}. Storing F and w
+    /// instead of L, G and y is 18 numbers per joint instead of 24: less memory traffic at large M.
+    f: Vec<[f64; 9]>,
+    /// w_j = L_j^-T y_j after the forward pass, then the solution (v, a, j) per joint.
     pub x: Vec<JointDerivs<D>>,
 }
 
@@ -66,8 +66,7 @@ fn powers(t: f64) -> [f64; 7] {
 impl<const D: usize> Banded<D> {
     pub fn new() -> Self {
         Self {
-            l: Vec::new(),
-            g: Vec::new(),
+            f: Vec::new(),
             x: Vec::new(),
         }
     }
@@ -97,12 +96,16 @@ impl<const D: usize> Banded<D> {
         debug_assert_eq!(pos.len(), m + 1);
         let k = &basis().k;
         let n = m + 1;
-        self.l.clear();
-        self.g.clear();
-        self.x.clear();
-        self.l.resize(n, [0.0; 6]);
-        self.g.resize(n, [0.0; 9]);
-        self.x.resize(n, [[0.0; D]; 3]);
+        // Every entry is written below before it is read: resize only when the length changes.
+        if self.x.len() != n {
+            self.f.clear();
+            self.x.clear();
+            self.f.resize(n, [0.0; 9]);
+            self.x.resize(n, [[0.0; D]; 3]);
+        }
+        // G and y of the previous joint, for its Schur complement on this one.
+        let mut prev_g = [0.0; 9];
+        let mut prev_y = [[0.0; D]; 3];
         let mut dw = 0usize;
         let is_dwell = |j: usize, dw: &mut usize| -> bool {
             while *dw < ends.dwell.len() && ends.dwell[*dw] < j {
@@ -131,8 +134,7 @@ impl<const D: usize> Banded<D> {
                 [0.0; 7]
             };
             if let Some(v) = fixed_here {
-                self.l[j] = [1.0, 0.0, 1.0, 0.0, 0.0, 1.0];
-                self.g[j] = [0.0; 9];
+                self.f[j] = [0.0; 9];
                 self.x[j] = v;
                 prev_tp = tp;
                 prev_fixed = Some(v);
@@ -190,8 +192,8 @@ impl<const D: usize> Banded<D> {
             }
             // Schur complement with the previous (free) joint: S = A - G^T G, r = rhs - G^T y.
             if prev_fixed.is_none() {
-                let g = &self.g[j - 1];
-                let y = &self.x[j - 1];
+                let g = &prev_g;
+                let y = &prev_y;
                 for r in 0..3 {
                     for c in 0..3 {
                         a[r][c] -= g[r] * g[c] + g[3 + r] * g[3 + c] + g[6 + r] * g[6 + c];
@@ -220,7 +222,6 @@ impl<const D: usize> Banded<D> {
                 return Err(not_spd(j));
             }
             let l22 = d2.sqrt();
-            self.l[j] = [l00, l10, l11, l20, l21, l22];
             // y = L^-1 rhs
             let mut y = [[0.0; D]; 3];
             for ax in 0..D {
@@ -231,8 +232,7 @@ impl<const D: usize> Banded<D> {
                 y[1][ax] = y1;
                 y[2][ax] = y2;
             }
-            self.x[j] = y;
-            // G = L^-1 E, stored row-major by row of G (g[3 r + c]).
+            // G = L^-1 E, row-major (g[3 r + c]).
             let mut g = [0.0; 9];
             for c in 0..3 {
                 let g0 = e[0][c] / l00;
@@ -242,45 +242,51 @@ impl<const D: usize> Banded<D> {
                 g[3 + c] = g1;
                 g[6 + c] = g2;
             }
-            self.g[j] = g;
-            prev_tp = tp;
-            prev_fixed = None;
-        }
-        // Back substitution: x_j = L_j^-T (y_j - G_j x_{j+1}) at free joints.
-        let mut next_free = false;
-        for j in (0..n).rev() {
-            let free = j != 0 && j != m && ends.dwell.binary_search(&j).is_err();
-            if !free {
-                next_free = false;
-                if j < m {
-                    on_segment(j, &self.hermite(pos, durations, j));
-                }
-                continue;
-            }
-            let [l00, l10, l11, l20, l21, l22] = self.l[j];
-            let g = self.g[j];
-            let mut y = self.x[j];
-            if next_free {
-                let xn = self.x[j + 1];
-                for r in 0..3 {
-                    for ax in 0..D {
-                        y[r][ax] -= g[3 * r] * xn[0][ax]
-                            + g[3 * r + 1] * xn[1][ax]
-                            + g[3 * r + 2] * xn[2][ax];
-                    }
-                }
-            }
+            // w = L^-T y and F = L^-T G (back substitution with L^T, column by column).
+            let mut w = y;
             for ax in 0..D {
                 let x2 = y[2][ax] / l22;
                 let x1 = (y[1][ax] - l21 * x2) / l11;
                 let x0 = (y[0][ax] - l10 * x1 - l20 * x2) / l00;
-                y[0][ax] = x0;
-                y[1][ax] = x1;
-                y[2][ax] = x2;
+                w[0][ax] = x0;
+                w[1][ax] = x1;
+                w[2][ax] = x2;
             }
-            self.x[j] = y;
-            next_free = true;
-            on_segment(j, &self.hermite(pos, durations, j));
+            let mut f = [0.0; 9];
+            for c in 0..3 {
+                let f2 = g[6 + c] / l22;
+                let f1 = (g[3 + c] - l21 * f2) / l11;
+                let f0 = (g[c] - l10 * f1 - l20 * f2) / l00;
+                f[c] = f0;
+                f[3 + c] = f1;
+                f[6 + c] = f2;
+            }
+            self.x[j] = w;
+            self.f[j] = f;
+            prev_g = g;
+            prev_y = y;
+            prev_tp = tp;
+            prev_fixed = None;
+        }
+        // Back substitution: x_j = w_j - F_j x_{j+1} at free joints (F_j = 0 when j + 1 is fixed,
+        // its contribution having gone to the right-hand side).
+        for j in (0..n).rev() {
+            let free = j != 0 && j != m && ends.dwell.binary_search(&j).is_err();
+            if free {
+                let f = self.f[j];
+                let xn = self.x[j + 1];
+                let x = &mut self.x[j];
+                for r in 0..3 {
+                    for ax in 0..D {
+                        x[r][ax] -= f[3 * r] * xn[0][ax]
+                            + f[3 * r + 1] * xn[1][ax]
+                            + f[3 * r + 2] * xn[2][ax];
+                    }
+                }
+            }
+            if j < m {
+                on_segment(j, &self.hermite(pos, durations, j));
+            }
         }
         Ok(())
     }

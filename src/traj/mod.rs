@@ -1,8 +1,16 @@
 //! How to fly it: waypoints in, a minimum-snap piecewise polynomial out.
 //!
-//! Entry point: [`plan`]. Lower levels: [`minsnap`] (the joint unconstrained QP, banded and dense),
-//! [`corridor`] (the corridor-constrained QP on clarabel), [`timing`] (allocation, descent, rescaling),
-//! [`yaw`].
+//! Entry point: [`plan`] (allocate, descend, solve, yaw, rescale); [`solve_at`] solves at fixed
+//! durations. Lower levels: [`minsnap`] (the joint unconstrained QP, banded O(M) and the dense
+//! paper-literal reference), [`corridor`] (the corridor-constrained QP on clarabel), [`timing`]
+//! (allocation, descent, rescaling), [`yaw`], [`basis`] (the constant unit-interval matrices) and
+//! [`bench`] (timing helpers for `benches/traj.rs` and `quayplan bench traj`).
+//!
+//! Inputs the engine rejects rather than repairs: fewer than 2 waypoints, non-finite values, legs
+//! shorter than [`MIN_LEG_M`] (the pipeline merges duplicates first), non-positive vmax, amax or rho,
+//! negative or non-finite corridor deltas, dwell indices that are not interior waypoints, and
+//! boundary velocities or accelerations beyond the limits. A zero corridor delta is
+//! [`TrajError::CorridorInfeasible`].
 
 pub mod basis;
 pub mod bench;
