@@ -654,4 +654,40 @@ mod tests {
             Err(TrajError::ShortLeg { index: 1, .. })
         ));
     }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 16, ..Default::default() })]
+        /// Gentle random routes (turns up to 45 degrees), per-leg deltas: Exact holds at every
+        /// sample, the trajectory is continuous to solver tolerance, and it never beats the UQP.
+        #[test]
+        fn exact_corridor_invariants(
+            legs in proptest::collection::vec((5.0f64..20.0, -0.8f64..0.8, -0.2f64..0.2, 0.8f64..2.0), 2..8),
+        ) {
+            let mut w = vec![Vec3::new(0.0, 0.0, 10.0)];
+            let mut heading = 0.0f64;
+            let mut deltas = Vec::new();
+            for (len, turn, climb, delta) in &legs {
+                heading += turn;
+                let d = Vec3::new(heading.cos(), heading.sin(), *climb).normalize() * *len;
+                let last = *w.last().unwrap();
+                w.push(last + d);
+                deltas.push(*delta);
+            }
+            let t = crate::traj::timing::allocate(
+                &w, crate::traj::TimeAllocation::Heuristic, 0, 6.0, 3.0);
+            let c = Corridor { mode: CorridorMode::Exact, deltas_m: deltas.clone(), samples_per_segment: 5 };
+            let plan = solve(&w, &t, &Boundary::default(), &[], &c).unwrap();
+            let tr = &plan.trajectory;
+            for leg in 0..deltas.len() {
+                let (dinf, dist) = deviation(tr, &w, leg, 500);
+                proptest::prop_assert!(dinf <= deltas[leg] + 1e-6, "leg {} {}", leg, dinf);
+                proptest::prop_assert!(dist <= 2.0 * deltas[leg] + 1e-6);
+            }
+            for k in 0..=4 {
+                proptest::prop_assert!(tr.continuity_jump(k) < 1e-6);
+            }
+            let uqp = minsnap::solve(&w, &t, &Boundary::default(), &[], Solver::Banded).unwrap();
+            proptest::prop_assert!(plan.report.cost >= uqp.cost * (1.0 - 1e-6));
+        }
+    }
 }
