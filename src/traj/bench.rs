@@ -264,7 +264,7 @@ mod tests {
     fn perf() {
         let mut banded = std::collections::BTreeMap::new();
         for m in [10, 100, 1000, 10_000, 100_000, 1_000_000] {
-            let reps = if m >= 100_000 { 7 } else { 21 };
+            let reps = if m >= 1_000_000 { 9 } else { 21 };
             let r = uqp(m, Solver::Banded, reps, 1);
             println!("{}", serde_json::to_string(&r).unwrap());
             banded.insert(m, r.seconds);
