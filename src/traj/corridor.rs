@@ -586,6 +586,23 @@ mod tests {
     }
 
     #[test]
+    fn one_segment_is_the_closed_form_in_both_modes() {
+        let (a, b) = (Vec3::new(1.0, 2.0, 3.0), Vec3::new(9.0, -4.0, 5.0));
+        let t = 3.0;
+        for mode in [CorridorMode::Exact, CorridorMode::Sampled] {
+            let plan = solve(&[a, b], &[t], &Boundary::default(), &[], &corridor(mode, 1, 0.05))
+                .unwrap();
+            let s = &plan.trajectory.segments[0];
+            for i in 0..=10 {
+                let tau = i as f64 / 10.0;
+                let shape = 35.0 * tau.powi(4) - 84.0 * tau.powi(5) + 70.0 * tau.powi(6)
+                    - 20.0 * tau.powi(7);
+                assert!((s.eval(tau * t, 0) - (a + (b - a) * shape)).norm() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
     fn sampled_mode_bounds_the_samples() {
         let (w, t) = random_case(10, 22);
         let delta = 0.4;
