@@ -23,14 +23,16 @@
 //!   delta). The pipeline relies on this: a leg whose 2 delta_i tube is free is collision-free by
 //!   construction.
 //!
-//! Sharp corners. A waypoint is a corner of two tubes, and snap is continuous there (C4). Near a
-//! corner turned by a large angle every derivative 1..4 must be small in every direction (it is
-//! perpendicular to one of the two legs), while a degree-7 segment that starts and ends almost at
-//! rest needs a snap of about 840 L / T^4 at both ends, pointing along its own leg: the two sides then
-//! disagree about the shared snap. So with legs much longer than delta, a 90-degree corner makes the
-//! `Exact` QP infeasible (and `Sampled` only satisfies it by leaving the tube between its samples).
-//! The cure is upstream: the paper's corner cut, or a wider delta at that corner. Infeasibility is
-//! reported as [`TrajError::CorridorInfeasible`], never a panic.
+//! How narrow a corridor can be. Snap is continuous at every joint (C4), and the bound is on the
+//! control polygon, so each problem has a smallest feasible delta. That delta grows with the turn
+//! angle and the leg length, and it depends on the ratios of the durations (not on their overall
+//! scale, since J is homogeneous). Measured with `Exact` on three equal legs, heuristic (trapezoidal)
+//! times and equal deltas, it is 0.08 / 0.17 / 0.32 m for turns of 15 / 45 / 90 degrees with 20 m
+//! legs, and 0.02 / 0.04 / 0.08 m with 5 m legs. The descended times optimise the UQP, not the
+//! corridor, and can make it harder. On a 5-leg route with turns up to ~105 degrees the smallest
+//! feasible delta was 0.27 m with heuristic times and 0.96 m with descended times (which shorten a
+//! middle leg to 8% of the total). Below that delta the QP is infeasible, and the result is
+//! [`TrajError::CorridorInfeasible`], never a panic.
 
 #![allow(clippy::needless_range_loop)] // index-heavy assembly reads best with indices
 
@@ -590,8 +592,14 @@ mod tests {
         let (a, b) = (Vec3::new(1.0, 2.0, 3.0), Vec3::new(9.0, -4.0, 5.0));
         let t = 3.0;
         for mode in [CorridorMode::Exact, CorridorMode::Sampled] {
-            let plan = solve(&[a, b], &[t], &Boundary::default(), &[], &corridor(mode, 1, 0.05))
-                .unwrap();
+            let plan = solve(
+                &[a, b],
+                &[t],
+                &Boundary::default(),
+                &[],
+                &corridor(mode, 1, 0.05),
+            )
+            .unwrap();
             let s = &plan.trajectory.segments[0];
             for i in 0..=10 {
                 let tau = i as f64 / 10.0;

@@ -475,8 +475,8 @@ mod tests {
         }
     }
 
-    /// Turns of at most ~35 degrees, like a corner-cut route (see the note on sharp corners in
-    /// [`corridor`]).
+    /// Turns of at most ~35 degrees, like a corner-cut route. (On `route()` the descended times need
+    /// delta >= 0.96 m for `Exact`; see the note on the smallest feasible delta in [`corridor`].)
     fn gentle_route() -> Vec<Vec3> {
         vec![
             Vec3::new(0.0, 0.0, 10.0),
