@@ -4,11 +4,13 @@
 //! the trajectory is d_i(t) = (r(t) - r_i) - ((r(t) - r_i) . t_i) t_i, and the corridor asks
 //! ||d_i(t)||_inf <= delta_i (world axes).
 //!
-//! Variables: per segment and axis the Bernstein control values of the segment in normalised time
-//! tau = t / T_i, relative to the leg start r_i (good conditioning: they are metres of the order of
-//! the leg). The first and last are the waypoints, so only the 6 inner ones per axis are variables.
-//! The snap cost of a segment is T_i^-7 b^T Q_b b; the objective is divided by the UQP optimum at the
-//! same durations so the solver's tolerances are relative. Continuity of derivatives 1..4 at joints
+//! Variables: the Bernstein control values of each segment and axis in normalised time
+//! tau = t / T_i, relative to the leg start r_i, so they are metres of the order of the leg. The
+//! first and last are the waypoints, so only the 6 inner ones per axis are variables. clarabel then
+//! solves for their offsets from the UQP optimum at the same durations. That optimum satisfies every
+//! equality, so the QP's objective is O(1) instead of a large cancellation (with plain control points,
+//! clarabel stalled with InsufficientProgress). The snap cost of a segment is T_i^-7 b^T Q_b b, and
+//! the objective is divided by the UQP cost so that the solver's tolerances are relative. Continuity of derivatives 1..4 at joints
 //! (4 omitted at dwell joints, where the vehicle stops) and the boundary and dwell conditions are
 //! sparse equalities.
 //!
