@@ -515,6 +515,32 @@ mod tests {
     }
 
     #[test]
+    fn sampled_corridor_plan_with_random_times() {
+        let w = gentle_route();
+        let o = TrajOptions {
+            time_allocation: TimeAllocation::Random,
+            seed: 4,
+            corridor: Some(Corridor {
+                mode: CorridorMode::Sampled,
+                deltas_m: vec![1.0; 5],
+                samples_per_segment: 8,
+            }),
+            ..Default::default()
+        };
+        let p = plan(&w, &yaws(w.len()), &o, &Cancel::new()).unwrap();
+        check_limits(&p, &o);
+        assert_eq!(p.report.mode, "sampled");
+        assert!(
+            p.report.iterations > 0 && p.report.residual < 1e-6,
+            "{:?}",
+            p.report
+        );
+        for k in 0..=4 {
+            assert!(p.trajectory.continuity_jump(k) < 1e-6);
+        }
+    }
+
+    #[test]
     fn boundary_velocity_plan_meets_limits_and_boundary() {
         let w = route();
         let o = TrajOptions {
