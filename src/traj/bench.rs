@@ -168,9 +168,21 @@ impl CorridorCase {
     }
 }
 
-/// Median time of the UQP at `segments` segments (at least one repeat).
+/// The dense reference needs O(M^2) memory and O(M^3) time; beyond this it is not run.
+pub const DENSE_MAX_SEGMENTS: usize = 4000;
+
+/// Median time of the UQP at `segments` segments (at least one repeat). For [`Solver::Dense`] above
+/// [`DENSE_MAX_SEGMENTS`] nothing is run and `seconds` is NaN (JSON `null`).
 pub fn uqp(segments: usize, solver: Solver, repeats: usize, seed: u64) -> BenchResult {
     let segments = segments.max(1);
+    if solver == Solver::Dense && segments > DENSE_MAX_SEGMENTS {
+        return BenchResult {
+            segments,
+            solver,
+            seconds: f64::NAN,
+            us_per_segment: f64::NAN,
+        };
+    }
     let mut case = UqpCase::new(segments, seed);
     let mut times = Vec::with_capacity(repeats.max(1));
     for _ in 0..repeats.max(1) {
@@ -234,23 +246,45 @@ mod tests {
         assert!(j.contains("\"us_per_segment\":"));
         let d = uqp(5, Solver::Dense, 1, 1);
         assert_eq!(d.solver, Solver::Dense);
+        let big = uqp(DENSE_MAX_SEGMENTS + 1, Solver::Dense, 1, 1);
+        assert!(big.seconds.is_nan());
+        assert!(
+            serde_json::to_string(&big)
+                .unwrap()
+                .contains("\"seconds\":null")
+        );
+        let c = corridor(6, CorridorMode::Exact, 1, 2);
+        assert_eq!(c.status, "solved");
     }
 
+    /// The figures in BENCHMARKS.md:
     /// `cargo test --release --lib traj::bench::tests::perf -- --ignored --nocapture`
     #[test]
     #[ignore]
     fn perf() {
-        for m in [10, 1000, 10_000, 100_000, 1_000_000] {
-            let r = uqp(m, Solver::Banded, 5, 1);
+        let mut banded = std::collections::BTreeMap::new();
+        for m in [10, 100, 1000, 10_000, 100_000, 1_000_000] {
+            let reps = if m >= 1_000_000 { 9 } else { 21 };
+            let r = uqp(m, Solver::Banded, reps, 1);
             println!("{}", serde_json::to_string(&r).unwrap());
+            banded.insert(m, r.seconds);
         }
+        let d = uqp(1000, Solver::Dense, 3, 1);
+        println!("{}", serde_json::to_string(&d).unwrap());
         println!(
-            "{}",
-            serde_json::to_string(&uqp(1000, Solver::Dense, 1, 1)).unwrap()
+            "ratio t(1e6)/t(1e5) = {:.2}",
+            banded[&1_000_000] / banded[&100_000]
+        );
+        println!(
+            "ratio dense/banded at 1000 = {:.0}",
+            d.seconds / banded[&1000]
         );
         for m in [50, 150, 500] {
             for mode in [CorridorMode::Exact, CorridorMode::Sampled] {
-                println!("{:?}", corridor(m, mode, 3, 1));
+                println!(
+                    "{}",
+                    serde_json::to_string(&corridor(m, mode, 9, 1)).unwrap()
+                );
             }
         }
     }

@@ -4,11 +4,13 @@
 //! the trajectory is d_i(t) = (r(t) - r_i) - ((r(t) - r_i) . t_i) t_i, and the corridor asks
 //! ||d_i(t)||_inf <= delta_i (world axes).
 //!
-//! Variables: per segment and axis the Bernstein control values of the segment in normalised time
-//! tau = t / T_i, relative to the leg start r_i (good conditioning: they are metres of the order of
-//! the leg). The first and last are the waypoints, so only the 6 inner ones per axis are variables.
-//! The snap cost of a segment is T_i^-7 b^T Q_b b; the objective is divided by the UQP optimum at the
-//! same durations so the solver's tolerances are relative. Continuity of derivatives 1..4 at joints
+//! Variables: the Bernstein control values of each segment and axis in normalised time
+//! tau = t / T_i, relative to the leg start r_i, so they are metres of the order of the leg. The
+//! first and last are the waypoints, so only the 6 inner ones per axis are variables. clarabel then
+//! solves for their offsets from the UQP optimum at the same durations. That optimum satisfies every
+//! equality, so the QP's objective is O(1) instead of a large cancellation (with plain control points,
+//! clarabel stalled with InsufficientProgress). The snap cost of a segment is T_i^-7 b^T Q_b b, and
+//! the objective is divided by the UQP cost so that the solver's tolerances are relative. Continuity of derivatives 1..4 at joints
 //! (4 omitted at dwell joints, where the vehicle stops) and the boundary and dwell conditions are
 //! sparse equalities.
 //!
@@ -23,14 +25,16 @@
 //!   delta). The pipeline relies on this: a leg whose 2 delta_i tube is free is collision-free by
 //!   construction.
 //!
-//! Sharp corners. A waypoint is a corner of two tubes, and snap is continuous there (C4). Near a
-//! corner turned by a large angle every derivative 1..4 must be small in every direction (it is
-//! perpendicular to one of the two legs), while a degree-7 segment that starts and ends almost at
-//! rest needs a snap of about 840 L / T^4 at both ends, pointing along its own leg: the two sides then
-//! disagree about the shared snap. So with legs much longer than delta, a 90-degree corner makes the
-//! `Exact` QP infeasible (and `Sampled` only satisfies it by leaving the tube between its samples).
-//! The cure is upstream: the paper's corner cut, or a wider delta at that corner. Infeasibility is
-//! reported as [`TrajError::CorridorInfeasible`], never a panic.
+//! How narrow a corridor can be. Snap is continuous at every joint (C4), and the bound is on the
+//! control polygon, so each problem has a smallest feasible delta. That delta grows with the turn
+//! angle and the leg length, and it depends on the ratios of the durations (not on their overall
+//! scale, since J is homogeneous). Measured with `Exact` on three equal legs, heuristic (trapezoidal)
+//! times and equal deltas, it is 0.08 / 0.17 / 0.32 m for turns of 15 / 45 / 90 degrees with 20 m
+//! legs, and 0.02 / 0.04 / 0.08 m with 5 m legs. The descended times optimise the UQP, not the
+//! corridor, and can make it harder. On a 5-leg route with turns up to ~105 degrees the smallest
+//! feasible delta was 0.27 m with heuristic times and 0.96 m with descended times (which shorten a
+//! middle leg to 8% of the total). Below that delta the QP is infeasible, and the result is
+//! [`TrajError::CorridorInfeasible`], never a panic.
 
 #![allow(clippy::needless_range_loop)] // index-heavy assembly reads best with indices
 
@@ -630,6 +634,29 @@ mod tests {
     }
 
     #[test]
+    fn one_segment_is_the_closed_form_in_both_modes() {
+        let (a, b) = (Vec3::new(1.0, 2.0, 3.0), Vec3::new(9.0, -4.0, 5.0));
+        let t = 3.0;
+        for mode in [CorridorMode::Exact, CorridorMode::Sampled] {
+            let plan = solve(
+                &[a, b],
+                &[t],
+                &Boundary::default(),
+                &[],
+                &corridor(mode, 1, 0.05),
+            )
+            .unwrap();
+            let s = &plan.trajectory.segments[0];
+            for i in 0..=10 {
+                let tau = i as f64 / 10.0;
+                let shape = 35.0 * tau.powi(4) - 84.0 * tau.powi(5) + 70.0 * tau.powi(6)
+                    - 20.0 * tau.powi(7);
+                assert!((s.eval(tau * t, 0) - (a + (b - a) * shape)).norm() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
     fn sampled_mode_bounds_the_samples() {
         let (w, t) = random_case(10, 22);
         let delta = 0.4;
@@ -697,5 +724,41 @@ mod tests {
             solve(&dup, &t, &b, &[], &c),
             Err(TrajError::ShortLeg { index: 1, .. })
         ));
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 16, ..Default::default() })]
+        /// Gentle random routes (turns up to 45 degrees), per-leg deltas: Exact holds at every
+        /// sample, the trajectory is continuous to solver tolerance, and it never beats the UQP.
+        #[test]
+        fn exact_corridor_invariants(
+            legs in proptest::collection::vec((5.0f64..20.0, -0.8f64..0.8, -0.2f64..0.2, 0.8f64..2.0), 2..8),
+        ) {
+            let mut w = vec![Vec3::new(0.0, 0.0, 10.0)];
+            let mut heading = 0.0f64;
+            let mut deltas = Vec::new();
+            for (len, turn, climb, delta) in &legs {
+                heading += turn;
+                let d = Vec3::new(heading.cos(), heading.sin(), *climb).normalize() * *len;
+                let last = *w.last().unwrap();
+                w.push(last + d);
+                deltas.push(*delta);
+            }
+            let t = crate::traj::timing::allocate(
+                &w, crate::traj::TimeAllocation::Heuristic, 0, 6.0, 3.0);
+            let c = Corridor { mode: CorridorMode::Exact, deltas_m: deltas.clone(), samples_per_segment: 5 };
+            let plan = solve(&w, &t, &Boundary::default(), &[], &c).unwrap();
+            let tr = &plan.trajectory;
+            for leg in 0..deltas.len() {
+                let (dinf, dist) = deviation(tr, &w, leg, 500);
+                proptest::prop_assert!(dinf <= deltas[leg] + 1e-6, "leg {} {}", leg, dinf);
+                proptest::prop_assert!(dist <= 2.0 * deltas[leg] + 1e-6);
+            }
+            for k in 0..=4 {
+                proptest::prop_assert!(tr.continuity_jump(k) < 1e-6);
+            }
+            let uqp = minsnap::solve(&w, &t, &Boundary::default(), &[], Solver::Banded).unwrap();
+            proptest::prop_assert!(plan.report.cost >= uqp.cost * (1.0 - 1e-6));
+        }
     }
 }

@@ -32,11 +32,11 @@ pub type JointDerivs<const D: usize> = [[f64; D]; 3];
 /// Reusable buffers of the banded solve (no per-segment allocation).
 #[derive(Clone, Debug, Default)]
 pub struct Banded<const D: usize> {
-    /// Cholesky factor of the Schur complement at each joint (lower, packed l00 l10 l11 l20 l21 l22).
-    l: Vec<[f64; 6]>,
-    /// G_j = L_j^-1 E_j, the coupling to the next joint.
-    g: Vec<[f64; 9]>,
-    /// Forward-substituted right-hand sides, then the solution (v, a, j) per joint.
+    /// F_j = L_j^-T L_j^-1 E_j (row-major), with L_j the Cholesky factor of the Schur complement at
+    /// joint j and E_j its coupling to joint j + 1, so that x_j = w_j - F_j x_{j+1}. Storing F and w
+    /// instead of L, G and y is 18 numbers per joint instead of 24: less memory traffic at large M.
+    f: Vec<[f64; 9]>,
+    /// w_j = L_j^-T y_j after the forward pass, then the solution (v, a, j) per joint.
     pub x: Vec<JointDerivs<D>>,
 }
 
@@ -66,8 +66,7 @@ fn powers(t: f64) -> [f64; 7] {
 impl<const D: usize> Banded<D> {
     pub fn new() -> Self {
         Self {
-            l: Vec::new(),
-            g: Vec::new(),
+            f: Vec::new(),
             x: Vec::new(),
         }
     }
@@ -80,16 +79,33 @@ impl<const D: usize> Banded<D> {
         durations: &[f64],
         ends: &Ends<'_, D>,
     ) -> Result<(), TrajError> {
+        self.solve_with(pos, durations, ends, |_, _| {})
+    }
+
+    /// [`Banded::solve`], calling `on_segment(i, h)` with each segment's [`Banded::hermite`] vector
+    /// as soon as the back substitution has finished it (in order M-1, ..., 0). Fusing the output
+    /// into the back substitution saves a pass over memory at large M.
+    pub fn solve_with(
+        &mut self,
+        pos: &[[f64; D]],
+        durations: &[f64],
+        ends: &Ends<'_, D>,
+        mut on_segment: impl FnMut(usize, &[[f64; NCOEF]; D]),
+    ) -> Result<(), TrajError> {
         let m = durations.len();
         debug_assert_eq!(pos.len(), m + 1);
         let k = &basis().k;
         let n = m + 1;
-        self.l.clear();
-        self.g.clear();
-        self.x.clear();
-        self.l.resize(n, [0.0; 6]);
-        self.g.resize(n, [0.0; 9]);
-        self.x.resize(n, [[0.0; D]; 3]);
+        // Every entry is written below before it is read: resize only when the length changes.
+        if self.x.len() != n {
+            self.f.clear();
+            self.x.clear();
+            self.f.resize(n, [0.0; 9]);
+            self.x.resize(n, [[0.0; D]; 3]);
+        }
+        // G and y of the previous joint, for its Schur complement on this one.
+        let mut prev_g = [0.0; 9];
+        let mut prev_y = [[0.0; D]; 3];
         let mut dw = 0usize;
         let is_dwell = |j: usize, dw: &mut usize| -> bool {
             while *dw < ends.dwell.len() && ends.dwell[*dw] < j {
@@ -118,8 +134,7 @@ impl<const D: usize> Banded<D> {
                 [0.0; 7]
             };
             if let Some(v) = fixed_here {
-                self.l[j] = [1.0, 0.0, 1.0, 0.0, 0.0, 1.0];
-                self.g[j] = [0.0; 9];
+                self.f[j] = [0.0; 9];
                 self.x[j] = v;
                 prev_tp = tp;
                 prev_fixed = Some(v);
@@ -135,10 +150,11 @@ impl<const D: usize> Banded<D> {
                     for c in 1..4 {
                         a[r - 1][c - 1] += k[4 + r][4 + c] * tp[r + c];
                     }
+                    // K[r][0] = -K[r][4] for r >= 1 (constants have no snap): use the leg vector,
+                    // not absolute positions, so the rounding scales with the leg, not the origin.
                     let w0 = k[4 + r][0] * tp[r];
-                    let w4 = k[4 + r][4] * tp[r];
                     for ax in 0..D {
-                        rhs[r - 1][ax] -= w0 * pos[j - 1][ax] + w4 * pos[j][ax];
+                        rhs[r - 1][ax] -= w0 * (pos[j - 1][ax] - pos[j][ax]);
                     }
                     if let Some(u) = prev_fixed {
                         for c in 1..4 {
@@ -157,10 +173,9 @@ impl<const D: usize> Banded<D> {
                     for c in 1..4 {
                         a[r - 1][c - 1] += k[r][c] * tp[r + c];
                     }
-                    let w0 = k[r][0] * tp[r];
                     let w4 = k[r][4] * tp[r];
                     for ax in 0..D {
-                        rhs[r - 1][ax] -= w0 * pos[j][ax] + w4 * pos[j + 1][ax];
+                        rhs[r - 1][ax] -= w4 * (pos[j + 1][ax] - pos[j][ax]);
                     }
                     for c in 1..4 {
                         let w = k[r][4 + c] * tp[r + c];
@@ -177,8 +192,8 @@ impl<const D: usize> Banded<D> {
             }
             // Schur complement with the previous (free) joint: S = A - G^T G, r = rhs - G^T y.
             if prev_fixed.is_none() {
-                let g = &self.g[j - 1];
-                let y = &self.x[j - 1];
+                let g = &prev_g;
+                let y = &prev_y;
                 for r in 0..3 {
                     for c in 0..3 {
                         a[r][c] -= g[r] * g[c] + g[3 + r] * g[3 + c] + g[6 + r] * g[6 + c];
@@ -207,7 +222,6 @@ impl<const D: usize> Banded<D> {
                 return Err(not_spd(j));
             }
             let l22 = d2.sqrt();
-            self.l[j] = [l00, l10, l11, l20, l21, l22];
             // y = L^-1 rhs
             let mut y = [[0.0; D]; 3];
             for ax in 0..D {
@@ -218,8 +232,7 @@ impl<const D: usize> Banded<D> {
                 y[1][ax] = y1;
                 y[2][ax] = y2;
             }
-            self.x[j] = y;
-            // G = L^-1 E, stored row-major by row of G (g[3 r + c]).
+            // G = L^-1 E, row-major (g[3 r + c]).
             let mut g = [0.0; 9];
             for c in 0..3 {
                 let g0 = e[0][c] / l00;
@@ -229,41 +242,51 @@ impl<const D: usize> Banded<D> {
                 g[3 + c] = g1;
                 g[6 + c] = g2;
             }
-            self.g[j] = g;
-            prev_tp = tp;
-            prev_fixed = None;
-        }
-        // Back substitution: x_j = L_j^-T (y_j - G_j x_{j+1}) at free joints.
-        let mut next_free = false;
-        for j in (0..n).rev() {
-            let free = j != 0 && j != m && ends.dwell.binary_search(&j).is_err();
-            if !free {
-                next_free = false;
-                continue;
-            }
-            let [l00, l10, l11, l20, l21, l22] = self.l[j];
-            let g = self.g[j];
-            let mut y = self.x[j];
-            if next_free {
-                let xn = self.x[j + 1];
-                for r in 0..3 {
-                    for ax in 0..D {
-                        y[r][ax] -= g[3 * r] * xn[0][ax]
-                            + g[3 * r + 1] * xn[1][ax]
-                            + g[3 * r + 2] * xn[2][ax];
-                    }
-                }
-            }
+            // w = L^-T y and F = L^-T G (back substitution with L^T, column by column).
+            let mut w = y;
             for ax in 0..D {
                 let x2 = y[2][ax] / l22;
                 let x1 = (y[1][ax] - l21 * x2) / l11;
                 let x0 = (y[0][ax] - l10 * x1 - l20 * x2) / l00;
-                y[0][ax] = x0;
-                y[1][ax] = x1;
-                y[2][ax] = x2;
+                w[0][ax] = x0;
+                w[1][ax] = x1;
+                w[2][ax] = x2;
             }
-            self.x[j] = y;
-            next_free = true;
+            let mut f = [0.0; 9];
+            for c in 0..3 {
+                let f2 = g[6 + c] / l22;
+                let f1 = (g[3 + c] - l21 * f2) / l11;
+                let f0 = (g[c] - l10 * f1 - l20 * f2) / l00;
+                f[c] = f0;
+                f[3 + c] = f1;
+                f[6 + c] = f2;
+            }
+            self.x[j] = w;
+            self.f[j] = f;
+            prev_g = g;
+            prev_y = y;
+            prev_tp = tp;
+            prev_fixed = None;
+        }
+        // Back substitution: x_j = w_j - F_j x_{j+1} at free joints (F_j = 0 when j + 1 is fixed,
+        // its contribution having gone to the right-hand side).
+        for j in (0..n).rev() {
+            let free = j != 0 && j != m && ends.dwell.binary_search(&j).is_err();
+            if free {
+                let f = self.f[j];
+                let xn = self.x[j + 1];
+                let x = &mut self.x[j];
+                for r in 0..3 {
+                    for ax in 0..D {
+                        x[r][ax] -= f[3 * r] * xn[0][ax]
+                            + f[3 * r + 1] * xn[1][ax]
+                            + f[3 * r + 2] * xn[2][ax];
+                    }
+                }
+            }
+            if j < m {
+                on_segment(j, &self.hermite(pos, durations, j));
+            }
         }
         Ok(())
     }
@@ -467,25 +490,36 @@ pub fn solve_banded_into(
     ends: &Ends<'_, 3>,
     out: &mut Vec<Segment>,
 ) -> Result<f64, TrajError> {
-    ws.solve(pos, durations, ends)?;
     let bs = basis();
-    out.clear();
-    out.reserve(durations.len());
+    let m = durations.len();
+    // Overwritten in place below; only (re)initialised when the length changes.
+    if out.len() != m {
+        out.clear();
+        out.resize(
+            m,
+            Segment {
+                duration_s: 0.0,
+                coeffs: Coeffs {
+                    x: [0.0; NCOEF],
+                    y: [0.0; NCOEF],
+                    z: [0.0; NCOEF],
+                    yaw: [0.0; NCOEF],
+                },
+            },
+        );
+    }
     let mut cost = 0.0;
-    for (i, &t) in durations.iter().enumerate() {
-        let h = ws.hermite(pos, durations, i);
+    ws.solve_with(pos, durations, ends, |i, h| {
+        let t = durations[i];
         let tp7 = powers(t)[0];
         cost += (quad8(&bs.k, &h[0]) + quad8(&bs.k, &h[1]) + quad8(&bs.k, &h[2])) * tp7;
-        out.push(Segment {
-            duration_s: t,
-            coeffs: Coeffs {
-                x: hermite_to_poly(bs, &h[0], t, pos[i][0]),
-                y: hermite_to_poly(bs, &h[1], t, pos[i][1]),
-                z: hermite_to_poly(bs, &h[2], t, pos[i][2]),
-                yaw: [0.0; NCOEF],
-            },
-        });
-    }
+        let s = &mut out[i];
+        s.duration_s = t;
+        s.coeffs.x = hermite_to_poly(bs, &h[0], t, pos[i][0]);
+        s.coeffs.y = hermite_to_poly(bs, &h[1], t, pos[i][1]);
+        s.coeffs.z = hermite_to_poly(bs, &h[2], t, pos[i][2]);
+        s.coeffs.yaw = [0.0; NCOEF];
+    })?;
     Ok(cost)
 }
 
@@ -498,22 +532,22 @@ pub fn cost_and_gradient<const D: usize>(
     ends: &Ends<'_, D>,
     grad: &mut Vec<f64>,
 ) -> Result<f64, TrajError> {
-    ws.solve(pos, durations, ends)?;
     let bs = basis();
     grad.clear();
+    grad.resize(durations.len(), 0.0);
     let mut cost = 0.0;
-    for (i, &t) in durations.iter().enumerate() {
-        let h = ws.hermite(pos, durations, i);
+    ws.solve_with(pos, durations, ends, |i, h| {
+        let t = durations[i];
         let tp7 = powers(t)[0];
         let (mut c, mut g) = (0.0, 0.0);
-        for hx in &h {
+        for hx in h {
             c += quad8(&bs.k, hx);
             g += quad8(&bs.dk, hx);
         }
         cost += c * tp7;
         // d/dT [T^-7 S(T) K S(T)] with h = S d: sum K_rc (s_r + s_c - 7) T^(s_r+s_c-8) d_r d_c.
-        grad.push(g * tp7 / t);
-    }
+        grad[i] = g * tp7 / t;
+    })?;
     Ok(cost)
 }
 

@@ -1,8 +1,16 @@
 //! How to fly it: waypoints in, a minimum-snap piecewise polynomial out.
 //!
-//! Entry point: [`plan`]. Lower levels: [`minsnap`] (the joint unconstrained QP, banded and dense),
-//! [`corridor`] (the corridor-constrained QP on clarabel), [`timing`] (allocation, descent, rescaling),
-//! [`yaw`].
+//! Entry point: [`plan`] (allocate, descend, solve, yaw, rescale); [`solve_at`] solves at fixed
+//! durations. Lower levels: [`minsnap`] (the joint unconstrained QP, banded O(M) and the dense
+//! paper-literal reference), [`corridor`] (the corridor-constrained QP on clarabel), [`timing`]
+//! (allocation, descent, rescaling), [`yaw`], [`basis`] (the constant unit-interval matrices) and
+//! [`bench`] (timing helpers for `benches/traj.rs` and `quayplan bench traj`).
+//!
+//! Inputs the engine rejects rather than repairs: fewer than 2 waypoints, non-finite values, legs
+//! shorter than [`MIN_LEG_M`] (the pipeline merges duplicates first), non-positive vmax, amax or rho,
+//! negative or non-finite corridor deltas, dwell indices that are not interior waypoints, and
+//! boundary velocities or accelerations beyond the limits. A zero corridor delta is
+//! [`TrajError::CorridorInfeasible`].
 
 pub mod basis;
 pub mod bench;
@@ -498,8 +506,8 @@ mod tests {
         }
     }
 
-    /// Turns of at most ~35 degrees, like a corner-cut route (see the note on sharp corners in
-    /// [`corridor`]).
+    /// Turns of at most ~35 degrees, like a corner-cut route. (On `route()` the descended times need
+    /// delta >= 0.96 m for `Exact`; see the note on the smallest feasible delta in [`corridor`].)
     fn gentle_route() -> Vec<Vec3> {
         vec![
             Vec3::new(0.0, 0.0, 10.0),
@@ -534,6 +542,32 @@ mod tests {
                 let d = (rel - t * rel.dot(&t)).amax();
                 assert!(d <= deltas[i] + 1e-6, "leg {i}: {d}");
             }
+        }
+    }
+
+    #[test]
+    fn sampled_corridor_plan_with_random_times() {
+        let w = gentle_route();
+        let o = TrajOptions {
+            time_allocation: TimeAllocation::Random,
+            seed: 4,
+            corridor: Some(Corridor {
+                mode: CorridorMode::Sampled,
+                deltas_m: vec![1.0; 5],
+                samples_per_segment: 8,
+            }),
+            ..Default::default()
+        };
+        let p = plan(&w, &yaws(w.len()), &o, &Cancel::new()).unwrap();
+        check_limits(&p, &o);
+        assert_eq!(p.report.mode, "sampled");
+        assert!(
+            p.report.iterations > 0 && p.report.residual < 1e-6,
+            "{:?}",
+            p.report
+        );
+        for k in 0..=4 {
+            assert!(p.trajectory.continuity_jump(k) < 1e-6);
         }
     }
 
