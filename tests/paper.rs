@@ -1,0 +1,153 @@
+//! The paper's pipeline end to end on the default crane (issue #3), and tracking of the default plan
+//! (issue #7).
+
+use quayplan::cancel::Cancel;
+use quayplan::pipeline::{self, Method, PlanResult};
+use quayplan::request::{CompareRequest, ParamsInput, PlanRequest, SceneInput};
+use quayplan::scene::quay_crane::{QuayCraneParams, quay};
+use std::sync::OnceLock;
+
+fn plan(method: Method, seed: u64) -> PlanResult {
+    let req = PlanRequest {
+        method: Some(method),
+        params: Some(ParamsInput { seed: Some(seed), ..Default::default() }),
+        ..Default::default()
+    };
+    pipeline::plan(&req, &|_, _| {}, &Cancel::new()).unwrap_or_else(|e| panic!("{method:?} seed {seed}: {e}"))
+}
+
+/// The paper's five-trial comparison, computed once for the tests below.
+fn comparison() -> &'static pipeline::ComparisonResult {
+    static C: OnceLock<pipeline::ComparisonResult> = OnceLock::new();
+    C.get_or_init(|| {
+        let req = CompareRequest { trials: Some(5), ..Default::default() };
+        let p = pipeline::prepare_compare(&req).unwrap();
+        pipeline::run_compare(&p, &|_, _| {}, &Cancel::new()).unwrap()
+    })
+}
+
+fn method(m: Method) -> &'static pipeline::MethodComparison {
+    comparison().methods.iter().find(|x| x.method == m).unwrap()
+}
+
+#[test]
+fn every_trial_of_every_method_plans() {
+    for m in &comparison().methods {
+        assert_eq!(m.trials.len(), 5);
+        for t in &m.trials {
+            assert!(t.error.is_none(), "{:?} seed {}: {:?}", m.method, t.seed, t.error);
+        }
+    }
+}
+
+#[test]
+fn quayplan_and_corridor_beat_uqp_on_the_five_trial_average() {
+    let uqp = &method(Method::Uqp).average;
+    for m in [Method::Quayplan, Method::Corridor] {
+        let a = &method(m).average;
+        assert!(a.mean_deviation_m < uqp.mean_deviation_m, "{m:?} dF {} vs uqp {}", a.mean_deviation_m, uqp.mean_deviation_m);
+        assert!(a.max_deviation_m < uqp.max_deviation_m, "{m:?} max {} vs uqp {}", a.max_deviation_m, uqp.max_deviation_m);
+        assert!(a.length_m < uqp.length_m, "{m:?} length {} vs uqp {}", a.length_m, uqp.length_m);
+    }
+}
+
+#[test]
+fn quayplan_meets_our_goals_on_every_trial() {
+    let margin = comparison().params.safety_margin_m;
+    for t in &method(Method::Quayplan).trials {
+        let m = t.metrics.as_ref().unwrap();
+        assert!(m.max_deviation_m <= 2.0, "seed {}: max {}", t.seed, m.max_deviation_m);
+        assert!(m.mean_deviation_m <= 0.3, "seed {}: dF {}", t.seed, m.mean_deviation_m);
+        assert_eq!(m.deviation_histogram[0].lo_m, 0.0);
+        assert_eq!(m.deviation_histogram[0].hi_m, Some(5.0));
+        assert_eq!(m.deviation_histogram[0].share, 1.0, "seed {}", t.seed);
+        assert!(m.min_clearance_m >= margin, "seed {}: clearance {} < {margin}", t.seed, m.min_clearance_m);
+        assert!(m.max_speed_mps <= 6.0 * (1.0 + 1e-9) && m.max_accel_mps2 <= 3.0 * (1.0 + 1e-9));
+    }
+}
+
+#[test]
+fn the_final_trajectory_is_collision_free_for_every_method() {
+    // The collision loop re-plans until the dense test finds no hit; the final clearance shows it.
+    let margin = comparison().params.safety_margin_m;
+    for m in &comparison().methods {
+        for t in &m.trials {
+            let x = t.metrics.as_ref().unwrap();
+            // The dense test samples every 5 cm, so the true minimum is within 2.5 cm of the reported one.
+            assert!(x.min_clearance_m >= margin - 0.025, "{:?} seed {}: {}", m.method, t.seed, x.min_clearance_m);
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_trajectory_bit_for_bit() {
+    for m in Method::ALL {
+        let (a, b) = (plan(m, 11), plan(m, 11));
+        assert_eq!(serde_json::to_string(&a.trajectory).unwrap(), serde_json::to_string(&b.trajectory).unwrap(), "{m:?}");
+        assert_eq!(a.metrics, b.metrics);
+    }
+    // The random allocation really depends on the seed.
+    assert_ne!(plan(Method::Uqp, 1).trajectory, plan(Method::Uqp, 2).trajectory);
+}
+
+#[test]
+fn the_result_reports_effective_params_route_and_solver() {
+    let r = plan(Method::Quayplan, 1);
+    assert_eq!(r.params.corridor_width_m, 0.4);
+    assert_eq!(r.solver.mode, "exact");
+    assert_eq!(r.route.waypoints.len(), r.route.labels.len());
+    assert_eq!(r.route.labels.first().unwrap().as_deref(), Some("start"));
+    assert_eq!(r.route.labels.last().unwrap().as_deref(), Some("end"));
+    assert!(r.route.labels.iter().filter(|l| l.is_some()).count() >= 42);
+    for stage in ["route", "preprocess", "optimize", "collision_check", "evaluate", "total"] {
+        assert!(r.timing_ms.contains_key(stage), "{stage}");
+    }
+    // Every route waypoint is a joint of the quayplan trajectory (it flies through them).
+    let joints = r.trajectory.joints();
+    for w in &r.route.waypoints {
+        let w = quayplan::math::v3(*w);
+        assert!(joints.iter().any(|j| (j - w).norm() < 1e-6), "{w:?}");
+    }
+}
+
+fn plan_scene(scene: quayplan::scene::Scene, m: Method) -> PlanResult {
+    let req = PlanRequest { scene: Some(SceneInput::Full(Box::new(scene))), method: Some(m), ..Default::default() };
+    pipeline::plan(&req, &|_, _| {}, &Cancel::new()).unwrap_or_else(|e| panic!("{m:?}: {e}"))
+}
+
+#[test]
+fn a_differently_sized_crane_and_a_two_crane_quay_plan_cleanly() {
+    let small = QuayCraneParams { outreach_m: 50.0, backreach_m: 30.0, apex_height_m: 60.0, boom_height_m: 40.0, ..Default::default() };
+    small.check().unwrap();
+    let two = quay(&QuayCraneParams::default().row(2, 60.0));
+    for (name, scene) in [("small", small.scene()), ("two cranes", two)] {
+        let margin = scene.safety_margin_m;
+        let r = plan_scene(scene, Method::Quayplan);
+        let m = &r.metrics;
+        assert!(m.max_deviation_m <= 2.0 && m.min_clearance_m >= margin, "{name}: {m:?}");
+        assert_eq!(m.deviation_histogram[0].share, 1.0, "{name}");
+    }
+}
+
+#[test]
+fn the_default_plan_is_tracked_within_10_cm_without_disturbances() {
+    let r = plan(Method::Quayplan, 1);
+    let t = quayplan::sim::simulate(&r.trajectory, &quayplan::sim::SimOptions::default(), &Cancel::new()).unwrap();
+    assert!(t.max_position_error_m <= 0.1, "{}", t.max_position_error_m);
+    assert!(t.max_yaw_error_rad <= 0.01, "{}", t.max_yaw_error_rad);
+    // Better on every axis than the paper's 0.5 / 0.2 / 0.3 m.
+    assert!(t.max_abs_error_m.x < 0.5 && t.max_abs_error_m.y < 0.2 && t.max_abs_error_m.z < 0.3);
+    assert!((t.flight_time_s - r.metrics.duration_s).abs() < 0.01);
+}
+
+#[test]
+fn the_default_plan_is_tracked_within_1_m_in_8_mps_wind_with_gusts() {
+    let r = plan(Method::Quayplan, 1);
+    let opts = quayplan::sim::SimOptions {
+        seed: 5,
+        disturbances: quayplan::sim::Disturbances::windy(8.0, 0.6, 2.0),
+        ..Default::default()
+    };
+    let t = quayplan::sim::simulate(&r.trajectory, &opts, &Cancel::new()).unwrap();
+    assert!(t.max_position_error_m <= 1.0, "{}", t.max_position_error_m);
+}
