@@ -130,6 +130,9 @@ struct PlanArgs {
     /// A full request JSON file (overrides the other flags).
     #[arg(long)]
     request: Option<PathBuf>,
+    /// Also write every available plot as DIR/<kind>.svg.
+    #[arg(long, value_name = "DIR")]
+    plots: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -139,6 +142,9 @@ struct CompareArgs {
     /// Trials per method.
     #[arg(long, default_value_t = 5)]
     trials: u32,
+    /// Also write the comparison plot as DIR/comparison.svg.
+    #[arg(long, value_name = "DIR")]
+    plots: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -269,7 +275,21 @@ fn cmd_plan(a: PlanArgs) -> Result<(), String> {
         },
     };
     let cancel = quayplan::cancel::Cancel::new();
-    let r = pipeline::plan(&req, &|_, _| {}, &cancel).map_err(|e| e.to_string())?;
+    let prepared = pipeline::prepare(&req).map_err(|e| e.to_string())?;
+    let r = pipeline::run(&prepared, &|_, _| {}, &cancel).map_err(|e| e.to_string())?;
+    if let Some(dir) = &a.plots {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        for kind in quayplan::plot::PlotKind::ALL {
+            if !kind.available_for(&r) {
+                continue;
+            }
+            let svg = quayplan::plot::render_plan(kind, &prepared.scene, &r)
+                .map_err(|e| e.to_string())?;
+            let path = dir.join(format!("{}.svg", kind.as_str()));
+            std::fs::write(&path, svg).map_err(|e| format!("{}: {e}", path.display()))?;
+            eprintln!("wrote {}", path.display());
+        }
+    }
     if a.common.json {
         println!(
             "{}",

@@ -10,17 +10,24 @@ use std::sync::OnceLock;
 fn plan(method: Method, seed: u64) -> PlanResult {
     let req = PlanRequest {
         method: Some(method),
-        params: Some(ParamsInput { seed: Some(seed), ..Default::default() }),
+        params: Some(ParamsInput {
+            seed: Some(seed),
+            ..Default::default()
+        }),
         ..Default::default()
     };
-    pipeline::plan(&req, &|_, _| {}, &Cancel::new()).unwrap_or_else(|e| panic!("{method:?} seed {seed}: {e}"))
+    pipeline::plan(&req, &|_, _| {}, &Cancel::new())
+        .unwrap_or_else(|e| panic!("{method:?} seed {seed}: {e}"))
 }
 
 /// The paper's five-trial comparison, computed once for the tests below.
 fn comparison() -> &'static pipeline::ComparisonResult {
     static C: OnceLock<pipeline::ComparisonResult> = OnceLock::new();
     C.get_or_init(|| {
-        let req = CompareRequest { trials: Some(5), ..Default::default() };
+        let req = CompareRequest {
+            trials: Some(5),
+            ..Default::default()
+        };
         let p = pipeline::prepare_compare(&req).unwrap();
         pipeline::run_compare(&p, &|_, _| {}, &Cancel::new()).unwrap()
     })
@@ -35,7 +42,13 @@ fn every_trial_of_every_method_plans() {
     for m in &comparison().methods {
         assert_eq!(m.trials.len(), 5);
         for t in &m.trials {
-            assert!(t.error.is_none(), "{:?} seed {}: {:?}", m.method, t.seed, t.error);
+            assert!(
+                t.error.is_none(),
+                "{:?} seed {}: {:?}",
+                m.method,
+                t.seed,
+                t.error
+            );
         }
     }
 }
@@ -45,9 +58,24 @@ fn quayplan_and_corridor_beat_uqp_on_the_five_trial_average() {
     let uqp = &method(Method::Uqp).average;
     for m in [Method::Quayplan, Method::Corridor] {
         let a = &method(m).average;
-        assert!(a.mean_deviation_m < uqp.mean_deviation_m, "{m:?} dF {} vs uqp {}", a.mean_deviation_m, uqp.mean_deviation_m);
-        assert!(a.max_deviation_m < uqp.max_deviation_m, "{m:?} max {} vs uqp {}", a.max_deviation_m, uqp.max_deviation_m);
-        assert!(a.length_m < uqp.length_m, "{m:?} length {} vs uqp {}", a.length_m, uqp.length_m);
+        assert!(
+            a.mean_deviation_m < uqp.mean_deviation_m,
+            "{m:?} dF {} vs uqp {}",
+            a.mean_deviation_m,
+            uqp.mean_deviation_m
+        );
+        assert!(
+            a.max_deviation_m < uqp.max_deviation_m,
+            "{m:?} max {} vs uqp {}",
+            a.max_deviation_m,
+            uqp.max_deviation_m
+        );
+        assert!(
+            a.length_m < uqp.length_m,
+            "{m:?} length {} vs uqp {}",
+            a.length_m,
+            uqp.length_m
+        );
     }
 }
 
@@ -56,12 +84,27 @@ fn quayplan_meets_our_goals_on_every_trial() {
     let margin = comparison().params.safety_margin_m;
     for t in &method(Method::Quayplan).trials {
         let m = t.metrics.as_ref().unwrap();
-        assert!(m.max_deviation_m <= 2.0, "seed {}: max {}", t.seed, m.max_deviation_m);
-        assert!(m.mean_deviation_m <= 0.3, "seed {}: dF {}", t.seed, m.mean_deviation_m);
+        assert!(
+            m.max_deviation_m <= 2.0,
+            "seed {}: max {}",
+            t.seed,
+            m.max_deviation_m
+        );
+        assert!(
+            m.mean_deviation_m <= 0.3,
+            "seed {}: dF {}",
+            t.seed,
+            m.mean_deviation_m
+        );
         assert_eq!(m.deviation_histogram[0].lo_m, 0.0);
         assert_eq!(m.deviation_histogram[0].hi_m, Some(5.0));
         assert_eq!(m.deviation_histogram[0].share, 1.0, "seed {}", t.seed);
-        assert!(m.min_clearance_m >= margin, "seed {}: clearance {} < {margin}", t.seed, m.min_clearance_m);
+        assert!(
+            m.min_clearance_m >= margin,
+            "seed {}: clearance {} < {margin}",
+            t.seed,
+            m.min_clearance_m
+        );
         assert!(m.max_speed_mps <= 6.0 * (1.0 + 1e-9) && m.max_accel_mps2 <= 3.0 * (1.0 + 1e-9));
     }
 }
@@ -74,7 +117,13 @@ fn the_final_trajectory_is_collision_free_for_every_method() {
         for t in &m.trials {
             let x = t.metrics.as_ref().unwrap();
             // The dense test samples every 5 cm, so the true minimum is within 2.5 cm of the reported one.
-            assert!(x.min_clearance_m >= margin - 0.025, "{:?} seed {}: {}", m.method, t.seed, x.min_clearance_m);
+            assert!(
+                x.min_clearance_m >= margin - 0.025,
+                "{:?} seed {}: {}",
+                m.method,
+                t.seed,
+                x.min_clearance_m
+            );
         }
     }
 }
@@ -83,11 +132,18 @@ fn the_final_trajectory_is_collision_free_for_every_method() {
 fn same_seed_same_trajectory_bit_for_bit() {
     for m in Method::ALL {
         let (a, b) = (plan(m, 11), plan(m, 11));
-        assert_eq!(serde_json::to_string(&a.trajectory).unwrap(), serde_json::to_string(&b.trajectory).unwrap(), "{m:?}");
+        assert_eq!(
+            serde_json::to_string(&a.trajectory).unwrap(),
+            serde_json::to_string(&b.trajectory).unwrap(),
+            "{m:?}"
+        );
         assert_eq!(a.metrics, b.metrics);
     }
     // The random allocation really depends on the seed.
-    assert_ne!(plan(Method::Uqp, 1).trajectory, plan(Method::Uqp, 2).trajectory);
+    assert_ne!(
+        plan(Method::Uqp, 1).trajectory,
+        plan(Method::Uqp, 2).trajectory
+    );
 }
 
 #[test]
@@ -99,7 +155,14 @@ fn the_result_reports_effective_params_route_and_solver() {
     assert_eq!(r.route.labels.first().unwrap().as_deref(), Some("start"));
     assert_eq!(r.route.labels.last().unwrap().as_deref(), Some("end"));
     assert!(r.route.labels.iter().filter(|l| l.is_some()).count() >= 42);
-    for stage in ["route", "preprocess", "optimize", "collision_check", "evaluate", "total"] {
+    for stage in [
+        "route",
+        "preprocess",
+        "optimize",
+        "collision_check",
+        "evaluate",
+        "total",
+    ] {
         assert!(r.timing_ms.contains_key(stage), "{stage}");
     }
     // Every route waypoint is a joint of the quayplan trajectory (it flies through them).
@@ -111,20 +174,33 @@ fn the_result_reports_effective_params_route_and_solver() {
 }
 
 fn plan_scene(scene: quayplan::scene::Scene, m: Method) -> PlanResult {
-    let req = PlanRequest { scene: Some(SceneInput::Full(Box::new(scene))), method: Some(m), ..Default::default() };
+    let req = PlanRequest {
+        scene: Some(SceneInput::Full(Box::new(scene))),
+        method: Some(m),
+        ..Default::default()
+    };
     pipeline::plan(&req, &|_, _| {}, &Cancel::new()).unwrap_or_else(|e| panic!("{m:?}: {e}"))
 }
 
 #[test]
 fn a_differently_sized_crane_and_a_two_crane_quay_plan_cleanly() {
-    let small = QuayCraneParams { outreach_m: 50.0, backreach_m: 30.0, apex_height_m: 60.0, boom_height_m: 40.0, ..Default::default() };
+    let small = QuayCraneParams {
+        outreach_m: 50.0,
+        backreach_m: 30.0,
+        apex_height_m: 60.0,
+        boom_height_m: 40.0,
+        ..Default::default()
+    };
     small.check().unwrap();
     let two = quay(&QuayCraneParams::default().row(2, 60.0));
     for (name, scene) in [("small", small.scene()), ("two cranes", two)] {
         let margin = scene.safety_margin_m;
         let r = plan_scene(scene, Method::Quayplan);
         let m = &r.metrics;
-        assert!(m.max_deviation_m <= 2.0 && m.min_clearance_m >= margin, "{name}: {m:?}");
+        assert!(
+            m.max_deviation_m <= 2.0 && m.min_clearance_m >= margin,
+            "{name}: {m:?}"
+        );
         assert_eq!(m.deviation_histogram[0].share, 1.0, "{name}");
     }
 }
@@ -132,7 +208,12 @@ fn a_differently_sized_crane_and_a_two_crane_quay_plan_cleanly() {
 #[test]
 fn the_default_plan_is_tracked_within_10_cm_without_disturbances() {
     let r = plan(Method::Quayplan, 1);
-    let t = quayplan::sim::simulate(&r.trajectory, &quayplan::sim::SimOptions::default(), &Cancel::new()).unwrap();
+    let t = quayplan::sim::simulate(
+        &r.trajectory,
+        &quayplan::sim::SimOptions::default(),
+        &Cancel::new(),
+    )
+    .unwrap();
     assert!(t.max_position_error_m <= 0.1, "{}", t.max_position_error_m);
     assert!(t.max_yaw_error_rad <= 0.01, "{}", t.max_yaw_error_rad);
     // Better on every axis than the paper's 0.5 / 0.2 / 0.3 m.
@@ -150,4 +231,77 @@ fn the_default_plan_is_tracked_within_1_m_in_8_mps_wind_with_gusts() {
     };
     let t = quayplan::sim::simulate(&r.trajectory, &opts, &Cancel::new()).unwrap();
     assert!(t.max_position_error_m <= 1.0, "{}", t.max_position_error_m);
+}
+
+/// A route that runs 1.2 m below a box's face and then turns away from it: a smooth curve through
+/// the corner bulges out of the turn, into the box's margin, and the collision loop must insert
+/// midpoints until it no longer does.
+fn corner_scene() -> quayplan::scene::Scene {
+    use quayplan::scene::{FlightVolume, Obstacle, Scene, VulnerablePoint};
+    let vp = |id: &str, p: [f64; 3]| VulnerablePoint {
+        id: id.into(),
+        position: p,
+        normal: None,
+        standoff_m: None,
+    };
+    Scene {
+        name: Some("corner".into()),
+        obstacles: vec![Obstacle::Box {
+            name: None,
+            center: [0.0, 0.0, 10.0],
+            half_extents: [5.0, 5.0, 10.0],
+            yaw_deg: None,
+            quaternion: None,
+        }],
+        vulnerable_points: vec![vp("B", [0.0, -6.2, 10.0])],
+        start: [-30.0, -6.2, 10.0],
+        end: [0.0, -40.0, 10.0],
+        expert_order: None,
+        volume: FlightVolume {
+            min: [-40.0, -40.0, 0.0],
+            max: [40.0, 40.0, 40.0],
+        },
+        safety_margin_m: 1.0,
+    }
+}
+
+#[test]
+fn the_collision_loop_repairs_a_uqp_that_cuts_a_corner() {
+    let scene = corner_scene();
+    let mut hits = 0;
+    for seed in 1..=5 {
+        let req = PlanRequest {
+            scene: Some(SceneInput::Full(Box::new(scene.clone()))),
+            method: Some(Method::Uqp),
+            params: Some(ParamsInput {
+                seed: Some(seed),
+                ..Default::default()
+            }),
+            ..Default::default()
+        };
+        let r = pipeline::plan(&req, &|_, _| {}, &Cancel::new()).unwrap();
+        hits += r.metrics.collisions_detected;
+        // Whatever it hit on the way, the final trajectory keeps the margin (to the 2.5 cm of the
+        // dense test) and has more segments than the 2 legs it started from when it had to repair.
+        assert!(
+            r.metrics.min_clearance_m >= 1.0 - 0.025,
+            "seed {seed}: {}",
+            r.metrics.min_clearance_m
+        );
+        if r.metrics.collisions_detected > 0 {
+            assert!(r.metrics.segments > 2);
+        }
+    }
+    assert!(
+        hits > 0,
+        "the unconstrained optimum should cut this corner at least once"
+    );
+    // The exact corridor is collision-free by construction: nothing to repair.
+    let req = PlanRequest {
+        scene: Some(SceneInput::Full(Box::new(scene))),
+        ..Default::default()
+    };
+    let r = pipeline::plan(&req, &|_, _| {}, &Cancel::new()).unwrap();
+    assert_eq!(r.metrics.collisions_detected, 0);
+    assert!(r.metrics.min_clearance_m >= 1.0);
 }

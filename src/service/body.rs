@@ -66,6 +66,7 @@ pub fn from_value<T: DeserializeOwned>(value: &serde_json::Value) -> Result<T, F
         // For an unknown field serde stops at the parent; name the field itself.
         if let Some(rest) = message.strip_prefix("unknown field `")
             && let Some(name) = rest.split('`').next()
+            && !pointer.ends_with(&format!("/{name}"))
         {
             pointer = format!("{pointer}/{name}");
         }

@@ -613,8 +613,10 @@ mod tests {
                 tr.continuity_jump(k)
             );
         }
+        let orders = continuity_orders(&w, &[4], Some(&c));
+        assert_eq!(orders[4], 3);
         for (j, pair) in tr.segments.windows(2).enumerate() {
-            if j + 1 != 4 {
+            if orders[j + 1] == 4 {
                 let (a, b) = (pair[0].eval(pair[0].duration_s, 4), pair[1].eval(0.0, 4));
                 assert!((a - b).norm() < 1e-6 * a.norm().max(1.0), "joint {}", j + 1);
             }
@@ -726,6 +728,47 @@ mod tests {
         ));
     }
 
+    #[test]
+    fn sharp_corners_in_a_tight_tube_are_feasible_through_jerk() {
+        // Three 20 m legs turning 90 degrees with delta = 0.1 m: infeasible with snap continuity at
+        // the corners (degree 7 has too few control points), feasible through jerk.
+        let w = vec![
+            Vec3::new(0.0, 0.0, 10.0),
+            Vec3::new(20.0, 0.0, 10.0),
+            Vec3::new(20.0, 20.0, 10.0),
+            Vec3::new(20.0, 20.0, 30.0),
+        ];
+        let c = corridor(CorridorMode::Exact, 3, 0.1);
+        assert_eq!(continuity_orders(&w, &[], Some(&c))[1..], [3, 3]);
+        let t =
+            crate::traj::timing::allocate(&w, crate::traj::TimeAllocation::Heuristic, 0, 6.0, 3.0);
+        let plan = solve(&w, &t, &Boundary::default(), &[], &c).unwrap();
+        for leg in 0..3 {
+            let (dinf, dist) = deviation(&plan.trajectory, &w, leg, 600);
+            assert!(
+                dinf <= 0.1 + 1e-6 && dist <= 0.2 + 1e-6,
+                "leg {leg}: {dinf} {dist}"
+            );
+        }
+        for k in 0..=3 {
+            assert!(plan.trajectory.continuity_jump(k) < 1e-6, "order {k}");
+        }
+        // A nearly straight joint keeps snap continuity; the sampled mode always does.
+        let straight = vec![
+            Vec3::zeros(),
+            Vec3::new(20.0, 0.0, 0.0),
+            Vec3::new(40.0, 0.01, 0.0),
+        ];
+        assert_eq!(
+            continuity_orders(&straight, &[], Some(&corridor(CorridorMode::Exact, 2, 0.1)))[1],
+            4
+        );
+        assert_eq!(
+            continuity_orders(&w, &[], Some(&corridor(CorridorMode::Sampled, 3, 0.1)))[1..],
+            [4, 4]
+        );
+    }
+
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig { cases: 16, ..Default::default() })]
         /// Gentle random routes (turns up to 45 degrees), per-leg deltas: Exact holds at every
@@ -754,8 +797,16 @@ mod tests {
                 proptest::prop_assert!(dinf <= deltas[leg] + 1e-6, "leg {} {}", leg, dinf);
                 proptest::prop_assert!(dist <= 2.0 * deltas[leg] + 1e-6);
             }
-            for k in 0..=4 {
+            for k in 0..=3 {
                 proptest::prop_assert!(tr.continuity_jump(k) < 1e-6);
+            }
+            // Snap is continuous wherever the corner is gentle enough for the tubes to share it.
+            let orders = continuity_orders(&w, &[], Some(&c));
+            for (j, pair) in tr.segments.windows(2).enumerate() {
+                if orders[j + 1] == 4 {
+                    let (a, b) = (pair[0].eval(pair[0].duration_s, 4), pair[1].eval(0.0, 4));
+                    proptest::prop_assert!((a - b).norm() < 1e-6 * a.norm().max(1.0), "joint {}", j + 1);
+                }
             }
             let uqp = minsnap::solve(&w, &t, &Boundary::default(), &[], Solver::Banded).unwrap();
             proptest::prop_assert!(plan.report.cost >= uqp.cost * (1.0 - 1e-6));
