@@ -1,0 +1,87 @@
+#!/usr/bin/env bash
+# The web page in a real headless browser: start the release binary, let Debian's Chromium load
+# /?autorun=1 (the page submits the default plan, follows it over SSE and draws the results), and
+# require that the DOM ends with the metrics table and the scene plot. Saves a screenshot to
+# target/web-page.png as a CI artefact.
+#
+# usage: .ci/browser.sh [BINARY]   (default target/release/quayplan); PORT (18280)
+set -euo pipefail
+# shellcheck source=.ci/lib.sh
+. "$(dirname "$0")/lib.sh"
+
+bin=${1:-${QUAYPLAN_BIN:-$CI_ROOT/target/release/quayplan}}
+PORT=${PORT:-18280}
+[ -x "$bin" ] || die "binary not found: $bin"
+
+browser=
+for b in chromium chromium-headless-shell; do
+  if command -v "$b" >/dev/null 2>&1; then browser=$(command -v "$b"); break; fi
+done
+if [ -z "$browser" ]; then
+  say "apt-get install chromium-headless-shell"
+  [ "$(id -u)" -eq 0 ] || die "need root to install chromium"
+  apt-get update -qq || die "apt-get update"
+  apt-get install -y -qq --no-install-recommends chromium-headless-shell fonts-dejavu-core >/dev/null \
+    || apt-get install -y -qq --no-install-recommends chromium >/dev/null \
+    || die "apt-get install chromium"
+  for b in chromium-headless-shell chromium; do
+    if command -v "$b" >/dev/null 2>&1; then browser=$(command -v "$b"); break; fi
+  done
+fi
+[ -n "$browser" ] || die "no chromium after install"
+say "browser: $browser ($("$browser" --version 2>/dev/null | head -n1))"
+
+tmp=$(mktemp -d)
+log="$tmp/server.log"
+pid=
+cleanup() {
+  local rc=$?
+  if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then
+    kill -TERM "$pid" 2>/dev/null || true
+    for _ in $(seq 100); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL "$pid" 2>/dev/null || true
+  fi
+  if [ "$rc" -ne 0 ] && [ -s "$log" ]; then
+    printf -- '----- server log -----\n' >&2
+    tail -n 100 "$log" >&2
+  fi
+  rm -rf "$tmp"
+  exit "$rc"
+}
+trap cleanup EXIT
+
+QUAYPLAN_ADDR="127.0.0.1:$PORT" QUAYPLAN_WORKERS=2 QUAYPLAN_SHUTDOWN_GRACE_S=5 "$bin" serve >"$log" 2>&1 &
+pid=$!
+for _ in $(seq 300); do
+  curl -fsS --max-time 2 "http://127.0.0.1:$PORT/healthz" >/dev/null 2>&1 && break
+  kill -0 "$pid" 2>/dev/null || die "server exited before answering /healthz"
+  sleep 0.1
+done
+curl -fsS --max-time 2 "http://127.0.0.1:$PORT/healthz" >/dev/null || die "server did not answer /healthz"
+
+flags=(--headless --no-sandbox --disable-gpu --disable-quic --no-first-run --disable-background-networking
+  --disable-component-update --disable-sync --user-data-dir="$tmp/profile" --window-size=1280,2400
+  --virtual-time-budget=120000)
+url="http://127.0.0.1:$PORT/?autorun=1"
+
+say "load $url and dump the DOM"
+timeout 180 "$browser" "${flags[@]}" --dump-dom "$url" >"$tmp/dom.html" 2>"$tmp/browser.log" \
+  || { tail -n 30 "$tmp/browser.log" >&2; die "chromium failed"; }
+grep -q 'data-state="done"' "$tmp/dom.html" || { grep -o 'data-state="[a-z]*"' "$tmp/dom.html" >&2 || true; die "the page did not finish the plan"; }
+grep -q 'id="metrics"[^>]*data-ready="true"\|data-ready="true"[^>]*id="metrics"' "$tmp/dom.html" || die "no metrics table"
+grep -q 'Mean deviation\|mean_deviation\|mean deviation' "$tmp/dom.html" || die "the metrics table lacks the deviation row"
+awk '/id="plot-scene"/{found=1} found && /<svg/{print "svg"; exit}' "$tmp/dom.html" | grep -q svg || die "no scene plot"
+say "DOM: state done, metrics table and scene plot present"
+
+mkdir -p "$CI_ROOT/target"
+say "screenshot to target/web-page.png"
+timeout 180 "$browser" "${flags[@]}" --screenshot="$CI_ROOT/target/web-page.png" "$url" >/dev/null 2>"$tmp/browser.log" \
+  || { tail -n 30 "$tmp/browser.log" >&2; die "chromium screenshot failed"; }
+[ -s "$CI_ROOT/target/web-page.png" ] || die "no screenshot written"
+
+kill -TERM "$pid"
+rc=0
+wait "$pid" || rc=$?
+pid=
+[ "$rc" -eq 0 ] || die "server exited with $rc after SIGTERM"
+say "ok"
