@@ -297,15 +297,15 @@ pub fn route_anchors(joints: &[Vec3], route: &[Vec3]) -> Vec<(usize, f64)> {
     let (mut leg, mut last_s) = (0usize, 0.0f64);
     for (j, p) in joints.iter().enumerate().take(joints.len() - 1).skip(1) {
         // Search forward from the current leg; joints only move forward along the route.
-        for l in leg..route.len() - 1 {
+        let found = (leg..route.len() - 1).find_map(|l| {
             let (d, u) = point_segment_distance(p, &route[l], &route[l + 1]);
             let s = cum[l] + u * (cum[l + 1] - cum[l]);
-            if d <= tol && s >= last_s - tol {
-                out.push((j, s.max(last_s)));
-                leg = l;
-                last_s = s.max(last_s);
-                break;
-            }
+            (d <= tol && s >= last_s - tol).then_some((l, s.max(last_s)))
+        });
+        if let Some((l, s)) = found {
+            out.push((j, s));
+            leg = l;
+            last_s = s;
         }
     }
     out.push((joints.len() - 1, total.max(last_s)));

@@ -86,7 +86,7 @@ async fn events_stream_ends_with_a_done_event() {
     let last_data = text
         .lines()
         .filter_map(|l| l.strip_prefix("data: "))
-        .last()
+        .next_back()
         .unwrap();
     let done: Value = serde_json::from_str(last_data).unwrap();
     assert_eq!(done["status"], "succeeded");

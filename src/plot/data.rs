@@ -1,9 +1,8 @@
 //! The numbers behind the plots and the CSV: bounded sampling, deviation from the route,
 //! decimation, polyline simplification, convex hulls and the colour scale.
 
-use crate::math::{Vec3, point_segment_distance, v3};
+use crate::math::{Vec3, v3};
 use crate::pipeline::PlanResult;
-use std::collections::HashMap;
 
 /// Used when neither the caller nor the plan gives a usable sampling step.
 pub(crate) const DEFAULT_DT_S: f64 = 0.1;
@@ -99,134 +98,33 @@ pub(crate) fn finite_range(v: impl IntoIterator<Item = f64>) -> Option<(f64, f64
         })
 }
 
-/// Distance queries against the route polyline. Long routes get a uniform grid so a query
-/// touches only the legs near the point instead of all of them.
+/// Distance queries against the route polyline: the evaluation's own grid index
+/// ([`crate::eval::PolylineIndex`]), so plots and metrics measure deviation the same way.
+/// Non-finite waypoints are skipped; an empty route gives NaN.
 pub(crate) struct RouteDistance {
-    pts: Vec<Vec3>,
-    grid: Option<Grid>,
+    index: crate::eval::PolylineIndex,
+    empty: bool,
 }
-
-struct Grid {
-    h: f64,
-    origin: Vec3,
-    cells: HashMap<(i64, i64, i64), Vec<u32>>,
-}
-
-/// Below this many legs a query simply checks them all.
-const BRUTE_FORCE_LEGS: usize = 32;
-/// Rings of cells searched before falling back to checking every leg.
-const MAX_RING: i64 = 6;
 
 impl RouteDistance {
-    /// Non-finite waypoints are skipped.
     pub fn new(waypoints: &[[f64; 3]]) -> Self {
         let pts: Vec<Vec3> = waypoints
             .iter()
             .filter(|w| w.iter().all(|c| c.is_finite()))
             .map(|w| v3(*w))
             .collect();
-        let legs = pts.len().saturating_sub(1);
-        let grid = (legs > BRUTE_FORCE_LEGS).then(|| Grid::build(&pts));
-        Self { pts, grid }
+        Self {
+            empty: pts.is_empty(),
+            index: crate::eval::PolylineIndex::new(&pts),
+        }
     }
 
-    /// Distance from `p` to the nearest point of the polyline (NaN for an empty route).
+    /// Distance from `p` to the nearest point of the polyline (NaN for an empty route or point).
     pub fn distance(&self, p: &Vec3) -> f64 {
-        match self.pts.len() {
-            0 => f64::NAN,
-            1 => (p - self.pts[0]).norm(),
-            _ => match &self.grid {
-                Some(g) => g.query(&self.pts, p).unwrap_or_else(|| self.brute(p)),
-                None => self.brute(p),
-            },
+        if self.empty || !p.iter().all(|c| c.is_finite()) {
+            return f64::NAN;
         }
-    }
-
-    fn brute(&self, p: &Vec3) -> f64 {
-        self.pts
-            .windows(2)
-            .map(|w| point_segment_distance(p, &w[0], &w[1]).0)
-            .fold(f64::INFINITY, f64::min)
-    }
-}
-
-impl Grid {
-    fn build(pts: &[Vec3]) -> Self {
-        let mut lo = pts[0];
-        let mut hi = pts[0];
-        for p in pts {
-            lo = lo.inf(p);
-            hi = hi.sup(p);
-        }
-        let legs = pts.len() - 1;
-        let total: f64 = pts.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
-        let extent = (hi - lo).max();
-        // Cells about one mean leg long keep the sample count near 3 per leg.
-        let h = (total / legs as f64).max(extent / 256.0).max(1e-9);
-        let mut g = Grid {
-            h,
-            origin: lo,
-            cells: HashMap::new(),
-        };
-        for (i, w) in pts.windows(2).enumerate() {
-            let len = (w[1] - w[0]).norm();
-            // Samples no more than h/2 apart: every point of the leg is within h/4 of one.
-            let n = ((len / (0.5 * h)).ceil() as usize).max(1);
-            let mut last = None;
-            for k in 0..=n {
-                let q = w[0] + (w[1] - w[0]) * (k as f64 / n as f64);
-                let c = g.cell(&q);
-                if last != Some(c) {
-                    let v = g.cells.entry(c).or_default();
-                    if v.last() != Some(&(i as u32)) {
-                        v.push(i as u32);
-                    }
-                    last = Some(c);
-                }
-            }
-        }
-        g
-    }
-
-    fn cell(&self, p: &Vec3) -> (i64, i64, i64) {
-        let f = |v: f64, o: f64| ((v - o) / self.h).floor().clamp(-1e15, 1e15) as i64;
-        (
-            f(p.x, self.origin.x),
-            f(p.y, self.origin.y),
-            f(p.z, self.origin.z),
-        )
-    }
-
-    /// The nearest distance, or None when the point is too far from every leg for the grid.
-    fn query(&self, pts: &[Vec3], p: &Vec3) -> Option<f64> {
-        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-            return Some(f64::NAN);
-        }
-        let c = self.cell(p);
-        let mut best = f64::INFINITY;
-        for r in 0..=MAX_RING {
-            for dx in -r..=r {
-                for dy in -r..=r {
-                    for dz in -r..=r {
-                        if dx.abs().max(dy.abs()).max(dz.abs()) != r {
-                            continue;
-                        }
-                        if let Some(legs) = self.cells.get(&(c.0 + dx, c.1 + dy, c.2 + dz)) {
-                            for &i in legs {
-                                let i = i as usize;
-                                let d = point_segment_distance(p, &pts[i], &pts[i + 1]).0;
-                                best = best.min(d);
-                            }
-                        }
-                    }
-                }
-            }
-            // Any leg not seen yet is at least r h - h/4 away.
-            if best <= (r as f64 - 0.25) * self.h {
-                return Some(best);
-            }
-        }
-        None
+        self.index.distance(p)
     }
 }
 
@@ -390,14 +288,20 @@ mod tests {
             })
             .collect();
         let rd = RouteDistance::new(&wps);
-        assert!(rd.grid.is_some());
+        let pts: Vec<Vec3> = wps.iter().map(|w| v3(*w)).collect();
+        let brute = |p: &Vec3| {
+            pts.windows(2)
+                .map(|w| crate::math::point_segment_distance(p, &w[0], &w[1]).0)
+                .fold(f64::INFINITY, f64::min)
+        };
+        assert!(RouteDistance::new(&[]).distance(&Vec3::zeros()).is_nan());
         for k in 0..500 {
             let p = Vec3::new(
                 (k as f64 * 1.7) % 230.0 - 10.0,
                 (k as f64 * 3.1) % 60.0 - 30.0,
                 (k as f64 * 0.9) % 40.0 - 10.0,
             );
-            let (a, b) = (rd.distance(&p), rd.brute(&p));
+            let (a, b) = (rd.distance(&p), brute(&p));
             assert!((a - b).abs() < 1e-9, "{p:?}: {a} vs {b}");
         }
     }

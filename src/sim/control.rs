@@ -134,7 +134,7 @@ pub struct FlatAttitude {
 #[inline]
 fn unit_derivs(a: &Vec3, da: &Vec3, dda: &Vec3) -> Option<(Vec3, Vec3, Vec3)> {
     let n = a.norm();
-    if !(n > DEGENERATE) {
+    if n.is_nan() || n <= DEGENERATE {
         return None;
     }
     let u = a / n;
