@@ -161,7 +161,7 @@ async fn a_full_queue_answers_429_with_retry_after() {
 #[tokio::test]
 async fn bad_requests_get_problem_json_with_pointers() {
     let s = Server::start(ServiceConfig {
-        max_body_bytes: 4096,
+        max_body_bytes: 256 * 1024,
         ..small(1, 4)
     })
     .await;
@@ -189,7 +189,7 @@ async fn bad_requests_get_problem_json_with_pointers() {
     assert_eq!(r.status(), 415);
     assert_eq!(problem_type(&r), "application/problem+json");
     // 413: over the limit.
-    let big = format!("{{\"scene\":\"{}\"}}", "x".repeat(10_000));
+    let big = format!("{{\"scene\":\"{}\"}}", "x".repeat(300_000));
     let r = c
         .post(s.url("/v1/plans"))
         .header("content-type", "application/json")

@@ -171,6 +171,8 @@ impl Jobs {
         let rx = Arc::new(Mutex::new(rx));
         for w in 0..jobs.cfg.workers.max(1) {
             let (jobs2, rx) = (jobs.clone(), rx.clone());
+            // Counted when spawned, so readiness does not race the thread's start.
+            jobs.workers_alive.fetch_add(1, Ordering::SeqCst);
             let h = std::thread::Builder::new()
                 .name(format!("quayplan-worker-{w}"))
                 .spawn(move || worker(jobs2, rx))
@@ -474,7 +476,6 @@ fn execute(jobs: &Jobs, id: &str, work: &Work, cancel: &Cancel) -> Result<Output
 }
 
 fn worker(jobs: Arc<Jobs>, rx: Arc<Mutex<Receiver<(String, Work)>>>) {
-    jobs.workers_alive.fetch_add(1, Ordering::SeqCst);
     loop {
         let next = { rx.lock().unwrap().recv() };
         let Ok((id, work)) = next else { break };
