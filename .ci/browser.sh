@@ -60,7 +60,7 @@ done
 curl -fsS --max-time 2 "http://127.0.0.1:$PORT/healthz" >/dev/null || die "server did not answer /healthz"
 
 flags=(--headless --no-sandbox --disable-gpu --disable-quic --no-first-run --disable-background-networking
-  --disable-component-update --disable-sync --user-data-dir="$tmp/profile" --window-size=1280,2400
+  --disable-component-update --disable-sync --user-data-dir="$tmp/profile" "--window-size=1280,2400"
   --virtual-time-budget=120000)
 url="http://127.0.0.1:$PORT/?autorun=1"
 
