@@ -12,6 +12,21 @@ use utoipa::ToSchema;
 /// A scene: one or more cranes (as obstacles) and the points to inspect.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(example = json!({
+    "name": "one leg and a stay",
+    "obstacles": [
+        {"type": "box", "name": "leg", "center": [0.0, 0.0, 20.0], "half_extents": [1.0, 1.0, 20.0], "yaw_deg": 0.0},
+        {"type": "capsule", "name": "stay", "a": [0.0, 0.0, 40.0], "b": [30.0, 0.0, 20.0], "radius": 0.4}
+    ],
+    "vulnerable_points": [
+        {"id": "L1", "position": [1.0, 0.0, 10.0], "normal": [1.0, 0.0, 0.0], "standoff_m": 4.0},
+        {"id": "L2", "position": [1.0, 0.0, 30.0], "normal": [1.0, 0.0, 0.0], "standoff_m": 4.0}
+    ],
+    "start": [10.0, -10.0, 0.0],
+    "end": [10.0, 10.0, 0.0],
+    "volume": {"min": [-20.0, -30.0, 0.0], "max": [50.0, 30.0, 60.0]},
+    "safety_margin_m": 1.0
+}))]
 pub struct Scene {
     /// A name for people.
     #[serde(default)]

@@ -30,6 +30,7 @@ use utoipa::ToSchema;
 /// The parameters of one ship-to-shore quay crane. Every length is in metres.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(default, deny_unknown_fields)]
+#[schema(example = json!({"outreach_m": 50.0, "boom_height_m": 42.0, "apex_height_m": 62.0}))]
 pub struct QuayCraneParams {
     /// x of the seaside rail (the seaside legs stand on it).
     pub rail_x_m: f64,
