@@ -1,0 +1,509 @@
+//! Overload, disconnects, shutdown under load and resource bounds (issue #6), against the real
+//! server on 127.0.0.1:0 with a small pool (2 workers, queue 4).
+//!
+//! These tests assert behaviour, not speed: latencies are measured and printed (run with
+//! `--nocapture`), and only checked against a very generous sanity bound. Every loop is bounded in
+//! count and time.
+
+mod common;
+use common::*;
+use quayplan::service::ServiceConfig;
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+/// The tests share 2 cores with everything else: run them one at a time.
+static SERIAL: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
+/// About 0.15 s of work on one worker in release (plan + quadrotor simulation of the default crane).
+fn busy_plan() -> Value {
+    json!({"method": "uqp", "simulate": true})
+}
+
+const FINAL: [&str; 4] = ["succeeded", "failed", "cancelled", "expired"];
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let k = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[k.min(sorted.len() - 1)]
+}
+
+/// Probes `/healthz` every 20 ms until `stop`; answers (status, seconds) per probe.
+fn spawn_health_probe(
+    c: reqwest::Client,
+    url: String,
+    stop: Arc<AtomicBool>,
+) -> tokio::task::JoinHandle<Vec<(u16, f64)>> {
+    tokio::spawn(async move {
+        let mut out = Vec::new();
+        // Bounded: at most 3,000 probes (60 s).
+        for _ in 0..3000 {
+            if stop.load(Ordering::Relaxed) {
+                break;
+            }
+            let t = Instant::now();
+            let status = match c.get(&url).send().await {
+                Ok(r) => r.status().as_u16(),
+                Err(_) => 0,
+            };
+            out.push((status, t.elapsed().as_secs_f64()));
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        out
+    })
+}
+
+/// Waits (bounded) until nothing is queued or running and /readyz answers 200.
+async fn wait_idle_and_ready(c: &reqwest::Client, s: &Server) {
+    for _ in 0..600 {
+        let h: Value = c
+            .get(s.url("/healthz"))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        let ready = c.get(s.url("/readyz")).send().await.unwrap().status();
+        if h["queued"] == 0 && h["running"] == 0 && ready == 200 {
+            return;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    panic!("the server did not drain back to idle and ready within 30 s");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn overload_answers_only_200_202_429_and_every_accepted_job_ends() {
+    let _g = SERIAL.lock().await;
+    let s = Server::start(small(2, 4)).await;
+    let c = client();
+    let stop = Arc::new(AtomicBool::new(false));
+    let probe = spawn_health_probe(c.clone(), s.url("/healthz"), stop.clone());
+
+    // 16 clients, 40 jobs in all: ten times what the queue holds. A quarter use ?wait.
+    const CLIENTS: usize = 16;
+    const JOBS: usize = 40;
+    let started = Instant::now();
+    let mut tasks = Vec::new();
+    for k in 0..CLIENTS {
+        let (c, base) = (c.clone(), s.base.clone());
+        tasks.push(tokio::spawn(async move {
+            let mut answers = Vec::new();
+            for j in (k..JOBS).step_by(CLIENTS) {
+                let url = if j % 4 == 0 {
+                    format!("{base}/v1/plans?wait=10")
+                } else {
+                    format!("{base}/v1/plans")
+                };
+                let r = c.post(&url).json(&busy_plan()).send().await.unwrap();
+                let status = r.status().as_u16();
+                let retry = r.headers().get("retry-after").cloned();
+                let ctype = r
+                    .headers()
+                    .get("content-type")
+                    .map(|v| v.to_str().unwrap().to_string())
+                    .unwrap_or_default();
+                let body: Value = r.json().await.unwrap_or(Value::Null);
+                answers.push((status, retry.is_some(), ctype, body));
+            }
+            answers
+        }));
+    }
+    let mut by_status: BTreeMap<u16, usize> = BTreeMap::new();
+    let mut accepted = Vec::new();
+    for t in tasks {
+        let answers = tokio::time::timeout(Duration::from_secs(120), t)
+            .await
+            .expect("clients finished in time")
+            .unwrap();
+        for (status, retry, ctype, body) in answers {
+            *by_status.entry(status).or_default() += 1;
+            assert!(
+                matches!(status, 200 | 202 | 429),
+                "POST under overload answered {status}: {body}"
+            );
+            if status == 429 {
+                assert!(retry, "429 without Retry-After");
+                assert_eq!(ctype, "application/problem+json");
+            } else {
+                accepted.push(body);
+            }
+        }
+    }
+    let posting = started.elapsed();
+    assert_eq!(by_status.values().sum::<usize>(), JOBS);
+    assert!(
+        by_status.get(&429).copied().unwrap_or(0) > 0,
+        "ten times the queue should overflow it at least once: {by_status:?}"
+    );
+    assert!(!accepted.is_empty(), "nothing was accepted: {by_status:?}");
+
+    // Every accepted job ends as documented.
+    let mut ends: BTreeMap<String, usize> = BTreeMap::new();
+    for body in &accepted {
+        let job = if body["status"] == "queued" {
+            poll_final(&c, &s.url(body["links"]["self"].as_str().unwrap())).await
+        } else {
+            body.clone()
+        };
+        let st = job["status"].as_str().unwrap_or("").to_string();
+        assert!(FINAL.contains(&st.as_str()), "job ended as {st:?}: {job}");
+        if st == "failed" {
+            assert!(
+                job["error"]["type"].is_string(),
+                "failed without a problem: {job}"
+            );
+        }
+        *ends.entry(st).or_default() += 1;
+    }
+    assert_eq!(
+        ends.get("succeeded").copied().unwrap_or(0),
+        accepted.len(),
+        "uqp on the default crane plans: {ends:?}"
+    );
+    wait_idle_and_ready(&c, &s).await;
+    stop.store(true, Ordering::Relaxed);
+    let probes = probe.await.unwrap();
+    let mut lat: Vec<f64> = probes.iter().map(|p| p.1).collect();
+    lat.sort_by(f64::total_cmp);
+    assert!(probes.iter().all(|p| p.0 == 200), "a /healthz probe failed");
+    let (p50, p99) = (percentile(&lat, 0.5), percentile(&lat, 0.99));
+    eprintln!(
+        "overload: {JOBS} POSTs from {CLIENTS} clients in {:.2} s: {by_status:?}; jobs ended {ends:?}; \
+         /healthz {} probes p50 {:.2} ms p99 {:.2} ms max {:.2} ms",
+        posting.as_secs_f64(),
+        lat.len(),
+        p50 * 1e3,
+        p99 * 1e3,
+        lat.last().copied().unwrap_or(0.0) * 1e3
+    );
+    // A sanity bound only: liveness must not queue behind the CPU-bound jobs.
+    assert!(p99 < 5.0, "/healthz p99 {p99} s while the workers are busy");
+    s.shutdown().await.unwrap();
+}
+
+/// Sends a POST ?wait=60 over a raw socket and closes it after `after`, mid-wait.
+async fn post_and_hang_up(addr: &str, body: &str, after: Duration) {
+    let mut sock = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let req = format!(
+        "POST /v1/plans?wait=60 HTTP/1.1\r\nhost: {addr}\r\ncontent-type: application/json\r\n\
+         content-length: {}\r\n\r\n{body}",
+        body.len()
+    );
+    sock.write_all(req.as_bytes()).await.unwrap();
+    tokio::time::sleep(after).await;
+    drop(sock);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn clients_that_hang_up_mid_wait_do_not_leak_slots() {
+    let _g = SERIAL.lock().await;
+    let s = Server::start(small(2, 4)).await;
+    let c = client();
+    let addr = s.base.trim_start_matches("http://").to_string();
+    let body = busy_plan().to_string();
+    // Twelve waiting clients (more than workers + queue) all hang up after 100 ms.
+    let mut hangups = Vec::new();
+    for _ in 0..12 {
+        let (addr, body) = (addr.clone(), body.clone());
+        hangups.push(tokio::spawn(async move {
+            post_and_hang_up(&addr, &body, Duration::from_millis(100)).await
+        }));
+    }
+    for h in hangups {
+        h.await.unwrap();
+    }
+    // And one reqwest client that gives up (timeout) mid-wait.
+    let impatient = reqwest::Client::builder()
+        .timeout(Duration::from_millis(50))
+        .build()
+        .unwrap();
+    let _ = impatient
+        .post(s.url("/v1/plans?wait=60"))
+        .json(&busy_plan())
+        .send()
+        .await;
+    // The jobs run to their end, the queue drains, readiness returns, and the slots are reusable:
+    // the full queue takes new work again.
+    wait_idle_and_ready(&c, &s).await;
+    let mut statuses = Vec::new();
+    for _ in 0..(2 + 4) {
+        statuses.push(
+            c.post(s.url("/v1/plans"))
+                .json(&busy_plan())
+                .send()
+                .await
+                .unwrap()
+                .status()
+                .as_u16(),
+        );
+    }
+    assert!(
+        statuses.iter().filter(|&&x| x == 202).count() >= 4,
+        "the queue's slots were not given back: {statuses:?}"
+    );
+    wait_idle_and_ready(&c, &s).await;
+    s.shutdown().await.unwrap();
+}
+
+/// A raw socket reading `GET path` once (the server's answer line), to see if it still serves.
+async fn status_line(addr: &str, path: &str) -> Option<String> {
+    let mut sock =
+        tokio::time::timeout(Duration::from_secs(5), tokio::net::TcpStream::connect(addr))
+            .await
+            .ok()?
+            .ok()?;
+    let req = format!("GET {path} HTTP/1.1\r\nhost: {addr}\r\nconnection: close\r\n\r\n");
+    sock.write_all(req.as_bytes()).await.ok()?;
+    let mut buf = vec![0u8; 64];
+    let n = tokio::time::timeout(Duration::from_secs(5), sock.read(&mut buf))
+        .await
+        .ok()?
+        .ok()?;
+    String::from_utf8_lossy(&buf[..n])
+        .lines()
+        .next()
+        .map(str::to_string)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn shutdown_under_load_ends_every_job_cleanly_and_a_restart_serves() {
+    let _g = SERIAL.lock().await;
+    let cfg = ServiceConfig {
+        shutdown_grace: Duration::from_millis(300),
+        ..small(2, 4)
+    };
+    let mut s = Server::start(cfg.clone()).await;
+    let c = client();
+    // Fill the pool and the queue with comparisons (seconds each), plus plans that overflow.
+    let mut ids = Vec::new();
+    for k in 0..10 {
+        let (path, body) = if k % 2 == 0 {
+            ("/v1/comparisons", json!({"trials": 4}))
+        } else {
+            ("/v1/plans", busy_plan())
+        };
+        let r = c.post(s.url(path)).json(&body).send().await.unwrap();
+        let st = r.status().as_u16();
+        assert!(matches!(st, 202 | 429), "POST {path} answered {st}");
+        if st == 202 {
+            let v: Value = r.json().await.unwrap();
+            ids.push(v["id"].as_str().unwrap().to_string());
+        }
+    }
+    assert!(ids.len() >= 2);
+    // Clients keep posting while the server stops: each answer is 2xx, 429 or 503, or the
+    // connection is refused once the listener closes. Never another 5xx.
+    let stop = Arc::new(AtomicBool::new(false));
+    let poster = {
+        let (c, url, stop) = (c.clone(), s.url("/v1/plans"), stop.clone());
+        tokio::spawn(async move {
+            let mut seen = Vec::new();
+            for _ in 0..500 {
+                if stop.load(Ordering::Relaxed) {
+                    break;
+                }
+                match c.post(&url).json(&busy_plan()).send().await {
+                    Ok(r) => seen.push(r.status().as_u16()),
+                    Err(_) => seen.push(0),
+                }
+                tokio::time::sleep(Duration::from_millis(10)).await;
+            }
+            seen
+        })
+    };
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let t = Instant::now();
+    s.trigger_shutdown();
+    let res = tokio::time::timeout(Duration::from_secs(60), &mut s.handle)
+        .await
+        .expect("the server stopped within 60 s")
+        .unwrap();
+    assert!(res.is_ok(), "serve_on returned {res:?}");
+    eprintln!(
+        "shutdown under load took {:.2} s",
+        t.elapsed().as_secs_f64()
+    );
+    stop.store(true, Ordering::Relaxed);
+    let seen = poster.await.unwrap();
+    assert!(
+        seen.iter().all(|&x| matches!(x, 0 | 200 | 202 | 429 | 503)),
+        "answers during shutdown: {seen:?}"
+    );
+    // Every job that was accepted is final: finished, or cancelled by the drain.
+    for id in &ids {
+        let snap = s.state.jobs.get(id).expect("the job is still known");
+        assert!(
+            FINAL.contains(&snap.status.as_str()),
+            "job {id} left as {:?}",
+            snap.status
+        );
+    }
+    assert_eq!(s.state.jobs.queued() + s.state.jobs.running(), 0);
+    let addr = s.base.trim_start_matches("http://").to_string();
+    assert!(
+        status_line(&addr, "/healthz").await.is_none(),
+        "the old listener still answers after shutdown"
+    );
+
+    // A restart on a new listener serves again.
+    let s2 = Server::start(cfg).await;
+    let r = c
+        .post(s2.url("/v1/plans?wait=60"))
+        .json(&json!({"method": "uqp"}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let v: Value = r.json().await.unwrap();
+    assert_eq!(v["status"], "succeeded", "{v}");
+    s2.shutdown().await.unwrap();
+}
+
+/// Requests built to be expensive are refused by validation (422 at the POST) or stopped by the
+/// job time limit (the job fails with the `time-limit` problem); the server stays up.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn expensive_requests_are_refused_or_time_limited() {
+    let _g = SERIAL.lock().await;
+    let cfg = ServiceConfig {
+        job_timeout: Duration::from_secs(2),
+        max_body_bytes: 8 * 1024 * 1024,
+        ..small(2, 4)
+    };
+    let s = Server::start(cfg).await;
+    let c = client();
+    let crane: Value = c
+        .get(s.url("/v1/scenes/default"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+
+    // 1. A huge volume: refused at the POST, naming /scene/volume.
+    let mut huge = crane.clone();
+    huge["volume"] = json!({"min": [-1e5, -1e5, 0.0], "max": [1e5, 1e5, 1e4]});
+    let r = c
+        .post(s.url("/v1/plans"))
+        .json(&json!({"scene": huge, "method": "uqp"}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 422);
+    let p: Value = r.json().await.unwrap();
+    assert!(p.to_string().contains("/scene/volume"), "{p}");
+
+    // 2. The finest grid the API allows on the crane's volume (162 x 52 x 85 m at 0.1 m is 7e8
+    //    cells): the route refuses the grid or the job runs out of time; never a crash.
+    let r = c
+        .post(s.url("/v1/plans?wait=30"))
+        .json(&json!({"method": "uqp", "params": {"grid_resolution_m": 0.1}}))
+        .send()
+        .await
+        .unwrap();
+    let st = r.status().as_u16();
+    let v: Value = r.json().await.unwrap();
+    assert!(matches!(st, 200 | 422), "fine grid answered {st}: {v}");
+    if st == 200 {
+        assert!(
+            matches!(v["status"].as_str(), Some("succeeded" | "failed")),
+            "{v}"
+        );
+        if v["status"] == "failed" {
+            let t = v["error"]["type"].as_str().unwrap();
+            assert!(
+                t.ends_with("/time-limit") || t.ends_with("/infeasible"),
+                "{v}"
+            );
+        }
+    }
+    eprintln!(
+        "grid 0.1 m: {st} {} {}",
+        v["status"],
+        v["error"]["detail"].as_str().unwrap_or("")
+    );
+
+    // 3. More obstacles than the limit (2,000): refused at the POST.
+    let boxes = |n: usize| -> Vec<Value> {
+        (0..n)
+            .map(|k| {
+                json!({"type": "box", "center": [41.0 + (k % 40) as f64 * 0.1, 70.0, 80.0 + (k / 40) as f64 * 0.01],
+                       "half_extents": [0.01, 0.01, 0.001]})
+            })
+            .collect()
+    };
+    let mut many = crane.clone();
+    many["obstacles"] = Value::Array(boxes(2001));
+    let r = c
+        .post(s.url("/v1/plans"))
+        .json(&json!({"scene": many, "method": "uqp"}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 422);
+    let p: Value = r.json().await.unwrap();
+    assert!(p.to_string().contains("/scene/obstacles"), "{p}");
+
+    // 4. A mesh over the triangle limit (200,000): refused at the POST.
+    let n = 200_001usize;
+    let tris: Vec<[u32; 3]> = (0..n).map(|_| [0, 1, 2]).collect();
+    let mut meshy = crane.clone();
+    meshy["obstacles"] = json!([{"type": "mesh",
+        "vertices": [[45.0, 70.0, 84.0], [45.5, 70.0, 84.0], [45.0, 70.5, 84.0]],
+        "triangles": tris}]);
+    let r = c
+        .post(s.url("/v1/plans"))
+        .json(&json!({"scene": meshy, "method": "uqp"}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 422);
+
+    // 5. A body over the limit: 413.
+    let big = format!(
+        r#"{{"scene":"default","pad":"{}"}}"#,
+        "x".repeat(9 * 1024 * 1024)
+    );
+    let r = c
+        .post(s.url("/v1/plans"))
+        .header("content-type", "application/json")
+        .body(big)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 413);
+
+    // 6. Work past the job time limit: a 20-trial comparison of every method (about 2-4 s of CPU
+    //    on this crane) against a 2 s limit fails with the time-limit problem, or finishes.
+    let r = c
+        .post(s.url("/v1/comparisons?wait=30"))
+        .json(&json!({"trials": 20}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let v: Value = r.json().await.unwrap();
+    match v["status"].as_str() {
+        Some("failed") => {
+            assert_eq!(
+                v["error"]["type"], "https://quayplan.dev/problems/time-limit",
+                "{v}"
+            );
+            assert_eq!(v["error"]["status"], 422);
+        }
+        Some("succeeded") => eprintln!("the 20-trial comparison finished inside 2 s"),
+        other => panic!("comparison ended as {other:?}: {v}"),
+    }
+    eprintln!("comparison with a 2 s limit: {}", v["status"]);
+
+    // The server is still healthy afterwards.
+    wait_idle_and_ready(&c, &s).await;
+    s.shutdown().await.unwrap();
+}
