@@ -196,11 +196,13 @@ async fn problemize(req: Request, next: Next) -> Response {
     if !(status.is_client_error() || status.is_server_error()) {
         return res;
     }
-    let is_problem = res
-        .headers()
-        .get(header::CONTENT_TYPE)
-        .is_some_and(|v| v.as_bytes().starts_with(b"application/problem+json"));
-    if is_problem {
+    // Problems pass through, and so does JSON a handler chose to send with an error status
+    // (`/readyz` answers 503 with its documented `Health` body).
+    let is_problem_or_json = res.headers().get(header::CONTENT_TYPE).is_some_and(|v| {
+        let v = v.as_bytes();
+        v.starts_with(b"application/problem+json") || v.starts_with(b"application/json")
+    });
+    if is_problem_or_json {
         return res;
     }
     let (parts, body) = res.into_parts();

@@ -1,0 +1,67 @@
+//! Regression tests for what the API fuzzing (.ci/fuzz.sh, schemathesis) found.
+
+mod common;
+use common::*;
+use serde_json::{Value, json};
+use std::time::Duration;
+
+/// schemathesis: `GET /readyz` answered 503 as a generic problem+json ("the error was logged"),
+/// not the documented `Health` body: the problem middleware rewrote every non-problem 5xx.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn readyz_503_keeps_its_documented_health_body() {
+    let s = Server::start(small(1, 1)).await;
+    let c = client();
+    // A comparison occupies the worker, a plan fills the one queue slot.
+    let r = c
+        .post(s.url("/v1/comparisons"))
+        .json(&json!({"trials": 5}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 202);
+    let busy: Value = r.json().await.unwrap();
+    let mut full = false;
+    for _ in 0..100 {
+        let r = c
+            .post(s.url("/v1/plans"))
+            .json(&json!({"method": "uqp"}))
+            .send()
+            .await
+            .unwrap();
+        if r.status() == 429 || s.state.jobs.queued() >= 1 {
+            full = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    assert!(full, "could not fill the queue");
+    let r = c.get(s.url("/readyz")).send().await.unwrap();
+    assert_eq!(r.status(), 503);
+    assert_eq!(
+        r.headers()["content-type"].to_str().unwrap(),
+        "application/json"
+    );
+    let h: Value = r.json().await.unwrap();
+    assert_eq!(h["status"], "not_ready", "{h}");
+    assert_eq!(h["queue_capacity"], 1, "{h}");
+    assert_eq!(h["queued"], 1, "{h}");
+    assert_eq!(h["workers"], 1, "{h}");
+    // Unknown routes and bad methods are still problems.
+    let r = c.get(s.url("/nope")).send().await.unwrap();
+    assert_eq!(r.status(), 404);
+    assert_eq!(
+        r.headers()["content-type"].to_str().unwrap(),
+        "application/problem+json"
+    );
+    let r = c.put(s.url("/healthz")).send().await.unwrap();
+    assert_eq!(r.status(), 405);
+    assert_eq!(
+        r.headers()["content-type"].to_str().unwrap(),
+        "application/problem+json"
+    );
+    let _ = c
+        .delete(s.url(busy["links"]["self"].as_str().unwrap()))
+        .send()
+        .await;
+    s.shutdown().await.unwrap();
+}
