@@ -65,3 +65,62 @@ async fn readyz_503_keeps_its_documented_health_body() {
         .await;
     s.shutdown().await.unwrap();
 }
+
+/// schemathesis: every event of `GET /v1/plans/{id}/events` "violates the schema" `{"type":
+/// "string"}`: under OpenAPI 3.1 the schema of a `text/event-stream` response describes each event
+/// (`{event, data}`), so the document must say what an event is, and the stream must match it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn event_streams_document_and_send_event_objects() {
+    let doc = quayplan::service::openapi().to_pretty_json().unwrap();
+    let doc: Value = serde_json::from_str(&doc).unwrap();
+    for path in ["/v1/plans/{id}/events", "/v1/comparisons/{id}/events"] {
+        let schema = &doc["paths"][path]["get"]["responses"]["200"]["content"]["text/event-stream"]
+            ["schema"];
+        let name = schema["$ref"]
+            .as_str()
+            .unwrap_or_else(|| panic!("{path}: event schema is {schema}"));
+        let def = &doc["components"]["schemas"][name.rsplit('/').next().unwrap()];
+        assert_eq!(def["type"], "object", "{path}: {def}");
+        assert_eq!(def["required"], json!(["event", "data"]), "{path}: {def}");
+        assert_eq!(def["properties"]["data"]["type"], "string");
+    }
+    // A real stream: each event is `event:` progress|done with JSON `data:`.
+    let s = Server::start(small(1, 4)).await;
+    let c = client();
+    let acc: Value = c
+        .post(s.url("/v1/plans"))
+        .json(&json!({"method": "uqp"}))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let text = tokio::time::timeout(
+        Duration::from_secs(60),
+        c.get(s.url(acc["links"]["events"].as_str().unwrap()))
+            .send()
+            .await
+            .unwrap()
+            .text(),
+    )
+    .await
+    .unwrap()
+    .unwrap();
+    let mut events = 0;
+    for block in text.split("\n\n").filter(|b| b.contains("data:")) {
+        let event = block
+            .lines()
+            .find_map(|l| l.strip_prefix("event: "))
+            .unwrap();
+        let data = block
+            .lines()
+            .find_map(|l| l.strip_prefix("data: "))
+            .unwrap();
+        assert!(matches!(event, "progress" | "done"), "{block}");
+        let _: Value = serde_json::from_str(data).unwrap();
+        events += 1;
+    }
+    assert!(events >= 2, "{text}");
+    s.shutdown().await.unwrap();
+}

@@ -107,6 +107,18 @@ pub struct WaitQuery {
     pub wait: Option<f64>,
 }
 
+/// One server-sent event of a job's `events` stream. OpenAPI 3.1 reads the schema of a
+/// `text/event-stream` response as the shape of each event, so this is what it documents.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"event": "progress", "data": "{\"status\":\"running\",\"progress\":{\"stage\":\"optimize\",\"fraction\":0.2}}"}))]
+pub struct StreamEvent {
+    /// `progress` on every stage change, then one `done`.
+    #[schema(pattern = "^(progress|done)$")]
+    pub event: String,
+    /// JSON text: `{"status", "progress"}` for `progress`; the whole job for `done`.
+    pub data: String,
+}
+
 /// Liveness and readiness.
 #[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
 #[schema(example = json!({"status": "ok", "workers": 2, "queued": 0, "running": 1, "queue_capacity": 64}))]

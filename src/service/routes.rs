@@ -3,7 +3,9 @@
 
 use super::AppState;
 use super::body::{is_json, parse, read_limited, refine_scene};
-use super::dto::{Accepted, ComparisonJob, Health, Links, PlanJob, WaitQuery, job_json};
+use super::dto::{
+    Accepted, ComparisonJob, Health, Links, PlanJob, StreamEvent, WaitQuery, job_json,
+};
 use super::error::{ApiError, FieldProblem, Problem};
 use super::jobs::{JobKind, JobStatus, SubmitError, Work};
 use crate::pipeline::{self, PlanError};
@@ -342,7 +344,7 @@ fn events(
 /// Server-sent events: `progress` on every stage change, then one `done` carrying the job.
 #[utoipa::path(get, path = "/v1/plans/{id}/events", tag = "plans", params(("id" = String, Path, description = "Job id")),
     responses(
-        (status = 200, description = "An event stream", content_type = "text/event-stream", body = String),
+        (status = 200, description = "An event stream", content_type = "text/event-stream", body = StreamEvent),
         (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn plan_events(
@@ -355,7 +357,7 @@ pub async fn plan_events(
 /// Server-sent events of a comparison.
 #[utoipa::path(get, path = "/v1/comparisons/{id}/events", tag = "comparisons", params(("id" = String, Path, description = "Job id")),
     responses(
-        (status = 200, description = "An event stream", content_type = "text/event-stream", body = String),
+        (status = 200, description = "An event stream", content_type = "text/event-stream", body = StreamEvent),
         (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn comparison_events(
