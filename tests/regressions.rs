@@ -124,3 +124,56 @@ async fn event_streams_document_and_send_event_objects() {
     assert!(events >= 2, "{text}");
     s.shutdown().await.unwrap();
 }
+
+/// Load benchmark / resource bounds: finished jobs were bounded by count (1,000) only, and one
+/// simulated plan holds about 3 MB of samples (`simulate` with a fine `sample_dt_s`), so the
+/// table could grow to gigabytes (measured: +57 MB per 20 such jobs). Now the finished jobs
+/// share a byte budget; the oldest are evicted (and answer `expired`) past it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn finished_results_are_bounded_in_bytes() {
+    let budget = 8 * 1024 * 1024;
+    let s = Server::start(quayplan::service::ServiceConfig {
+        max_retained_bytes: budget,
+        ..small(2, 4)
+    })
+    .await;
+    let c = client();
+    let body = json!({"method": "uqp", "simulate": true, "params": {"sample_dt_s": 0.001}});
+    let mut ids = Vec::new();
+    for _ in 0..6 {
+        let r = c
+            .post(s.url("/v1/plans?wait=60"))
+            .json(&body)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 200);
+        let v: Value = r.json().await.unwrap();
+        assert_eq!(v["status"], "succeeded");
+        assert!(v["result"]["tracking"]["samples"].as_array().unwrap().len() > 10_000);
+        ids.push(v["id"].as_str().unwrap().to_string());
+        s.state.jobs.sweep();
+        let held = s.state.jobs.retained_bytes();
+        assert!(held <= budget, "{held} bytes held, budget {budget}");
+    }
+    // Each result is estimated at a few MB, so only the newest few are kept.
+    let first: Value = c
+        .get(s.url(&format!("/v1/plans/{}", ids[0])))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(first["status"], "expired", "{}", first["status"]);
+    let last: Value = c
+        .get(s.url(&format!("/v1/plans/{}", ids[5])))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(last["status"], "succeeded");
+    s.shutdown().await.unwrap();
+}

@@ -1,8 +1,9 @@
 //! The bounded queue, the worker pool, job states and their TTL.
 //!
 //! Jobs run on plain OS threads (the work is CPU-bound), fed by a bounded channel. The table is
-//! bounded in time (TTL) and in count, and an expired id leaves a small tombstone (also bounded) so a
-//! client learns "expired" rather than "never existed".
+//! bounded in time (TTL), in count and in the (estimated) bytes its finished jobs hold, and an
+//! expired id leaves a small tombstone (also bounded) so a client learns "expired" rather than
+//! "never existed".
 
 use super::error::Problem;
 use super::metrics::Metrics;
@@ -104,6 +105,8 @@ struct Entry {
     cancel: Cancel,
     finished_at: Option<Instant>,
     tx: watch::Sender<u64>,
+    /// Estimated heap bytes of the finished snapshot (0 until final).
+    bytes: usize,
 }
 
 /// Pool and table settings.
@@ -115,11 +118,16 @@ pub struct JobConfig {
     pub result_ttl: Duration,
     /// Finished jobs kept at most (oldest evicted first).
     pub max_finished: usize,
+    /// Estimated bytes the finished jobs (results and scenes) may hold together; past it the oldest
+    /// are evicted, as for `max_finished`. The newest finished job is always kept.
+    pub max_retained_bytes: usize,
 }
 
 struct Table {
     jobs: HashMap<String, Entry>,
     finished: VecDeque<String>,
+    /// Sum of `Entry::bytes` over the table.
+    retained_bytes: usize,
     tombstones: HashSet<String>,
     tomb_order: VecDeque<String>,
 }
@@ -155,6 +163,7 @@ impl Jobs {
             table: Mutex::new(Table {
                 jobs: HashMap::new(),
                 finished: VecDeque::new(),
+                retained_bytes: 0,
                 tombstones: HashSet::new(),
                 tomb_order: VecDeque::new(),
             }),
@@ -226,6 +235,7 @@ impl Jobs {
             cancel: Cancel::new(),
             finished_at: None,
             tx,
+            bytes: 0,
         };
         // Insert first so a fast worker finds the entry; remove again if the queue refuses.
         self.table.lock().unwrap().jobs.insert(id.clone(), entry);
@@ -296,8 +306,10 @@ impl Jobs {
             // The worker will skip it; mark it now so the client sees it at once.
             e.snap.status = JobStatus::Cancelled;
             e.finished_at = Some(Instant::now());
-            let snap = e.snap.clone();
+            e.bytes = snapshot_bytes(&e.snap);
+            let (snap, bytes) = (e.snap.clone(), e.bytes);
             e.tx.send_modify(|v| *v += 1);
+            t.retained_bytes += bytes;
             t.finished.push_back(id.to_string());
             self.metrics.job_finished(snap.kind, JobStatus::Cancelled);
             return Some(Ok(snap));
@@ -348,7 +360,12 @@ impl Jobs {
         }
     }
 
-    /// Evicts finished jobs past the TTL or over the count.
+    /// Estimated bytes the finished jobs hold now (see [`JobConfig::max_retained_bytes`]).
+    pub fn retained_bytes(&self) -> usize {
+        self.table.lock().unwrap().retained_bytes
+    }
+
+    /// Evicts finished jobs past the TTL, over the count, or over the byte budget.
     pub fn sweep(&self) {
         let mut t = self.table.lock().unwrap();
         let now = Instant::now();
@@ -358,11 +375,13 @@ impl Jobs {
                 .get(&id)
                 .and_then(|e| e.finished_at)
                 .is_none_or(|f| now.duration_since(f) >= self.cfg.result_ttl);
-            if !(expired || t.finished.len() > self.cfg.max_finished) {
+            let over_bytes = t.finished.len() > 1 && t.retained_bytes > self.cfg.max_retained_bytes;
+            if !(expired || over_bytes || t.finished.len() > self.cfg.max_finished) {
                 break;
             }
             t.finished.pop_front();
-            if t.jobs.remove(&id).is_some() {
+            if let Some(e) = t.jobs.remove(&id) {
+                t.retained_bytes -= e.bytes;
                 if t.tomb_order.len() >= MAX_TOMBSTONES
                     && let Some(old) = t.tomb_order.pop_front()
                 {
@@ -376,18 +395,20 @@ impl Jobs {
 
     fn update(&self, id: &str, f: impl FnOnce(&mut Entry)) {
         let mut t = self.table.lock().unwrap();
-        let mut finished = false;
+        let mut finished = None;
         if let Some(e) = t.jobs.get_mut(id) {
             let was_final = e.snap.status.is_final();
             f(e);
             if !was_final && e.snap.status.is_final() {
                 e.finished_at = Some(Instant::now());
-                finished = true;
+                e.bytes = snapshot_bytes(&e.snap);
+                finished = Some(e.bytes);
                 self.metrics.job_finished(e.snap.kind, e.snap.status);
             }
             e.tx.send_modify(|v| *v += 1);
         }
-        if finished {
+        if let Some(bytes) = finished {
+            t.retained_bytes += bytes;
             t.finished.push_back(id.to_string());
         }
     }
@@ -399,6 +420,84 @@ impl Jobs {
             }
         });
     }
+}
+
+/// A cheap estimate of the heap a finished snapshot holds: its result (trajectory segments, route,
+/// simulated samples, comparison trials) and its scene (obstacles, meshes, points). Within a small
+/// factor of the truth, which is all the byte budget needs.
+fn snapshot_bytes(s: &Snapshot) -> usize {
+    use std::mem::size_of;
+    let metrics = |m: &crate::eval::Metrics| {
+        size_of::<crate::eval::Metrics>()
+            + m.deviation_histogram.len() * size_of::<crate::eval::HistogramBin>()
+    };
+    let params = |p: &crate::pipeline::PlanParams| {
+        size_of::<crate::pipeline::PlanParams>()
+            + p.histogram_edges_m.len() * 8
+            + p.dwell.iter().map(|d| d.len() + 24).sum::<usize>()
+    };
+    let output = match &s.output {
+        None => 0,
+        Some(Output::Plan(p)) => {
+            size_of::<PlanResult>()
+                + params(&p.params)
+                + metrics(&p.metrics)
+                + p.trajectory.segments.len() * size_of::<crate::traj::Segment>()
+                + p.route.waypoints.len() * 24
+                + p.route
+                    .labels
+                    .iter()
+                    .map(|l| 24 + l.as_ref().map_or(0, |l| l.len()))
+                    .sum::<usize>()
+                + p.tracking.as_ref().map_or(0, |t| {
+                    t.samples.len() * size_of::<crate::sim::TrackingSample>()
+                })
+                + p.timing_ms.keys().map(|k| k.len() + 64).sum::<usize>()
+        }
+        Some(Output::Comparison(c)) => {
+            size_of::<ComparisonResult>()
+                + params(&c.params)
+                + c.methods
+                    .iter()
+                    .flat_map(|m| &m.trials)
+                    .map(|t| {
+                        size_of::<crate::pipeline::Trial>()
+                            + t.metrics.as_ref().map_or(0, metrics)
+                            + t.error.as_ref().map_or(0, |e| e.len())
+                    })
+                    .sum::<usize>()
+        }
+    };
+    let error = s.error.as_ref().map_or(0, |p| {
+        size_of::<Problem>()
+            + p.detail.len()
+            + p.title.len()
+            + p.type_uri.len()
+            + p.errors
+                .iter()
+                .map(|f| 48 + f.pointer.len() + f.message.len())
+                .sum::<usize>()
+    });
+    let scene = s.scene.as_ref().map_or(0, |sc| {
+        use crate::scene::Obstacle;
+        size_of::<Scene>()
+            + sc.obstacles
+                .iter()
+                .map(|o| {
+                    size_of::<Obstacle>()
+                        + match o {
+                            Obstacle::Mesh {
+                                vertices,
+                                triangles,
+                                ..
+                            } => vertices.len() * 24 + triangles.len() * 12,
+                            _ => 0,
+                        }
+                })
+                .sum::<usize>()
+            + sc.vulnerable_points.len() * (size_of::<crate::scene::VulnerablePoint>() + 8)
+    });
+    size_of::<Snapshot>() + s.id.len() + output + error + scene
 }
 
 /// The problem a failed job carries.

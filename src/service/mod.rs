@@ -28,6 +28,8 @@ pub struct ServiceConfig {
     pub job_timeout: Duration,
     pub result_ttl: Duration,
     pub max_finished: usize,
+    /// Estimated bytes finished jobs may hold together (results, scenes); oldest evicted first.
+    pub max_retained_bytes: usize,
     pub max_body_bytes: usize,
     pub shutdown_grace: Duration,
 }
@@ -40,6 +42,7 @@ impl Default for ServiceConfig {
             job_timeout: Duration::from_secs(60),
             result_ttl: Duration::from_secs(900),
             max_finished: 1000,
+            max_retained_bytes: 256 * 1024 * 1024,
             max_body_bytes: 8 * 1024 * 1024,
             shutdown_grace: Duration::from_secs(20),
         }
@@ -66,6 +69,7 @@ impl AppState {
                 job_timeout: cfg.job_timeout,
                 result_ttl: cfg.result_ttl,
                 max_finished: cfg.max_finished,
+                max_retained_bytes: cfg.max_retained_bytes,
             },
             metrics.clone(),
         );
