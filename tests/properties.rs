@@ -530,3 +530,34 @@ fn two_thousand_waypoints() {
         other => panic!("2001 waypoints: {:?}", other.err()),
     }
 }
+
+/// Found by the property test: waypoints that all coincide (or lie within the 1 mm merge
+/// tolerance) pass `prepare`, so the POST answers 202, and the job then fails inside as
+/// "infeasible: need at least 2 waypoints, got 1" with no pointer. A request error like this
+/// belongs in `prepare` (422 at the POST, pointer `/waypoints`). The fix is in
+/// `pipeline::resolve_mission`, outside this branch's files: left for the pipeline's owner.
+#[test]
+#[ignore = "pipeline::prepare accepts waypoints that all coincide; the job fails later (pipeline.rs)"]
+fn coinciding_waypoints_are_refused_before_queueing() {
+    for pts in [
+        vec![[6.0, 6.0, 3.0], [6.0, 6.0, 3.0]],
+        vec![[6.0, 6.0, 3.0], [6.0005, 6.0, 3.0], [6.0, 6.0, 3.0]],
+    ] {
+        let req = request(
+            scene(0.0, &[], 0.5),
+            &pts,
+            Method::Uqp,
+            ParamsInput::default(),
+        );
+        match pipeline::prepare(&req) {
+            Err(PlanError::Invalid(issues)) => {
+                assert!(issues[0].pointer.starts_with("/waypoints"), "{issues:?}")
+            }
+            Err(e) => panic!("{pts:?}: {e}"),
+            Ok(_) => panic!(
+                "{pts:?}: accepted; the job then fails with {:?}",
+                pipeline::plan(&req, &|_, _| {}, &Cancel::new()).err()
+            ),
+        }
+    }
+}
