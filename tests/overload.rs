@@ -372,7 +372,7 @@ async fn shutdown_under_load_ends_every_job_cleanly_and_a_restart_serves() {
 async fn expensive_requests_are_refused_or_time_limited() {
     let _g = SERIAL.lock().await;
     let cfg = ServiceConfig {
-        job_timeout: Duration::from_secs(2),
+        job_timeout: Duration::from_secs(5),
         max_body_bytes: 8 * 1024 * 1024,
         ..small(2, 4)
     };
@@ -480,28 +480,29 @@ async fn expensive_requests_are_refused_or_time_limited() {
         .unwrap();
     assert_eq!(r.status(), 413);
 
-    // 6. Work past the job time limit: a 20-trial comparison of every method (about 2-4 s of CPU
-    //    on this crane) against a 2 s limit fails with the time-limit problem, or finishes.
+    // 6. Work past the job time limit: a 20-trial comparison of every method (seconds of CPU on
+    //    this crane) on a server with a 200 ms limit fails with the time-limit problem.
+    let strict = Server::start(ServiceConfig {
+        job_timeout: Duration::from_millis(200),
+        ..small(1, 2)
+    })
+    .await;
     let r = c
-        .post(s.url("/v1/comparisons?wait=30"))
+        .post(strict.url("/v1/comparisons?wait=30"))
         .json(&json!({"trials": 20}))
         .send()
         .await
         .unwrap();
     assert_eq!(r.status(), 200);
     let v: Value = r.json().await.unwrap();
-    match v["status"].as_str() {
-        Some("failed") => {
-            assert_eq!(
-                v["error"]["type"], "https://quayplan.dev/problems/time-limit",
-                "{v}"
-            );
-            assert_eq!(v["error"]["status"], 422);
-        }
-        Some("succeeded") => eprintln!("the 20-trial comparison finished inside 2 s"),
-        other => panic!("comparison ended as {other:?}: {v}"),
-    }
-    eprintln!("comparison with a 2 s limit: {}", v["status"]);
+    assert_eq!(v["status"], "failed", "{v}");
+    assert_eq!(
+        v["error"]["type"], "https://quayplan.dev/problems/time-limit",
+        "{v}"
+    );
+    assert_eq!(v["error"]["status"], 422);
+    wait_idle_and_ready(&c, &strict).await;
+    strict.shutdown().await.unwrap();
 
     // The server is still healthy afterwards.
     wait_idle_and_ready(&c, &s).await;
