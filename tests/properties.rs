@@ -28,6 +28,16 @@ fn cases() -> u32 {
         .unwrap_or(64)
 }
 
+/// A fixed seed so CI runs the same cases every time; `QUAYPLAN_PROPTEST_SEED` picks others.
+fn seed() -> proptest::test_runner::RngSeed {
+    proptest::test_runner::RngSeed::Fixed(
+        std::env::var("QUAYPLAN_PROPTEST_SEED")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(20_261_213),
+    )
+}
+
 /// With `QUAYPLAN_PROPTEST_VERBOSE` set, print each outcome (to see what the cases exercise).
 fn verbose(what: &str) {
     if std::env::var_os("QUAYPLAN_PROPTEST_VERBOSE").is_some() {
@@ -38,11 +48,38 @@ fn verbose(what: &str) {
 const CLEARANCE_TOL_M: f64 = 0.05;
 /// Relative tolerance on the vehicle limits.
 const LIMIT_TOL: f64 = 1e-6;
-/// Relative jump allowed at a joint, derivatives 0..3: the UQP is a direct linear solve; the
-/// corridor QP is an interior-point solve, exact only to the solver's tolerance (a 3,000-case soak
-/// found 1.8e-6 on a 1 mm sampled corridor).
+/// Relative jump allowed at a joint, derivatives 0..3. The UQP is a direct linear solve: 1e-6.
+/// The corridor QP is an interior-point solve, exact only to the solver's tolerance; soaks found
+/// 1.8e-6 (velocity, 1 mm sampled corridor), 1.25e-5 (acceleration at a dwell joint, 1 cm exact
+/// corridor over 1 cm zig-zags) and 2.3e-4 (jerk, 1 mm exact corridor with two dwells). So for the
+/// QP: the jump must be at most what `SolveReport::residual` admits (the report is honest; the
+/// jump is relative to max(1, |value|), so never above the absolute residual; 1e-6 of slack, as a
+/// 6 um position jump at 37 m was seen under a reported residual of 4e-11) and at most 1e-3.
 const JUMP_TOL_UQP: f64 = 1e-6;
-const JUMP_TOL_QP: f64 = 1e-5;
+const JUMP_TOL_QP: f64 = 1e-3;
+
+/// The continuity check of one plan: `Err` names the derivative.
+fn check_continuity(
+    t: &quayplan::traj::Trajectory,
+    report: &quayplan::traj::SolveReport,
+    qp: bool,
+) -> Result<(), String> {
+    for k in 0..=3 {
+        let j = t.continuity_jump(k);
+        let ok = if qp {
+            j <= JUMP_TOL_QP && j <= report.residual.max(1e-6)
+        } else {
+            j <= JUMP_TOL_UQP
+        };
+        if !ok {
+            return Err(format!(
+                "continuity jump of derivative {k} is {j:e} (solver residual {:e})",
+                report.residual
+            ));
+        }
+    }
+    Ok(())
+}
 /// Each plan gets this long before its cancel token fires (a typed `TimedOut`, not a hang).
 const PLAN_BUDGET: Duration = Duration::from_secs(30);
 
@@ -235,16 +272,7 @@ fn check_plan(
     if t.segments.is_empty() {
         return Err("empty trajectory".into());
     }
-    let tol = match r.method {
-        Method::Uqp => JUMP_TOL_UQP,
-        Method::Corridor | Method::Quayplan => JUMP_TOL_QP,
-    };
-    for k in 0..=3 {
-        let j = t.continuity_jump(k);
-        if j.is_nan() || j > tol {
-            return Err(format!("continuity jump of derivative {k} is {j:e}"));
-        }
-    }
+    check_continuity(t, &r.solver, r.method != Method::Uqp)?;
     let joints = t.joints();
     let route: Vec<Vec3> = r.route.waypoints.iter().map(|p| v(*p)).collect();
     let must_hit: Vec<&Vec3> = match r.method {
@@ -380,6 +408,7 @@ fn params() -> impl Strategy<Value = ParamsInput> {
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: cases(),
+        rng_seed: seed(),
         max_shrink_iters: 64,
         failure_persistence: None,
         ..ProptestConfig::default()
@@ -460,10 +489,8 @@ proptest! {
             Ok(plan) => {
                 let t = &plan.trajectory;
                 prop_assert_eq!(t.segments.len(), pts.len() - 1, "{}", input);
-                let tol = if opts.corridor.is_some() { JUMP_TOL_QP } else { JUMP_TOL_UQP };
-                for k in 0..=3 {
-                    let j = t.continuity_jump(k);
-                    prop_assert!(j <= tol, "jump of derivative {} is {:e}\n{}", k, j, input);
+                if let Err(e) = check_continuity(t, &plan.report, opts.corridor.is_some()) {
+                    prop_assert!(false, "{}\n{}", e, input);
                 }
                 let joints = t.joints();
                 for (k, p) in pts.iter().enumerate() {
@@ -559,5 +586,27 @@ fn coinciding_waypoints_are_refused_before_queueing() {
                 pipeline::plan(&req, &|_, _| {}, &Cancel::new()).err()
             ),
         }
+    }
+}
+
+/// Found by the property soak on the merged engine: the `quayplan` corridor QP on a 1 mm
+/// corridor with a 1 mm leg comes back `almost_solved` with `solver.residual` 24.5, and the
+/// pipeline returns it as a success: jerk jumps by 6 % of its value at a joint (velocity 5e-5,
+/// acceleration 4e-4). A plan the solver could not solve to tolerance should be a typed error (or
+/// re-solved), not a succeeded job. The fix belongs in `traj` / `pipeline` (not this branch's).
+#[test]
+#[ignore = "traj corridor QP: almost_solved with residual 24.5 is returned as a plan (traj/pipeline)"]
+fn an_almost_solved_corridor_qp_is_not_a_plan() {
+    let req: PlanRequest = serde_json::from_str(
+        r#"{"scene":{"name":"proptest","obstacles":[{"type":"box","name":null,"center":[27.377540603135575,3.0,4.588478875205336],"half_extents":[0.5,0.5,2.3930213701555205],"yaw_deg":0.0,"quaternion":null}],"vulnerable_points":[],"start":[1.0,1.0,1.0],"end":[59.0,59.0,29.0],"expert_order":null,"volume":{"min":[0.0,0.0,0.0],"max":[60.0,60.0,30.0]},"safety_margin_m":0.0},"waypoints":[[6.0,6.0,3.0],[17.170122088087574,39.431038016668964,28.091647086266505],[17.170857737173236,39.431038016668964,28.090911437180843],[56.16926212336848,38.56368922130696,1.5],[3.0,3.0,1.5]],"method":"quayplan","params":{"corridor_width_m":0.001,"preprocess_d_m":0.0,"safety_margin_m":null,"vmax_mps":null,"amax_mps2":7.265982628098275,"seed":224765424781068,"sample_dt_s":null,"time_allocation":null,"dwell":null,"histogram_edges_m":null,"grid_resolution_m":null,"corridor_samples":null,"time_weight":null,"max_collision_rounds":null},"simulate":null}"#,
+    )
+    .unwrap();
+    match plan_no_panic(&req).expect("no panic") {
+        Ok(r) => {
+            let p = &r.params;
+            check_plan(&r, true, p.safety_margin_m, p.vmax_mps, p.amax_mps2)
+                .unwrap_or_else(|e| panic!("{e}; solver {:?}", r.solver));
+        }
+        Err(e) => eprintln!("typed error, as it should be: {e}"),
     }
 }
