@@ -36,20 +36,34 @@ pub enum WaypointInput {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ParamsInput {
+    // The bounds documented here are the ones `resolve_params` enforces (tests/regressions.rs
+    // checks that they agree), so clients and fuzzers see them in the OpenAPI document.
+    #[schema(exclusive_minimum = 0.0, maximum = 100.0)]
     pub corridor_width_m: Option<f64>,
+    #[schema(minimum = 0.0, maximum = 100.0)]
     pub preprocess_d_m: Option<f64>,
+    #[schema(minimum = 0.0, maximum = 50.0)]
     pub safety_margin_m: Option<f64>,
+    #[schema(exclusive_minimum = 0.0, maximum = 100.0)]
     pub vmax_mps: Option<f64>,
+    #[schema(exclusive_minimum = 0.0, maximum = 100.0)]
     pub amax_mps2: Option<f64>,
     pub seed: Option<u64>,
+    #[schema(minimum = 0.001, maximum = 10.0)]
     pub sample_dt_s: Option<f64>,
     pub time_allocation: Option<TimeAllocation>,
     /// Vulnerable-point ids to hover at (v = a = j = 0).
+    #[schema(max_items = 2000)]
     pub dwell: Option<Vec<String>>,
+    #[schema(min_items = 1, max_items = 64)]
     pub histogram_edges_m: Option<Vec<f64>>,
+    #[schema(minimum = 0.1, maximum = 20.0)]
     pub grid_resolution_m: Option<f64>,
+    #[schema(minimum = 1, maximum = 64)]
     pub corridor_samples: Option<usize>,
+    #[schema(exclusive_minimum = 0.0, maximum = 1e6)]
     pub time_weight: Option<f64>,
+    #[schema(maximum = 200)]
     pub max_collision_rounds: Option<u32>,
 }
 
@@ -61,6 +75,7 @@ pub struct PlanRequest {
     /// Omitted or "default": the built-in crane.
     pub scene: Option<SceneInput>,
     /// The points to visit in order. Omitted: start, the vulnerable points in expert order, end.
+    #[schema(min_items = 2, max_items = 2000)]
     pub waypoints: Option<Vec<WaypointInput>>,
     pub method: Option<Method>,
     pub params: Option<ParamsInput>,
@@ -74,10 +89,13 @@ pub struct PlanRequest {
 #[schema(example = json!({"scene": "default", "trials": 5, "params": {"seed": 1}}))]
 pub struct CompareRequest {
     pub scene: Option<SceneInput>,
+    #[schema(min_items = 2, max_items = 2000)]
     pub waypoints: Option<Vec<WaypointInput>>,
     /// Methods to run (default: all three).
+    #[schema(min_items = 1)]
     pub methods: Option<Vec<Method>>,
     /// Trials per method (default 5, at most 20). Trial k uses seed + k.
+    #[schema(minimum = 1, maximum = 20)]
     pub trials: Option<u32>,
     pub params: Option<ParamsInput>,
 }

@@ -177,3 +177,73 @@ async fn finished_results_are_bounded_in_bytes() {
     assert_eq!(last["status"], "succeeded");
     s.shutdown().await.unwrap();
 }
+
+/// schemathesis warned that `POST /v1/plans` "mostly rejected generated data": the parameters had
+/// no bounds in the OpenAPI document, only in `resolve_params`. They are documented now; this
+/// checks every documented numeric bound of `ParamsInput` against what `resolve_params` accepts.
+#[test]
+fn documented_parameter_bounds_are_the_enforced_ones() {
+    use quayplan::pipeline::Method;
+    use quayplan::request::{ParamsInput, resolve_params};
+    let doc: Value =
+        serde_json::from_str(&quayplan::service::openapi().to_pretty_json().unwrap()).unwrap();
+    let props = doc["components"]["schemas"]["ParamsInput"]["properties"]
+        .as_object()
+        .unwrap();
+    let scene = quayplan::scene::quay_crane::default_scene();
+    let accepts = |field: &str, v: f64| -> Option<bool> {
+        let v = if v.fract() == 0.0
+            && v.abs() < 1e15
+            && props[field]["type"].to_string().contains("integer")
+        {
+            json!(v as i64)
+        } else {
+            json!(v)
+        };
+        let p: ParamsInput = serde_json::from_value(json!({ field: v })).ok()?;
+        Some(resolve_params(Some(&p), Method::Uqp, &scene, "/params").is_ok())
+    };
+    let mut checked = 0;
+    for (field, s) in props {
+        let integer = s["type"].to_string().contains("integer");
+        let step = |x: f64| {
+            if integer {
+                1.0
+            } else {
+                x.abs().max(1.0) * 1e-9
+            }
+        };
+        if let Some(hi) = s["maximum"].as_f64() {
+            assert_eq!(accepts(field, hi), Some(true), "{field} = max {hi}");
+            assert_ne!(
+                accepts(field, hi + step(hi)),
+                Some(true),
+                "{field} above {hi}"
+            );
+            checked += 1;
+        }
+        if let Some(lo) = s["minimum"].as_f64() {
+            assert_eq!(accepts(field, lo), Some(true), "{field} = min {lo}");
+            assert_ne!(
+                accepts(field, lo - step(lo)),
+                Some(true),
+                "{field} below {lo}"
+            );
+            checked += 1;
+        }
+        if let Some(lo) = s["exclusiveMinimum"].as_f64() {
+            assert_ne!(
+                accepts(field, lo),
+                Some(true),
+                "{field} = exclusive min {lo}"
+            );
+            assert_eq!(
+                accepts(field, lo + step(lo)),
+                Some(true),
+                "{field} above {lo}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 16, "only {checked} bounds documented");
+}
