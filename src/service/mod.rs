@@ -28,6 +28,8 @@ pub struct ServiceConfig {
     pub job_timeout: Duration,
     pub result_ttl: Duration,
     pub max_finished: usize,
+    /// Estimated bytes finished jobs may hold together (results, scenes); oldest evicted first.
+    pub max_retained_bytes: usize,
     pub max_body_bytes: usize,
     pub shutdown_grace: Duration,
 }
@@ -40,6 +42,7 @@ impl Default for ServiceConfig {
             job_timeout: Duration::from_secs(60),
             result_ttl: Duration::from_secs(900),
             max_finished: 1000,
+            max_retained_bytes: 256 * 1024 * 1024,
             max_body_bytes: 8 * 1024 * 1024,
             shutdown_grace: Duration::from_secs(20),
         }
@@ -66,6 +69,7 @@ impl AppState {
                 job_timeout: cfg.job_timeout,
                 result_ttl: cfg.result_ttl,
                 max_finished: cfg.max_finished,
+                max_retained_bytes: cfg.max_retained_bytes,
             },
             metrics.clone(),
         );
@@ -196,11 +200,13 @@ async fn problemize(req: Request, next: Next) -> Response {
     if !(status.is_client_error() || status.is_server_error()) {
         return res;
     }
-    let is_problem = res
-        .headers()
-        .get(header::CONTENT_TYPE)
-        .is_some_and(|v| v.as_bytes().starts_with(b"application/problem+json"));
-    if is_problem {
+    // Problems pass through, and so does JSON a handler chose to send with an error status
+    // (`/readyz` answers 503 with its documented `Health` body).
+    let is_problem_or_json = res.headers().get(header::CONTENT_TYPE).is_some_and(|v| {
+        let v = v.as_bytes();
+        v.starts_with(b"application/problem+json") || v.starts_with(b"application/json")
+    });
+    if is_problem_or_json {
         return res;
     }
     let (parts, body) = res.into_parts();
