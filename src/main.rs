@@ -78,6 +78,9 @@ struct ServeArgs {
     /// Finished jobs kept at most (oldest evicted first).
     #[arg(long, env = "QUAYPLAN_MAX_RESULTS", default_value_t = 1000)]
     max_results: usize,
+    /// Estimated bytes of finished results kept at most (oldest evicted first; the newest is kept).
+    #[arg(long, env = "QUAYPLAN_MAX_RETAINED_BYTES", default_value_t = 256 * 1024 * 1024)]
+    max_retained_bytes: usize,
     /// Largest request body in bytes.
     #[arg(long, env = "QUAYPLAN_MAX_BODY_BYTES", default_value_t = 8 * 1024 * 1024)]
     max_body_bytes: usize,
@@ -408,6 +411,7 @@ fn cmd_serve(a: ServeArgs) -> Result<(), String> {
         job_timeout: secs(a.job_timeout_s, "--job-timeout-s")?,
         result_ttl: secs(a.result_ttl_s, "--result-ttl-s")?,
         max_finished: a.max_results.max(1),
+        max_retained_bytes: a.max_retained_bytes.max(1),
         max_body_bytes: a.max_body_bytes.max(1024),
         shutdown_grace: secs(a.shutdown_grace_s, "--shutdown-grace-s")?,
         ..ServiceConfig::default()

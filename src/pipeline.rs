@@ -321,6 +321,24 @@ fn prepare_with(
 ) -> Result<Prepared, PlanError> {
     let params = resolve_params(params, method, &scene, "/params").map_err(PlanError::Invalid)?;
     let mission = resolve_mission(&scene, waypoints)?;
+    // Points closer than 1 mm are one point; a mission needs two distinct ones.
+    let (pts, labels): (Vec<Vec3>, Vec<Option<String>>) =
+        mission.iter().map(|(id, p)| (*p, Some(id.clone()))).unzip();
+    if route::preprocess::merge_duplicates(&pts, &labels, route::preprocess::DUPLICATE_TOL_M)
+        .0
+        .len()
+        < 2
+    {
+        let pointer = if waypoints.is_some() {
+            "/waypoints"
+        } else {
+            "/scene"
+        };
+        return Err(invalid(
+            pointer,
+            "all points coincide (within 1 mm): a flight needs two distinct points",
+        ));
+    }
     let world = CollisionWorld::new(&scene)
         .map_err(|e| invalid(format!("/scene/obstacles/{}", e.index), e.message))?;
     // A point inside an obstacle (with the margin) is a request error, named, before any work.

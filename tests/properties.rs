@@ -564,7 +564,6 @@ fn two_thousand_waypoints() {
 /// belongs in `prepare` (422 at the POST, pointer `/waypoints`). The fix is in
 /// `pipeline::resolve_mission`, outside this branch's files: left for the pipeline's owner.
 #[test]
-#[ignore = "pipeline::prepare accepts waypoints that all coincide; the job fails later (pipeline.rs)"]
 fn coinciding_waypoints_are_refused_before_queueing() {
     for pts in [
         vec![[6.0, 6.0, 3.0], [6.0, 6.0, 3.0]],
@@ -595,7 +594,6 @@ fn coinciding_waypoints_are_refused_before_queueing() {
 /// acceleration 4e-4). A plan the solver could not solve to tolerance should be a typed error (or
 /// re-solved), not a succeeded job. The fix belongs in `traj` / `pipeline` (not this branch's).
 #[test]
-#[ignore = "traj corridor QP: almost_solved with residual 24.5 is returned as a plan (traj/pipeline)"]
 fn an_almost_solved_corridor_qp_is_not_a_plan() {
     let req: PlanRequest = serde_json::from_str(
         r#"{"scene":{"name":"proptest","obstacles":[{"type":"box","name":null,"center":[27.377540603135575,3.0,4.588478875205336],"half_extents":[0.5,0.5,2.3930213701555205],"yaw_deg":0.0,"quaternion":null}],"vulnerable_points":[],"start":[1.0,1.0,1.0],"end":[59.0,59.0,29.0],"expert_order":null,"volume":{"min":[0.0,0.0,0.0],"max":[60.0,60.0,30.0]},"safety_margin_m":0.0},"waypoints":[[6.0,6.0,3.0],[17.170122088087574,39.431038016668964,28.091647086266505],[17.170857737173236,39.431038016668964,28.090911437180843],[56.16926212336848,38.56368922130696,1.5],[3.0,3.0,1.5]],"method":"quayplan","params":{"corridor_width_m":0.001,"preprocess_d_m":0.0,"safety_margin_m":null,"vmax_mps":null,"amax_mps2":7.265982628098275,"seed":224765424781068,"sample_dt_s":null,"time_allocation":null,"dwell":null,"histogram_edges_m":null,"grid_resolution_m":null,"corridor_samples":null,"time_weight":null,"max_collision_rounds":null},"simulate":null}"#,

@@ -49,6 +49,12 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
 };
 
+/// Largest measured constraint residual (metres, or the derivative's unit) at which an
+/// "almost solved" QP result is still returned as a plan.
+pub const ALMOST_SOLVED_MAX_RESIDUAL: f64 = 1e-5;
+/// Largest relative continuity jump (orders 0..3, see `Trajectory::continuity_jump`) of any answer.
+pub const MAX_RELATIVE_JUMP: f64 = 1e-4;
+
 /// Inner control points per axis and segment.
 const NI: usize = NCOEF - 2;
 
@@ -419,6 +425,27 @@ pub fn solve(
     }
     let trajectory = Trajectory { segments };
     let residual = residual(&trajectory, waypoints, boundary, &dwell, Some(corridor));
+    // An inaccurate solution is not a plan: clarabel's "almost solved" is accepted only when the
+    // constraints measured on the result still hold to a tight tolerance.
+    if status != "solved" && !(residual <= ALMOST_SOLVED_MAX_RESIDUAL) {
+        return Err(TrajError::Solver {
+            detail: format!(
+                "the corridor QP stopped {status} with constraint residual {residual:.3e} (limit {ALMOST_SOLVED_MAX_RESIDUAL:e})"
+            ),
+        });
+    }
+    // Even a "solved" interior-point answer can be inaccurate on a badly scaled problem (a 1 mm leg
+    // in a 1 mm tube); judge the result itself: the joints must be continuous to a relative 1e-4.
+    let jump = (0..=3)
+        .map(|k| trajectory.continuity_jump(k))
+        .fold(0.0, f64::max);
+    if !(jump <= MAX_RELATIVE_JUMP) {
+        return Err(TrajError::Solver {
+            detail: format!(
+                "the corridor QP answer is inaccurate: a joint jumps by {jump:.3e} (relative; limit {MAX_RELATIVE_JUMP:e}); the corridor or the legs are too small for the solver's precision"
+            ),
+        });
+    }
     let report = SolveReport {
         mode: match corridor.mode {
             CorridorMode::Exact => "exact",

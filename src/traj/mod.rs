@@ -407,10 +407,21 @@ pub fn plan(
             if worst <= 0.0 {
                 break;
             }
-            for (t, r) in durations.iter_mut().zip(&ratios) {
-                *t *= (r / worst).max(1e-3).powf(RETIME_GAIN) * worst;
+            let retimed: Vec<f64> = durations
+                .iter()
+                .zip(&ratios)
+                .map(|(t, r)| t * (r / worst).max(1e-3).powf(RETIME_GAIN) * worst)
+                .collect();
+            // Re-timing is an improvement, not a requirement: if the QP cannot solve the new
+            // durations accurately, keep the last good plan.
+            match solve_at(waypoints, yaws, &retimed, opts) {
+                Ok(p) => {
+                    plan = p;
+                    durations = retimed;
+                }
+                Err(TrajError::Solver { .. } | TrajError::CorridorInfeasible { .. }) => break,
+                Err(e) => return Err(e),
             }
-            plan = solve_at(waypoints, yaws, &durations, opts)?;
         }
     }
     let mut scale = 1.0;
