@@ -427,7 +427,7 @@ pub fn solve(
     let residual = residual(&trajectory, waypoints, boundary, &dwell, Some(corridor));
     // An inaccurate solution is not a plan: clarabel's "almost solved" is accepted only when the
     // constraints measured on the result still hold to a tight tolerance.
-    if status != "solved" && !(residual <= ALMOST_SOLVED_MAX_RESIDUAL) {
+    if status != "solved" && (residual.is_nan() || residual > ALMOST_SOLVED_MAX_RESIDUAL) {
         return Err(TrajError::Solver {
             detail: format!(
                 "the corridor QP stopped {status} with constraint residual {residual:.3e} (limit {ALMOST_SOLVED_MAX_RESIDUAL:e})"
@@ -439,7 +439,7 @@ pub fn solve(
     let jump = (0..=3)
         .map(|k| trajectory.continuity_jump(k))
         .fold(0.0, f64::max);
-    if !(jump <= MAX_RELATIVE_JUMP) {
+    if jump.is_nan() || jump > MAX_RELATIVE_JUMP {
         return Err(TrajError::Solver {
             detail: format!(
                 "the corridor QP answer is inaccurate: a joint jumps by {jump:.3e} (relative; limit {MAX_RELATIVE_JUMP:e}); the corridor or the legs are too small for the solver's precision"
