@@ -161,19 +161,16 @@ pub async fn create_plan(
     headers: HeaderMap,
     body: Body,
 ) -> Result<Response, ApiError> {
-    let wait = wait_seconds(&q)?;
-    let req: PlanRequest = read_json(&state, &headers, body).await?;
-    let prepared = tokio::task::spawn_blocking(move || pipeline::prepare(&req))
-        .await
-        .map_err(|_| ApiError::Internal)?
-        .map_err(plan_error)?;
-    let scene = Arc::new(prepared.scene.clone());
-    submit(
+    create(
         state,
+        q,
+        headers,
+        body,
         JobKind::Plan,
-        Work::Plan(Box::new(prepared)),
-        Some(scene),
-        wait,
+        |req: PlanRequest| {
+            let p = pipeline::prepare(&req)?;
+            Ok((Arc::new(p.scene.clone()), Work::Plan(Box::new(p))))
+        },
     )
     .await
 }
@@ -199,21 +196,41 @@ pub async fn create_comparison(
     headers: HeaderMap,
     body: Body,
 ) -> Result<Response, ApiError> {
+    create(
+        state,
+        q,
+        headers,
+        body,
+        JobKind::Comparison,
+        |req: CompareRequest| {
+            let p = pipeline::prepare_compare(&req)?;
+            Ok((Arc::new(p.scene.clone()), Work::Comparison(Box::new(p))))
+        },
+    )
+    .await
+}
+
+/// The shared body of the two POST handlers: read and check the request (validation runs on a
+/// blocking thread, since a large mesh takes a while to index), then queue it.
+async fn create<R, F>(
+    state: AppState,
+    q: WaitQuery,
+    headers: HeaderMap,
+    body: Body,
+    kind: JobKind,
+    prepare: F,
+) -> Result<Response, ApiError>
+where
+    R: serde::de::DeserializeOwned + Send + 'static,
+    F: FnOnce(R) -> Result<(Arc<Scene>, Work), PlanError> + Send + 'static,
+{
     let wait = wait_seconds(&q)?;
-    let req: CompareRequest = read_json(&state, &headers, body).await?;
-    let prepared = tokio::task::spawn_blocking(move || pipeline::prepare_compare(&req))
+    let req: R = read_json(&state, &headers, body).await?;
+    let (scene, work) = tokio::task::spawn_blocking(move || prepare(req))
         .await
         .map_err(|_| ApiError::Internal)?
         .map_err(plan_error)?;
-    let scene = Arc::new(prepared.scene.clone());
-    submit(
-        state,
-        JobKind::Comparison,
-        Work::Comparison(Box::new(prepared)),
-        Some(scene),
-        wait,
-    )
-    .await
+    submit(state, kind, work, Some(scene), wait).await
 }
 
 fn find(state: &AppState, kind: JobKind, id: &str) -> Result<super::jobs::Snapshot, ApiError> {
