@@ -130,6 +130,20 @@ struct PlanArgs {
     /// Also fly the plan with the quadrotor model.
     #[arg(long)]
     simulate: bool,
+    /// Steady wind for the simulated flight, X,Y,Z in m/s (implies --simulate).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "X,Y,Z",
+        allow_negative_numbers = true
+    )]
+    wind_mps: Option<Vec<f64>>,
+    /// Gust standard deviation for the simulated flight, m/s (implies --simulate).
+    #[arg(long)]
+    gust_std_mps: Option<f64>,
+    /// Add estimate errors and gyro noise to the simulated flight (implies --simulate).
+    #[arg(long)]
+    sensor_noise: bool,
     /// A full request JSON file (overrides the other flags).
     #[arg(long)]
     request: Option<PathBuf>,
@@ -267,6 +281,9 @@ fn print_plan_summary(r: &PlanResult) {
 }
 
 fn cmd_plan(a: PlanArgs) -> Result<(), String> {
+    if a.wind_mps.as_ref().is_some_and(|w| w.len() != 3) {
+        return Err("--wind-mps takes three numbers: X,Y,Z in m/s".into());
+    }
     let req = match &a.request {
         Some(p) => read_json::<PlanRequest>(p)?,
         None => PlanRequest {
@@ -275,6 +292,14 @@ fn cmd_plan(a: PlanArgs) -> Result<(), String> {
             method: Some(a.method.into()),
             params: params_input(&a.common),
             simulate: Some(a.simulate),
+            simulation: (a.wind_mps.is_some() || a.gust_std_mps.is_some() || a.sensor_noise).then(
+                || quayplan::request::SimulationInput {
+                    wind_mps: a.wind_mps.as_ref().map(|w| [w[0], w[1], w[2]]),
+                    gust_std_mps: a.gust_std_mps,
+                    sensor_noise: a.sensor_noise.then_some(true),
+                    initial_offset_m: None,
+                },
+            ),
         },
     };
     let cancel = quayplan::cancel::Cancel::new();

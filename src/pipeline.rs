@@ -57,6 +57,9 @@ pub struct PlanParams {
     pub time_weight: f64,
     /// Bound on collision-loop rounds.
     pub max_collision_rounds: u32,
+    /// The disturbances the simulated flight had, when it had any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub simulation: Option<crate::request::SimulationInput>,
 }
 
 /// The route the trajectory follows.
@@ -303,13 +306,21 @@ fn mission_pointer(
 pub fn prepare(req: &PlanRequest) -> Result<Prepared, PlanError> {
     let scene = resolve_scene(req.scene.as_ref())?;
     let method = req.method.unwrap_or_default();
-    prepare_with(
+    let mut p = prepare_with(
         scene,
         req.waypoints.as_ref(),
         method,
         req.params.as_ref(),
-        req.simulate.unwrap_or(false),
-    )
+        req.simulate.unwrap_or(false) || req.simulation.is_some(),
+    )?;
+    if let Some(sim) = &req.simulation {
+        let issues = sim.check("/simulation");
+        if !issues.is_empty() {
+            return Err(PlanError::Invalid(issues));
+        }
+        p.params.simulation = Some(sim.clone());
+    }
+    Ok(p)
 }
 
 fn prepare_with(
@@ -590,6 +601,12 @@ pub fn run(
         let opts = crate::sim::SimOptions {
             sample_dt_s: p.params.sample_dt_s.max(0.01),
             seed: p.params.seed,
+            disturbances: p
+                .params
+                .simulation
+                .as_ref()
+                .map(|s| s.disturbances())
+                .unwrap_or_default(),
             ..Default::default()
         };
         let t = crate::sim::simulate(&plan.trajectory, &opts, cancel).map_err(|e| match e {

@@ -324,6 +324,7 @@ fn request(scene: Scene, pts: &[[f64; 3]], method: Method, params: ParamsInput) 
         method: Some(method),
         params: Some(params),
         simulate: None,
+        simulation: None,
     }
 }
 

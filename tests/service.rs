@@ -432,3 +432,38 @@ async fn health_docs_and_request_ids() {
     assert!(r.text().await.unwrap().to_lowercase().contains("swagger"));
     s.shutdown().await.unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_plan_can_be_flown_in_wind_and_bad_wind_is_named() {
+    let s = Server::start(small(1, 4)).await;
+    let c = client();
+    let body = json!({"simulation": {"wind_mps": [6.0, 0.0, 0.0], "gust_std_mps": 1.5, "sensor_noise": true}, "params": {"seed": 4}});
+    let r = post(&c, &s.url("/v1/plans?wait=60"), &body).await;
+    assert_eq!(r.status(), 200);
+    let v: Value = r.json().await.unwrap();
+    assert_eq!(v["status"], "succeeded", "{v}");
+    let t = &v["result"]["tracking"];
+    let err = t["max_position_error_m"].as_f64().unwrap();
+    assert!(err > 0.0 && err <= 1.0, "{err}");
+    // The effective settings are echoed, so the flight can be reproduced.
+    assert_eq!(
+        v["result"]["params"]["simulation"]["wind_mps"],
+        json!([6.0, 0.0, 0.0])
+    );
+    let r = post(
+        &c,
+        &s.url("/v1/plans"),
+        &json!({"simulation": {"wind_mps": [40.0, 0.0, 0.0], "gust_std_mps": -1}}),
+    )
+    .await;
+    assert_eq!(r.status(), 422);
+    let p: Value = r.json().await.unwrap();
+    let ptrs: Vec<&str> = p["errors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["pointer"].as_str().unwrap())
+        .collect();
+    assert_eq!(ptrs, ["/simulation/wind_mps", "/simulation/gust_std_mps"]);
+    s.shutdown().await.unwrap();
+}

@@ -27,6 +27,7 @@ pub fn params() -> PlanParams {
         corridor_samples: 10,
         time_weight: 1.0,
         max_collision_rounds: 5,
+        simulation: None,
     }
 }
 
