@@ -61,14 +61,7 @@ fn spawn_health_probe(
 /// Waits (bounded) until nothing is queued or running and /readyz answers 200.
 async fn wait_idle_and_ready(c: &reqwest::Client, s: &Server) {
     for _ in 0..600 {
-        let h: Value = c
-            .get(s.url("/healthz"))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let h: Value = get_json(c, &s.url("/healthz")).await;
         let ready = c.get(s.url("/readyz")).send().await.unwrap().status();
         if h["queued"] == 0 && h["running"] == 0 && ready == 200 {
             return;
@@ -101,7 +94,7 @@ async fn overload_answers_only_200_202_429_and_every_accepted_job_ends() {
                 } else {
                     format!("{base}/v1/plans")
                 };
-                let r = c.post(&url).json(&busy_plan()).send().await.unwrap();
+                let r = post_json(&c, &url, &busy_plan()).await;
                 let status = r.status().as_u16();
                 let retry = r.headers().get("retry-after").cloned();
                 let ctype = r
@@ -235,11 +228,8 @@ async fn clients_that_hang_up_mid_wait_do_not_leak_slots() {
     let mut statuses = Vec::new();
     for _ in 0..(2 + 4) {
         statuses.push(
-            c.post(s.url("/v1/plans"))
-                .json(&busy_plan())
-                .send()
+            post_json(&c, &s.url("/v1/plans"), &busy_plan())
                 .await
-                .unwrap()
                 .status()
                 .as_u16(),
         );
@@ -289,7 +279,7 @@ async fn shutdown_under_load_ends_every_job_cleanly_and_a_restart_serves() {
         } else {
             ("/v1/plans", busy_plan())
         };
-        let r = c.post(s.url(path)).json(&body).send().await.unwrap();
+        let r = post_json(&c, &s.url(path), &body).await;
         let st = r.status().as_u16();
         assert!(matches!(st, 202 | 429), "POST {path} answered {st}");
         if st == 202 {
@@ -354,12 +344,7 @@ async fn shutdown_under_load_ends_every_job_cleanly_and_a_restart_serves() {
 
     // A restart on a new listener serves again.
     let s2 = Server::start(cfg).await;
-    let r = c
-        .post(s2.url("/v1/plans?wait=60"))
-        .json(&json!({"method": "uqp"}))
-        .send()
-        .await
-        .unwrap();
+    let r = post_json(&c, &s2.url("/v1/plans?wait=60"), &json!({"method": "uqp"})).await;
     assert_eq!(r.status(), 200);
     let v: Value = r.json().await.unwrap();
     assert_eq!(v["status"], "succeeded", "{v}");
@@ -378,36 +363,29 @@ async fn expensive_requests_are_refused_or_time_limited() {
     };
     let s = Server::start(cfg).await;
     let c = client();
-    let crane: Value = c
-        .get(s.url("/v1/scenes/default"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let crane: Value = get_json(&c, &s.url("/v1/scenes/default")).await;
 
     // 1. A huge volume: refused at the POST, naming /scene/volume.
     let mut huge = crane.clone();
     huge["volume"] = json!({"min": [-1e5, -1e5, 0.0], "max": [1e5, 1e5, 1e4]});
-    let r = c
-        .post(s.url("/v1/plans"))
-        .json(&json!({"scene": huge, "method": "uqp"}))
-        .send()
-        .await
-        .unwrap();
+    let r = post_json(
+        &c,
+        &s.url("/v1/plans"),
+        &json!({"scene": huge, "method": "uqp"}),
+    )
+    .await;
     assert_eq!(r.status(), 422);
     let p: Value = r.json().await.unwrap();
     assert!(p.to_string().contains("/scene/volume"), "{p}");
 
     // 2. The finest grid the API allows on the crane's volume (162 x 52 x 85 m at 0.1 m is 7e8
     //    cells): the route refuses the grid or the job runs out of time; never a crash.
-    let r = c
-        .post(s.url("/v1/plans?wait=30"))
-        .json(&json!({"method": "uqp", "params": {"grid_resolution_m": 0.1}}))
-        .send()
-        .await
-        .unwrap();
+    let r = post_json(
+        &c,
+        &s.url("/v1/plans?wait=30"),
+        &json!({"method": "uqp", "params": {"grid_resolution_m": 0.1}}),
+    )
+    .await;
     let st = r.status().as_u16();
     let v: Value = r.json().await.unwrap();
     assert!(matches!(st, 200 | 422), "fine grid answered {st}: {v}");
@@ -441,12 +419,12 @@ async fn expensive_requests_are_refused_or_time_limited() {
     };
     let mut many = crane.clone();
     many["obstacles"] = Value::Array(boxes(2001));
-    let r = c
-        .post(s.url("/v1/plans"))
-        .json(&json!({"scene": many, "method": "uqp"}))
-        .send()
-        .await
-        .unwrap();
+    let r = post_json(
+        &c,
+        &s.url("/v1/plans"),
+        &json!({"scene": many, "method": "uqp"}),
+    )
+    .await;
     assert_eq!(r.status(), 422);
     let p: Value = r.json().await.unwrap();
     assert!(p.to_string().contains("/scene/obstacles"), "{p}");
@@ -458,12 +436,12 @@ async fn expensive_requests_are_refused_or_time_limited() {
     meshy["obstacles"] = json!([{"type": "mesh",
         "vertices": [[45.0, 70.0, 84.0], [45.5, 70.0, 84.0], [45.0, 70.5, 84.0]],
         "triangles": tris}]);
-    let r = c
-        .post(s.url("/v1/plans"))
-        .json(&json!({"scene": meshy, "method": "uqp"}))
-        .send()
-        .await
-        .unwrap();
+    let r = post_json(
+        &c,
+        &s.url("/v1/plans"),
+        &json!({"scene": meshy, "method": "uqp"}),
+    )
+    .await;
     assert_eq!(r.status(), 422);
 
     // 5. A body over the limit: 413.
@@ -487,12 +465,12 @@ async fn expensive_requests_are_refused_or_time_limited() {
         ..small(1, 2)
     })
     .await;
-    let r = c
-        .post(strict.url("/v1/comparisons?wait=30"))
-        .json(&json!({"trials": 20}))
-        .send()
-        .await
-        .unwrap();
+    let r = post_json(
+        &c,
+        &strict.url("/v1/comparisons?wait=30"),
+        &json!({"trials": 20}),
+    )
+    .await;
     assert_eq!(r.status(), 200);
     let v: Value = r.json().await.unwrap();
     assert_eq!(v["status"], "failed", "{v}");

@@ -12,22 +12,12 @@ async fn readyz_503_keeps_its_documented_health_body() {
     let s = Server::start(small(1, 1)).await;
     let c = client();
     // A comparison occupies the worker, a plan fills the one queue slot.
-    let r = c
-        .post(s.url("/v1/comparisons"))
-        .json(&json!({"trials": 5}))
-        .send()
-        .await
-        .unwrap();
+    let r = post_json(&c, &s.url("/v1/comparisons"), &json!({"trials": 5})).await;
     assert_eq!(r.status(), 202);
     let busy: Value = r.json().await.unwrap();
     let mut full = false;
     for _ in 0..100 {
-        let r = c
-            .post(s.url("/v1/plans"))
-            .json(&json!({"method": "uqp"}))
-            .send()
-            .await
-            .unwrap();
+        let r = post_json(&c, &s.url("/v1/plans"), &json!({"method": "uqp"})).await;
         if r.status() == 429 || s.state.jobs.queued() >= 1 {
             full = true;
             break;
@@ -87,12 +77,8 @@ async fn event_streams_document_and_send_event_objects() {
     // A real stream: each event is `event:` progress|done with JSON `data:`.
     let s = Server::start(small(1, 4)).await;
     let c = client();
-    let acc: Value = c
-        .post(s.url("/v1/plans"))
-        .json(&json!({"method": "uqp"}))
-        .send()
+    let acc: Value = post_json(&c, &s.url("/v1/plans"), &json!({"method": "uqp"}))
         .await
-        .unwrap()
         .json()
         .await
         .unwrap();
@@ -141,12 +127,7 @@ async fn finished_results_are_bounded_in_bytes() {
     let body = json!({"method": "uqp", "simulate": true, "params": {"sample_dt_s": 0.001}});
     let mut ids = Vec::new();
     for _ in 0..6 {
-        let r = c
-            .post(s.url("/v1/plans?wait=60"))
-            .json(&body)
-            .send()
-            .await
-            .unwrap();
+        let r = post_json(&c, &s.url("/v1/plans?wait=60"), &body).await;
         assert_eq!(r.status(), 200);
         let v: Value = r.json().await.unwrap();
         assert_eq!(v["status"], "succeeded");
@@ -157,23 +138,9 @@ async fn finished_results_are_bounded_in_bytes() {
         assert!(held <= budget, "{held} bytes held, budget {budget}");
     }
     // Each result is estimated at a few MB, so only the newest few are kept.
-    let first: Value = c
-        .get(s.url(&format!("/v1/plans/{}", ids[0])))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let first: Value = get_json(&c, &s.url(&format!("/v1/plans/{}", ids[0]))).await;
     assert_eq!(first["status"], "expired", "{}", first["status"]);
-    let last: Value = c
-        .get(s.url(&format!("/v1/plans/{}", ids[5])))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let last: Value = get_json(&c, &s.url(&format!("/v1/plans/{}", ids[5]))).await;
     assert_eq!(last["status"], "succeeded");
     s.shutdown().await.unwrap();
 }

@@ -6,10 +6,6 @@ use quayplan::service::ServiceConfig;
 use serde_json::{Value, json};
 use std::time::Duration;
 
-async fn post(c: &reqwest::Client, url: &str, body: &Value) -> reqwest::Response {
-    c.post(url).json(body).send().await.unwrap()
-}
-
 fn problem_type(r: &reqwest::Response) -> String {
     r.headers()
         .get("content-type")
@@ -21,7 +17,7 @@ fn problem_type(r: &reqwest::Response) -> String {
 async fn plans_the_default_scene_by_polling_and_with_wait() {
     let s = Server::start(small(2, 8)).await;
     let c = client();
-    let r = post(
+    let r = post_json(
         &c,
         &s.url("/v1/plans"),
         &json!({"scene": "default", "params": {"seed": 3}}),
@@ -46,7 +42,7 @@ async fn plans_the_default_scene_by_polling_and_with_wait() {
     );
 
     // ?wait answers 200 with the finished job, and the same seed gives the same trajectory.
-    let r = post(
+    let r = post_json(
         &c,
         &s.url("/v1/plans?wait=60"),
         &json!({"params": {"seed": 3}}),
@@ -63,7 +59,7 @@ async fn plans_the_default_scene_by_polling_and_with_wait() {
 async fn events_stream_ends_with_a_done_event() {
     let s = Server::start(small(1, 8)).await;
     let c = client();
-    let acc: Value = post(&c, &s.url("/v1/plans"), &json!({}))
+    let acc: Value = post_json(&c, &s.url("/v1/plans"), &json!({}))
         .await
         .json()
         .await
@@ -98,12 +94,12 @@ async fn cancelling_queued_and_running_jobs() {
     let s = Server::start(small(1, 8)).await;
     let c = client();
     // A comparison keeps the single worker busy; the plan behind it waits in the queue.
-    let busy: Value = post(&c, &s.url("/v1/comparisons"), &json!({"trials": 5}))
+    let busy: Value = post_json(&c, &s.url("/v1/comparisons"), &json!({"trials": 5}))
         .await
         .json()
         .await
         .unwrap();
-    let queued: Value = post(&c, &s.url("/v1/plans"), &json!({}))
+    let queued: Value = post_json(&c, &s.url("/v1/plans"), &json!({}))
         .await
         .json()
         .await
@@ -111,7 +107,7 @@ async fn cancelling_queued_and_running_jobs() {
     let qurl = s.url(queued["links"]["self"].as_str().unwrap());
     let r = c.delete(&qurl).send().await.unwrap();
     assert_eq!(r.status(), 202);
-    let v: Value = c.get(&qurl).send().await.unwrap().json().await.unwrap();
+    let v: Value = get_json(&c, &qurl).await;
     assert_eq!(v["status"], "cancelled");
     // Cancelling again: already final.
     let r = c.delete(&qurl).send().await.unwrap();
@@ -133,7 +129,7 @@ async fn a_full_queue_answers_429_with_retry_after() {
     let mut statuses = Vec::new();
     let mut retry_after = None;
     for _ in 0..6 {
-        let r = post(&c, &s.url("/v1/comparisons"), &json!({"trials": 3})).await;
+        let r = post_json(&c, &s.url("/v1/comparisons"), &json!({"trials": 3})).await;
         if r.status() == 429 {
             retry_after = r
                 .headers()
@@ -200,12 +196,12 @@ async fn bad_requests_get_problem_json_with_pointers() {
     assert_eq!(r.status(), 413);
     assert_eq!(problem_type(&r), "application/problem+json");
     // 422: an unknown field is named.
-    let r = post(&c, &s.url("/v1/plans"), &json!({"params": {"vmax": 3}})).await;
+    let r = post_json(&c, &s.url("/v1/plans"), &json!({"params": {"vmax": 3}})).await;
     assert_eq!(r.status(), 422);
     let p: Value = r.json().await.unwrap();
     assert_eq!(p["errors"][0]["pointer"], "/params/vmax", "{p}");
     // 422: out-of-range values, each named.
-    let r = post(
+    let r = post_json(
         &c,
         &s.url("/v1/plans"),
         &json!({"params": {"vmax_mps": -1, "sample_dt_s": 0}}),
@@ -221,16 +217,9 @@ async fn bad_requests_get_problem_json_with_pointers() {
         .collect();
     assert_eq!(ptrs, ["/params/vmax_mps", "/params/sample_dt_s"]);
     // 422: a wrong type deep inside a scene names the field inside it.
-    let mut scene: Value = c
-        .get(s.url("/v1/scenes/default"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let mut scene: Value = get_json(&c, &s.url("/v1/scenes/default")).await;
     scene["obstacles"][2]["radius_typo"] = json!(1);
-    let r = post(&c, &s.url("/v1/plans"), &json!({"scene": scene})).await;
+    let r = post_json(&c, &s.url("/v1/plans"), &json!({"scene": scene})).await;
     assert_eq!(r.status(), 422);
     let p: Value = r.json().await.unwrap();
     assert!(
@@ -241,7 +230,7 @@ async fn bad_requests_get_problem_json_with_pointers() {
         "{p}"
     );
     // 422: wait out of range.
-    let r = post(&c, &s.url("/v1/plans?wait=600"), &json!({})).await;
+    let r = post_json(&c, &s.url("/v1/plans?wait=600"), &json!({})).await;
     assert_eq!(r.status(), 422);
     // 404s, as problems.
     let r = c
@@ -265,14 +254,7 @@ async fn bad_requests_get_problem_json_with_pointers() {
 async fn a_waypoint_inside_the_crane_is_named() {
     let s = Server::start(small(1, 4)).await;
     let c = client();
-    let scene: Value = c
-        .get(s.url("/v1/scenes/default"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let scene: Value = get_json(&c, &s.url("/v1/scenes/default")).await;
     // The centre of the first obstacle is inside it.
     let o = &scene["obstacles"][0];
     let inside = o
@@ -281,7 +263,7 @@ async fn a_waypoint_inside_the_crane_is_named() {
         .or_else(|| o.get("base_center"))
         .unwrap()
         .clone();
-    let r = post(
+    let r = post_json(
         &c,
         &s.url("/v1/plans"),
         &json!({"waypoints": ["start", inside, "end"]}),
@@ -301,12 +283,12 @@ async fn results_expire_after_the_ttl() {
     })
     .await;
     let c = client();
-    let r = post(&c, &s.url("/v1/plans?wait=60"), &json!({})).await;
+    let r = post_json(&c, &s.url("/v1/plans?wait=60"), &json!({})).await;
     assert_eq!(r.status(), 200);
     let v: Value = r.json().await.unwrap();
     let url = s.url(v["links"]["self"].as_str().unwrap());
     tokio::time::sleep(Duration::from_millis(500)).await;
-    let v: Value = c.get(&url).send().await.unwrap().json().await.unwrap();
+    let v: Value = get_json(&c, &url).await;
     assert_eq!(v["status"], "expired");
     assert!(v.get("result").is_none());
     s.shutdown().await.unwrap();
@@ -316,7 +298,7 @@ async fn results_expire_after_the_ttl() {
 async fn graceful_shutdown_finishes_the_job_in_flight_and_refuses_new_work() {
     let mut s = Server::start(small(1, 4)).await;
     let c = client();
-    let acc: Value = post(&c, &s.url("/v1/plans"), &json!({"method": "uqp"}))
+    let acc: Value = post_json(&c, &s.url("/v1/plans"), &json!({"method": "uqp"}))
         .await
         .json()
         .await
@@ -324,7 +306,7 @@ async fn graceful_shutdown_finishes_the_job_in_flight_and_refuses_new_work() {
     let url = s.url(acc["links"]["self"].as_str().unwrap());
     // Wait until it runs, then ask the server to stop.
     for _ in 0..200 {
-        let v: Value = c.get(&url).send().await.unwrap().json().await.unwrap();
+        let v: Value = get_json(&c, &url).await;
         if v["status"] != "queued" {
             break;
         }
@@ -350,7 +332,7 @@ async fn metrics_count_what_happened() {
     let s = Server::start(small(1, 4)).await;
     let c = client();
     assert_eq!(
-        post(&c, &s.url("/v1/plans?wait=60"), &json!({}))
+        post_json(&c, &s.url("/v1/plans?wait=60"), &json!({}))
             .await
             .status(),
         200
@@ -418,14 +400,7 @@ async fn health_docs_and_request_ids() {
             .headers()
             .contains_key("x-request-id")
     );
-    let api: Value = c
-        .get(s.url("/openapi.json"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let api: Value = get_json(&c, &s.url("/openapi.json")).await;
     assert!(api["paths"]["/v1/plans"]["post"].is_object());
     let r = c.get(s.url("/docs/")).send().await.unwrap();
     assert_eq!(r.status(), 200);
@@ -438,7 +413,7 @@ async fn a_plan_can_be_flown_in_wind_and_bad_wind_is_named() {
     let s = Server::start(small(1, 4)).await;
     let c = client();
     let body = json!({"simulation": {"wind_mps": [6.0, 0.0, 0.0], "gust_std_mps": 1.5, "sensor_noise": true}, "params": {"seed": 4}});
-    let r = post(&c, &s.url("/v1/plans?wait=60"), &body).await;
+    let r = post_json(&c, &s.url("/v1/plans?wait=60"), &body).await;
     assert_eq!(r.status(), 200);
     let v: Value = r.json().await.unwrap();
     assert_eq!(v["status"], "succeeded", "{v}");
@@ -450,7 +425,7 @@ async fn a_plan_can_be_flown_in_wind_and_bad_wind_is_named() {
         v["result"]["params"]["simulation"]["wind_mps"],
         json!([6.0, 0.0, 0.0])
     );
-    let r = post(
+    let r = post_json(
         &c,
         &s.url("/v1/plans"),
         &json!({"simulation": {"wind_mps": [40.0, 0.0, 0.0], "gust_std_mps": -1}}),

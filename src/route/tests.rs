@@ -173,19 +173,23 @@ fn enclosed_goal_is_unreachable_naming_both_points() {
     );
 }
 
-#[test]
-fn narrow_slot_falls_back_to_the_bare_margin() {
-    // A wall at x = 15 across the whole volume with a 6 m slot (3 m clearance at its centre):
-    // too narrow for margin + bonus (2.5 m plus the grid's half diagonal), wide enough for 1 m.
-    let wall = |y0: f64, y1: f64| Obstacle::Box {
+/// A 1 m thick, 20 m tall wall at x = 15 spanning y0..y1 (two of them leave a slot).
+fn wall_at_x15(y0: f64, y1: f64) -> Obstacle {
+    Obstacle::Box {
         name: None,
         center: [15.0, (y0 + y1) / 2.0, 10.0],
         half_extents: [0.5, (y1 - y0) / 2.0, 10.0],
         yaw_deg: None,
         quaternion: None,
-    };
+    }
+}
+
+#[test]
+fn narrow_slot_falls_back_to_the_bare_margin() {
+    // A wall at x = 15 across the whole volume with a 6 m slot (3 m clearance at its centre):
+    // too narrow for margin + bonus (2.5 m plus the grid's half diagonal), wide enough for 1 m.
     let s = small_scene(
-        vec![wall(0.0, 7.0), wall(13.0, 20.0)],
+        vec![wall_at_x15(0.0, 7.0), wall_at_x15(13.0, 20.0)],
         [3.0, 3.0, 10.0],
         [27.0, 3.0, 10.0],
     );
@@ -260,15 +264,8 @@ fn route_timing() {
 fn very_narrow_slot_needs_the_exact_edge_attempt() {
     // A 3.4 m slot: 1.7 m clearance at its centre, under the margin plus half a cell diagonal
     // (1.87 m) but over the bare 1 m margin.
-    let wall = |y0: f64, y1: f64| Obstacle::Box {
-        name: None,
-        center: [15.0, (y0 + y1) / 2.0, 10.0],
-        half_extents: [0.5, (y1 - y0) / 2.0, 10.0],
-        yaw_deg: None,
-        quaternion: None,
-    };
     let s = small_scene(
-        vec![wall(0.0, 8.3), wall(11.7, 20.0)],
+        vec![wall_at_x15(0.0, 8.3), wall_at_x15(11.7, 20.0)],
         [3.0, 3.0, 10.0],
         [27.0, 3.0, 10.0],
     );

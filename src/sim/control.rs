@@ -386,24 +386,28 @@ mod tests {
         }
     }
 
+    /// A 4 s curved climb with a yaw turn: non-zero jerk and snap on every axis.
+    fn curved_flight() -> Trajectory {
+        Trajectory {
+            segments: vec![Segment {
+                duration_s: 4.0,
+                coeffs: Coeffs {
+                    x: [0.0, 1.0, 0.8, -0.3, 0.04, 0.002, 0.0, 0.0],
+                    y: [2.0, -0.5, 0.6, 0.1, -0.05, 0.003, 0.0, 0.0],
+                    z: [10.0, 0.2, -0.4, 0.05, 0.01, 0.0, -0.0002, 0.0],
+                    yaw: [0.1, 0.3, -0.1, 0.02, 0.0, 0.0, 0.0, 0.0],
+                },
+            }],
+        }
+    }
+
     /// The full feed-forward is the exact rate of the commanded R_d along the model the controller
     /// assumes: thrust f = F . R e3 applied at once and body rates W held (R(t) = R0 exp(W^ t)).
     /// Integrate that model around t0 and difference R_d(t) and W_d(t); with and without the
     /// feedback clamp.
     #[test]
     fn full_feedforward_is_the_rate_of_the_commanded_attitude() {
-        let seg = Segment {
-            duration_s: 4.0,
-            coeffs: Coeffs {
-                x: [0.0, 1.0, 0.8, -0.3, 0.04, 0.002, 0.0, 0.0],
-                y: [2.0, -0.5, 0.6, 0.1, -0.05, 0.003, 0.0, 0.0],
-                z: [10.0, 0.2, -0.4, 0.05, 0.01, 0.0, -0.0002, 0.0],
-                yaw: [0.1, 0.3, -0.1, 0.02, 0.0, 0.0, 0.0, 0.0],
-            },
-        };
-        let traj = Trajectory {
-            segments: vec![seg],
-        };
+        let traj = curved_flight();
         let ev = traj.evaluator();
         let v = Vehicle::default();
         for max_fb in [1e9, 1.0] {
@@ -496,18 +500,7 @@ mod tests {
 
     #[test]
     fn polynomial_trajectory_rates_match_finite_differences() {
-        let seg = Segment {
-            duration_s: 4.0,
-            coeffs: Coeffs {
-                x: [0.0, 1.0, 0.8, -0.3, 0.04, 0.002, 0.0, 0.0],
-                y: [2.0, -0.5, 0.6, 0.1, -0.05, 0.003, 0.0, 0.0],
-                z: [10.0, 0.2, -0.4, 0.05, 0.01, 0.0, -0.0002, 0.0],
-                yaw: [0.1, 0.3, -0.1, 0.02, 0.0, 0.0, 0.0, 0.0],
-            },
-        };
-        let traj = Trajectory {
-            segments: vec![seg],
-        };
+        let traj = curved_flight();
         let ev = traj.evaluator();
         let att = |t: f64| nominal_attitude(&ev.state(t));
         let h = 1e-4;

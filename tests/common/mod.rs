@@ -78,3 +78,17 @@ pub async fn poll_final(c: &reqwest::Client, url: &str) -> serde_json::Value {
     }
     panic!("job at {url} did not finish");
 }
+
+/// POSTs `body` as JSON.
+pub async fn post_json(
+    c: &reqwest::Client,
+    url: &str,
+    body: &serde_json::Value,
+) -> reqwest::Response {
+    c.post(url).json(body).send().await.unwrap()
+}
+
+/// GETs `url` and parses the answer as JSON, whatever the status.
+pub async fn get_json(c: &reqwest::Client, url: &str) -> serde_json::Value {
+    c.get(url).send().await.unwrap().json().await.unwrap()
+}
