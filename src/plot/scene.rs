@@ -77,18 +77,10 @@ fn outline(ob: &Obstacle, view: &View) -> Vec<(f64, f64)> {
             quaternion,
             ..
         } => {
-            let rot = match (quaternion, yaw_deg) {
-                (Some(q), _) => {
-                    let q = nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]);
-                    if q.norm() > 0.0 && q.norm().is_finite() {
-                        UnitQuat::from_quaternion(q)
-                    } else {
-                        UnitQuat::identity()
-                    }
-                }
-                (None, Some(y)) => UnitQuat::from_axis_angle(&Vec3::z_axis(), y.to_radians()),
-                (None, None) => UnitQuat::identity(),
-            };
+            // The collision world's reading of the rotation fields; plotted scenes are validated,
+            // so the fallback only keeps a drawing of a bad scene from failing.
+            let rot = crate::scene::collision::box_rotation(*yaw_deg, *quaternion)
+                .unwrap_or_else(|_| UnitQuat::identity());
             let (c, h) = (v3(*center), v3(*half_extents));
             for i in 0..8 {
                 let s = Vec3::new(
