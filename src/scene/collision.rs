@@ -17,7 +17,7 @@
 use super::{Obstacle, Scene};
 use crate::math::{PPose, UnitQuat, Vec3, point_segment_distance, pose, to_parry, v3};
 use parry3d_f64::query::PointQuery;
-use parry3d_f64::shape::{Cuboid, Cylinder, Segment, Shape, TriMesh, TriMeshFlags};
+use parry3d_f64::shape::{Cuboid, Segment, Shape, TriMesh, TriMeshFlags};
 use std::collections::HashMap;
 
 /// How far a quaternion's norm may be from 1 before it is rejected.
@@ -46,8 +46,6 @@ enum Exact {
         axis: Vec3,
         radius: f64,
         height: f64,
-        pose: PPose,
-        shape: Cylinder,
     },
     Capsule {
         a: Vec3,
@@ -181,10 +179,6 @@ fn body(index: usize, o: &Obstacle) -> Result<Body, GeometryError> {
             let u = ax / n;
             let top = base + u * *height;
             let ext = Vec3::from_fn(|i, _| radius * (1.0 - u[i] * u[i]).max(0.0).sqrt());
-            let rot = UnitQuat::rotation_between(&Vec3::y(), &u).unwrap_or_else(|| {
-                UnitQuat::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI)
-            });
-            let mid = base + u * (*height / 2.0);
             (
                 base.inf(&top) - ext,
                 base.sup(&top) + ext,
@@ -193,8 +187,6 @@ fn body(index: usize, o: &Obstacle) -> Result<Body, GeometryError> {
                     axis: u,
                     radius: *radius,
                     height: *height,
-                    pose: pose(&mid, &rot),
-                    shape: Cylinder::new(*height / 2.0, *radius),
                 },
             )
         }
@@ -416,7 +408,12 @@ impl Body {
                 (segment_segment_distance(a, b, p, q) - radius).max(0.0)
             }
             Exact::Box { pose, shape, .. } => parry(pose, shape),
-            Exact::Cylinder { pose, shape, .. } => parry(pose, shape),
+            // GJK converges only approximately on a curved support (it overestimated by 1e-6 m
+            // at 9 m in a property test), and an overestimate could pass a segment that grazes
+            // the margin. The distance from a point moving along a line to a convex body is a
+            // convex function of the line parameter, so a golden-section search on the exact
+            // point distance converges to the true minimum instead.
+            Exact::Cylinder { .. } => convex_line_min(|t| self.point_distance(&(a + (b - a) * t))),
             Exact::Mesh { mesh, closed } => {
                 if *closed && (self.point_distance(a) == 0.0 || self.point_distance(b) == 0.0) {
                     0.0
@@ -434,6 +431,39 @@ impl Body {
         let by_sphere = point_segment_distance(&self.sc, a, b).0 - self.sr;
         by_box.max(by_sphere)
     }
+}
+
+/// The minimum over [0, 1] of a convex function, by golden-section search to machine precision.
+/// The value returned is one the function takes, so it never undershoots the true minimum.
+fn convex_line_min(f: impl Fn(f64) -> f64) -> f64 {
+    const INV_PHI: f64 = 0.618_033_988_749_894_8;
+    let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+    let mut x1 = hi - INV_PHI * (hi - lo);
+    let mut x2 = lo + INV_PHI * (hi - lo);
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    let mut best = f(0.0).min(f(1.0)).min(f1).min(f2);
+    // 0.618^80 < 1e-16: the bracket is below one ulp of [0, 1] long before this ends.
+    for _ in 0..80 {
+        if best == 0.0 || hi - lo <= f64::EPSILON {
+            break;
+        }
+        if f1 <= f2 {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - INV_PHI * (hi - lo);
+            f1 = f(x1);
+            best = best.min(f1);
+        } else {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + INV_PHI * (hi - lo);
+            f2 = f(x2);
+            best = best.min(f2);
+        }
+    }
+    best
 }
 
 impl CollisionWorld {
@@ -852,7 +882,7 @@ mod tests {
     }
 
     proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        #![proptest_config(crate::testing::proptest_config(64))]
 
         #[test]
         fn queries_agree(

@@ -797,7 +797,7 @@ mod tests {
     }
 
     proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig { cases: 16, ..Default::default() })]
+        #![proptest_config(crate::testing::proptest_config(16))]
         /// Gentle random routes (turns up to 45 degrees), per-leg deltas: Exact holds at every
         /// sample, the trajectory is continuous to solver tolerance, and it never beats the UQP.
         #[test]

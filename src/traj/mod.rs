@@ -724,7 +724,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+        #![proptest_config(crate::testing::proptest_config(64))]
         #[test]
         fn plans_keep_their_invariants(
             steps in prop::collection::vec(
