@@ -26,8 +26,9 @@ pub struct Metrics {
     pub length_m: f64,
     pub route_length_m: f64,
     pub duration_s: f64,
-    /// Smallest distance from the trajectory to any obstacle.
-    pub min_clearance_m: f64,
+    /// Smallest distance from the trajectory to any obstacle; `null` when the scene has none.
+    #[schema(required = true)]
+    pub min_clearance_m: Option<f64>,
     pub max_speed_mps: f64,
     pub max_accel_mps2: f64,
     pub segments: usize,
@@ -86,7 +87,8 @@ const COARSE_STRIDE: usize = 20;
 /// What the dense clearance walk found.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ClearanceReport {
-    /// Smallest clearance over the samples. The true minimum is at least this minus half the spacing.
+    /// Smallest clearance over the samples (infinite without obstacles). The true minimum is at
+    /// least this minus half the spacing.
     pub min_clearance_m: f64,
     /// Segments with a sample closer than the margin, ascending.
     pub colliding_segments: Vec<usize>,
@@ -120,7 +122,7 @@ pub fn clearance_along(world: &CollisionWorld, s: &DenseSamples, margin_m: f64) 
     }
     colliding.dedup();
     ClearanceReport {
-        min_clearance_m: if best.is_finite() { best } else { 0.0 },
+        min_clearance_m: best,
         colliding_segments: colliding,
     }
 }
@@ -429,7 +431,7 @@ pub fn evaluate_with(
         length_m: traj.arc_length(),
         route_length_m: polyline_length(route),
         duration_s: duration,
-        min_clearance_m: clearance.min_clearance_m,
+        min_clearance_m: Some(clearance.min_clearance_m).filter(|c| c.is_finite()),
         max_speed_mps: traj.max_speed(),
         max_accel_mps2: traj.max_accel(),
         segments: traj.len(),

@@ -249,7 +249,10 @@ fn print_plan_summary(r: &PlanResult) {
         m.length_m, m.route_length_m
     );
     println!("duration               {:.2} s", m.duration_s);
-    println!("min clearance          {:.3} m", m.min_clearance_m);
+    match m.min_clearance_m {
+        Some(c) => println!("min clearance          {c:.3} m"),
+        None => println!("min clearance          none (no obstacles)"),
+    }
     println!(
         "max speed / accel      {:.3} m/s, {:.3} m/s^2",
         m.max_speed_mps, m.max_accel_mps2

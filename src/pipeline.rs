@@ -94,7 +94,9 @@ pub struct Summary {
     pub max_deviation_m: f64,
     pub length_m: f64,
     pub duration_s: f64,
-    pub min_clearance_m: f64,
+    /// `null` when no trial had an obstacle to measure to.
+    #[schema(required = true)]
+    pub min_clearance_m: Option<f64>,
     /// Share of samples in the first histogram bin (0-5 m by default).
     pub share_first_bin: f64,
 }
@@ -331,6 +333,15 @@ fn prepare_with(
     simulate: bool,
 ) -> Result<Prepared, PlanError> {
     let params = resolve_params(params, method, &scene, "/params").map_err(PlanError::Invalid)?;
+    // Refuse a grid too fine for the volume here, at the POST, rather than in the job when the
+    // first blocked leg needs it: the client learns it at once, whatever the legs turn out to be.
+    let max_cells = RouteOptions::default().max_cells;
+    if let Err(e) = route::grid::Grid::new(&scene.volume, params.grid_resolution_m, max_cells) {
+        return Err(invalid(
+            "/params/grid_resolution_m",
+            grid_too_large(e.cells, max_cells, &scene),
+        ));
+    }
     let mission = resolve_mission(&scene, waypoints)?;
     // Points closer than 1 mm are one point; a mission needs two distinct ones.
     let (pts, labels): (Vec<Vec3>, Vec<Option<String>>) =
@@ -663,11 +674,21 @@ fn route_error(e: route::RouteError, p: &Prepared) -> PlanError {
         },
         R::TooLarge { cells, max_cells } => PlanError::Infeasible {
             pointer: Some("/params/grid_resolution_m".into()),
-            message: format!(
-                "the A* grid would have {cells} cells, more than the limit of {max_cells}; use a coarser resolution"
-            ),
+            message: grid_too_large(cells, max_cells, &p.scene),
         },
     }
+}
+
+/// What to tell a client whose A* grid is too fine, with the finest resolution that would do.
+fn grid_too_large(cells: u64, max_cells: u64, scene: &Scene) -> String {
+    let (lo, hi) = scene.volume.bounds();
+    let v = (hi - lo).map(|e| e.max(0.0)).product();
+    // n cells of side r fill about v / r^3; round up to the centimetre so the advice holds.
+    let finest = ((v / max_cells as f64).cbrt() * 100.0).ceil() / 100.0;
+    format!(
+        "the A* grid over the flight volume would have {cells} cells, more than the limit of \
+         {max_cells}; use grid_resolution_m >= {finest:.2}"
+    )
 }
 
 /// Plans a request end to end (prepare + run).
@@ -744,7 +765,16 @@ fn summarize(ms: &[&Metrics], pick: fn(f64, f64) -> f64, mean: bool) -> Summary 
         max_deviation_m: fold(&|m| m.max_deviation_m),
         length_m: fold(&|m| m.length_m),
         duration_s: fold(&|m| m.duration_s),
-        min_clearance_m: fold(&|m| m.min_clearance_m),
+        min_clearance_m: {
+            let c: Vec<f64> = ms.iter().filter_map(|m| m.min_clearance_m).collect();
+            (!c.is_empty()).then(|| {
+                if mean {
+                    c.iter().sum::<f64>() / c.len() as f64
+                } else {
+                    c.into_iter().fold(f64::NEG_INFINITY, pick)
+                }
+            })
+        },
         share_first_bin: fold(&|m| m.deviation_histogram.first().map_or(0.0, |b| b.share)),
     }
 }

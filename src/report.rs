@@ -44,7 +44,7 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
                 (Some(x), _) => {
                     let _ = writeln!(
                         o,
-                        "{:<22} {:>10} {:>11.2} {:>12.2} {:>11.2} {:>10.1} {:>11.2}",
+                        "{:<22} {:>10} {:>11.2} {:>12.2} {:>11.2} {:>10.1} {:>11}",
                         name,
                         x.collisions_detected,
                         x.mean_deviation_m,
@@ -52,6 +52,7 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
                         x.length_m,
                         x.duration_s,
                         x.min_clearance_m
+                            .map_or("none".to_string(), |c| format!("{c:.2}"))
                     );
                 }
                 (None, e) => {

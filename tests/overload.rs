@@ -379,34 +379,34 @@ async fn expensive_requests_are_refused_or_time_limited() {
     assert!(p.to_string().contains("/scene/volume"), "{p}");
 
     // 2. The finest grid the API allows on the crane's volume (162 x 52 x 85 m at 0.1 m is 7e8
-    //    cells): the route refuses the grid or the job runs out of time; never a crash.
+    //    cells, over the 8e6 limit): refused at the POST, naming the parameter and the finest
+    //    resolution that would do, before any job is queued.
     let r = post_json(
         &c,
         &s.url("/v1/plans?wait=30"),
         &json!({"method": "uqp", "params": {"grid_resolution_m": 0.1}}),
     )
     .await;
-    let st = r.status().as_u16();
+    assert_eq!(r.status(), 422);
     let v: Value = r.json().await.unwrap();
-    assert!(matches!(st, 200 | 422), "fine grid answered {st}: {v}");
-    if st == 200 {
-        assert!(
-            matches!(v["status"].as_str(), Some("succeeded" | "failed")),
-            "{v}"
-        );
-        if v["status"] == "failed" {
-            let t = v["error"]["type"].as_str().unwrap();
-            assert!(
-                t.ends_with("/time-limit") || t.ends_with("/infeasible"),
-                "{v}"
-            );
-        }
-    }
-    eprintln!(
-        "grid 0.1 m: {st} {} {}",
-        v["status"],
-        v["error"]["detail"].as_str().unwrap_or("")
+    assert_eq!(
+        v["errors"][0]["pointer"], "/params/grid_resolution_m",
+        "{v}"
     );
+    assert!(
+        v.to_string().contains("grid_resolution_m >= 0.45"),
+        "the advice names the finest resolution: {v}"
+    );
+    // The advised resolution is accepted.
+    let r = post_json(
+        &c,
+        &s.url("/v1/plans?wait=30"),
+        &json!({"method": "uqp", "params": {"grid_resolution_m": 0.45}}),
+    )
+    .await;
+    assert_eq!(r.status(), 200);
+    let v: Value = r.json().await.unwrap();
+    assert_eq!(v["status"], "succeeded", "{v}");
 
     // 3. More obstacles than the limit (2,000): refused at the POST.
     let boxes = |n: usize| -> Vec<Value> {

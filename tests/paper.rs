@@ -100,10 +100,10 @@ fn quayplan_meets_our_goals_on_every_trial() {
         assert_eq!(m.deviation_histogram[0].hi_m, Some(5.0));
         assert_eq!(m.deviation_histogram[0].share, 1.0, "seed {}", t.seed);
         assert!(
-            m.min_clearance_m >= margin,
+            m.min_clearance_m.unwrap() >= margin,
             "seed {}: clearance {} < {margin}",
             t.seed,
-            m.min_clearance_m
+            m.min_clearance_m.unwrap()
         );
         assert!(m.max_speed_mps <= 6.0 * (1.0 + 1e-9) && m.max_accel_mps2 <= 3.0 * (1.0 + 1e-9));
     }
@@ -118,11 +118,11 @@ fn the_final_trajectory_is_collision_free_for_every_method() {
             let x = t.metrics.as_ref().unwrap();
             // The dense test samples every 5 cm, so the true minimum is within 2.5 cm of the reported one.
             assert!(
-                x.min_clearance_m >= margin - 0.025,
+                x.min_clearance_m.unwrap() >= margin - 0.025,
                 "{:?} seed {}: {}",
                 m.method,
                 t.seed,
-                x.min_clearance_m
+                x.min_clearance_m.unwrap()
             );
         }
     }
@@ -198,7 +198,7 @@ fn a_differently_sized_crane_and_a_two_crane_quay_plan_cleanly() {
         let r = plan_scene(scene, Method::Quayplan);
         let m = &r.metrics;
         assert!(
-            m.max_deviation_m <= 2.0 && m.min_clearance_m >= margin,
+            m.max_deviation_m <= 2.0 && m.min_clearance_m.unwrap() >= margin,
             "{name}: {m:?}"
         );
         assert_eq!(m.deviation_histogram[0].share, 1.0, "{name}");
@@ -284,9 +284,9 @@ fn the_collision_loop_repairs_a_uqp_that_cuts_a_corner() {
         // Whatever it hit on the way, the final trajectory keeps the margin (to the 2.5 cm of the
         // dense test) and has more segments than the 2 legs it started from when it had to repair.
         assert!(
-            r.metrics.min_clearance_m >= 1.0 - 0.025,
+            r.metrics.min_clearance_m.unwrap() >= 1.0 - 0.025,
             "seed {seed}: {}",
-            r.metrics.min_clearance_m
+            r.metrics.min_clearance_m.unwrap()
         );
         if r.metrics.collisions_detected > 0 {
             assert!(r.metrics.segments > 2);
@@ -303,5 +303,28 @@ fn the_collision_loop_repairs_a_uqp_that_cuts_a_corner() {
     };
     let r = pipeline::plan(&req, &|_, _| {}, &Cancel::new()).unwrap();
     assert_eq!(r.metrics.collisions_detected, 0);
-    assert!(r.metrics.min_clearance_m >= 1.0);
+    assert!(r.metrics.min_clearance_m.unwrap() >= 1.0);
+}
+
+#[test]
+fn without_obstacles_min_clearance_is_null_not_zero() {
+    // Zero would read as "touching the crane" to a client checking the margin.
+    let mut scene = corner_scene();
+    scene.obstacles.clear();
+    let r = plan_scene(scene, Method::Quayplan);
+    assert_eq!(r.metrics.min_clearance_m, None);
+    let json = serde_json::to_value(&r).unwrap();
+    assert!(
+        json["metrics"]["min_clearance_m"].is_null(),
+        "{}",
+        json["metrics"]
+    );
+    let c = corner_scene();
+    assert!(
+        plan_scene(c, Method::Quayplan)
+            .metrics
+            .min_clearance_m
+            .unwrap()
+            >= 1.0
+    );
 }

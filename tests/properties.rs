@@ -287,12 +287,16 @@ fn check_plan(
         }
     }
     let m = &r.metrics;
-    // With no obstacle the metric reports 0 (JSON has no infinity), so there is nothing to check.
-    if obstacles && !at_most(margin - CLEARANCE_TOL_M, m.min_clearance_m) {
-        return Err(format!(
-            "min_clearance_m {} < margin {margin} - {CLEARANCE_TOL_M}",
-            m.min_clearance_m
-        ));
+    // With no obstacle there is nothing to measure to, and the metric says so with null.
+    match (obstacles, m.min_clearance_m) {
+        (true, Some(c)) if !at_most(margin - CLEARANCE_TOL_M, c) => {
+            return Err(format!(
+                "min_clearance_m {c} < margin {margin} - {CLEARANCE_TOL_M}"
+            ));
+        }
+        (true, None) => return Err("min_clearance_m is null in a scene with obstacles".into()),
+        (false, Some(c)) => return Err(format!("min_clearance_m {c} without obstacles")),
+        _ => {}
     }
     if !at_most(m.max_speed_mps, vmax * (1.0 + LIMIT_TOL)) {
         return Err(format!("max_speed_mps {} > vmax {vmax}", m.max_speed_mps));

@@ -191,7 +191,7 @@ pub fn plan(legs: usize, simulate: bool) -> PlanResult {
             length_m: 10.0 * legs as f64 * 1.3,
             route_length_m: 10.0 * legs as f64 * 1.28,
             duration_s: trajectory.duration_s(),
-            min_clearance_m: 2.0,
+            min_clearance_m: Some(2.0),
             max_speed_mps: 5.0,
             max_accel_mps2: 2.5,
             segments: legs,

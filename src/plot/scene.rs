@@ -458,10 +458,14 @@ fn draw_legend(
             fmt_num(m.max_deviation_m)
         ),
         format!(
-            "length {} m (route {} m), min clearance {} m",
+            "length {} m (route {} m), min clearance {}",
             fmt_num(m.length_m),
             fmt_num(m.route_length_m),
-            fmt_num(m.min_clearance_m)
+            m.min_clearance_m
+                .map_or("none (no obstacles)".to_string(), |c| format!(
+                    "{} m",
+                    fmt_num(c)
+                ))
         ),
     ];
     for l in lines {

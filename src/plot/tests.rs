@@ -365,7 +365,7 @@ fn summary(scale: f64) -> Summary {
         max_deviation_m: 2.0 * scale,
         length_m: 300.0 * scale,
         duration_s: 90.0,
-        min_clearance_m: 1.5,
+        min_clearance_m: Some(1.5),
         share_first_bin: 0.9,
     }
 }

@@ -444,7 +444,7 @@
       ["Trajectory length", fmt(m.length_m, 1) + " m"],
       ["Route length", fmt(m.route_length_m, 1) + " m"],
       ["Duration", fmt(m.duration_s, 1) + " s"],
-      ["Min clearance to obstacles", fmt(m.min_clearance_m, 2) + " m"],
+      ["Min clearance to obstacles", m.min_clearance_m == null ? "none (no obstacles)" : fmt(m.min_clearance_m, 2) + " m"],
       ["Max speed", fmt(m.max_speed_mps, 2) + " m/s"],
       ["Max acceleration", fmt(m.max_accel_mps2, 2) + " m/s²"],
       ["Segments", fmt(m.segments, 0)],
