@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The web page in a real headless browser: start the release binary, let Debian's Chromium load
 # /?autorun=1 (the page submits the default plan, follows it over SSE and draws the results), and
-# require that the DOM ends with the metrics table and the scene plot. Saves a screenshot to
-# target/web-page.png as a CI artefact.
+# require that the DOM ends with the metrics table and the scene plot. Then the same for a one-trial
+# comparison (/?autorun=1&compare=1&trials=1): a row per method and the comparison plot. Saves
+# screenshots to target/web-page.png and target/web-comparison.png as CI artefacts.
 #
 # usage: .ci/browser.sh [BINARY]   (default target/release/quayplan); PORT (18280)
 set -euo pipefail
@@ -73,11 +74,28 @@ grep -q 'Mean deviation\|mean_deviation\|mean deviation' "$tmp/dom.html" || die 
 awk '/id="plot-scene"/{found=1} found && /<svg/{print "svg"; exit}' "$tmp/dom.html" | grep -q svg || die "no scene plot"
 say "DOM: state done, metrics table and scene plot present"
 
+cmp_url="http://127.0.0.1:$PORT/?autorun=1&compare=1&trials=1"
+say "load $cmp_url and dump the DOM"
+timeout 180 "$browser" "${flags[@]}" --dump-dom "$cmp_url" >"$tmp/cmp.html" 2>"$tmp/browser.log" \
+  || { tail -n 30 "$tmp/browser.log" >&2; die "chromium failed"; }
+grep -q 'data-state="done"' "$tmp/cmp.html" || { grep -o 'data-state="[a-z]*"' "$tmp/cmp.html" >&2 || true; die "the page did not finish the comparison"; }
+grep -q 'data-job-kind="comparison"' "$tmp/cmp.html" || die "the page did not run a comparison"
+grep -q 'id="comparison-table"[^>]*data-ready="true"\|data-ready="true"[^>]*id="comparison-table"' "$tmp/cmp.html" || die "no comparison table"
+for m in quayplan corridor uqp; do
+  grep -q "<th scope=\"row\">$m</th>" "$tmp/cmp.html" || die "the comparison table has no row for $m"
+done
+awk '/id="plot-comparison"/{found=1} found && /<svg/{print "svg"; exit}' "$tmp/cmp.html" | grep -q svg || die "no comparison plot"
+say "DOM: comparison done, a row per method and the comparison plot present"
+
 mkdir -p "$CI_ROOT/target"
 say "screenshot to target/web-page.png"
 timeout 180 "$browser" "${flags[@]}" --screenshot="$CI_ROOT/target/web-page.png" "$url" >/dev/null 2>"$tmp/browser.log" \
   || { tail -n 30 "$tmp/browser.log" >&2; die "chromium screenshot failed"; }
 [ -s "$CI_ROOT/target/web-page.png" ] || die "no screenshot written"
+say "screenshot to target/web-comparison.png"
+timeout 180 "$browser" "${flags[@]}" --screenshot="$CI_ROOT/target/web-comparison.png" "$cmp_url" >/dev/null 2>"$tmp/browser.log" \
+  || { tail -n 30 "$tmp/browser.log" >&2; die "chromium screenshot failed"; }
+[ -s "$CI_ROOT/target/web-comparison.png" ] || die "no comparison screenshot written"
 
 kill -TERM "$pid"
 rc=0

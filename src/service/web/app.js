@@ -1,15 +1,23 @@
-// quayplan web page: submit a plan, follow it over server-sent events, show metrics and plots.
-// Plain JavaScript, same-origin requests only, no build step.
+// quayplan web page: submit a plan or a comparison of the methods, follow it over server-sent
+// events, show the metrics and the plots. Plain JavaScript, same-origin requests only, no build step.
 //
 // For automated browsers: <body data-state> moves through
 //   idle -> submitting -> running -> loading -> done
-// or ends in "failed", "cancelled" or "error"; <body data-plan-id> holds the plan id.
-// #metrics and each #plot-<kind> get data-ready="true" once filled (the plots hold inline <svg>).
-// ?autorun=1 submits the default plan on load (?method=uqp and ?simulate=1 are honoured too).
+// or ends in "failed", "cancelled" or "error"; <body data-job-kind> is "plan" or "comparison",
+// and <body data-plan-id> or <body data-comparison-id> holds the job id.
+// #metrics, #comparison-table and each #plot-<kind> get data-ready="true" once filled (the plots
+// hold inline <svg>).
+// ?autorun=1 submits the default plan on load (?method=uqp and ?simulate=1 are honoured too);
+// with ?compare=1 it submits a comparison instead (?trials=N sets its trials).
 "use strict";
 
 (function () {
-  const API = "/v1/plans";
+  // The two kinds of job the page can run: where they are posted and what they are called.
+  const KINDS = {
+    plan: { api: "/v1/plans", noun: "Plan", idKey: "planId" },
+    comparison: { api: "/v1/comparisons", noun: "Comparison", idKey: "comparisonId" },
+  };
+  const MAX_TRIALS = 20;
   const PARAMS = [
     ["corridor_width_m", "number"],
     ["preprocess_d_m", "number"],
@@ -24,7 +32,7 @@
   const TERMINAL = ["succeeded", "failed", "cancelled"];
 
   const $ = (id) => document.getElementById(id);
-  let current = null; // { id, links, source, timer, finished }
+  let current = null; // { kind, id, links, source, timer, finished }
   let jsonUrl = null;
 
   function setState(state) {
@@ -60,8 +68,9 @@
     const parts = pointer.split("/").filter((s) => s !== "");
     if (parts[0] === "params" && parts[1]) return $("param-" + parts[1]);
     if (parts[0] === "scene") return $("scene-custom").checked ? $("scene-json") : $("scene-default");
-    if (parts[0] === "method") return $("method");
+    if (parts[0] === "method" || parts[0] === "methods") return $("method");
     if (parts[0] === "simulate") return $("simulate");
+    if (parts[0] === "trials") return $("compare-trials");
     return null;
   }
 
@@ -124,10 +133,24 @@
 
   // ---- The request --------------------------------------------------------------------------
 
-  // The request body from the form, or null after marking what is wrong.
-  function buildRequest() {
-    const body = { method: $("method").value, simulate: $("simulate").checked };
+  // The request body of a plan or a comparison from the form, or null after marking what is wrong.
+  // A comparison runs every method, so it takes neither the method nor the simulation.
+  function buildRequest(kind) {
+    const body = kind === "comparison" ? {} : { method: $("method").value, simulate: $("simulate").checked };
     let ok = true;
+    if (kind === "comparison") {
+      const el = $("compare-trials");
+      const raw = el.value.trim();
+      const n = Number(raw);
+      if (raw === "" && !(el.validity && el.validity.badInput)) {
+        // blank: the server's default
+      } else if (!Number.isInteger(n) || n < 1 || n > MAX_TRIALS) {
+        markField(el, "Enter a whole number from 1 to " + MAX_TRIALS + ".");
+        ok = false;
+      } else {
+        body.trials = n;
+      }
+    }
     if ($("scene-custom").checked) {
       const text = $("scene-json").value.trim();
       if (!text) {
@@ -178,13 +201,19 @@
 
   function setBusy(busy) {
     $("submit").disabled = busy;
+    $("compare").disabled = busy;
     $("cancel").disabled = !busy;
   }
 
-  async function submit(event) {
+  function noun() {
+    return current ? KINDS[current.kind].noun : "Job";
+  }
+
+  async function submit(event, kind) {
     if (event) event.preventDefault();
+    kind = kind || "plan";
     clearErrors();
-    const body = buildRequest();
+    const body = buildRequest(kind);
     if (!body) {
       setStatus("Please correct the marked fields.");
       setState("error");
@@ -194,11 +223,12 @@
     resetResults();
     setBusy(true);
     setState("submitting");
-    setStatus("Submitting the plan…");
+    setStatus(kind === "comparison" ? "Submitting the comparison…" : "Submitting the plan…");
     setProgress(null);
+    document.body.dataset.jobKind = kind;
     let res;
     try {
-      res = await fetch(API, {
+      res = await fetch(KINDS[kind].api, {
         method: "POST",
         headers: { "Content-Type": "application/json", Accept: "application/json, application/problem+json" },
         body: JSON.stringify(body),
@@ -208,7 +238,7 @@
       return;
     }
     if (!res.ok) {
-      fail(await readProblem(res), "error", "The plan was not accepted");
+      fail(await readProblem(res), "error", "The " + kind + " was not accepted");
       return;
     }
     let job;
@@ -219,13 +249,13 @@
       return;
     }
     if (!job || !job.id) {
-      fail({ title: "The server did not return a plan id" }, "error");
+      fail({ title: "The server did not return a job id" }, "error");
       return;
     }
-    current = { id: job.id, links: job.links || {}, source: null, timer: null, finished: false };
-    document.body.dataset.planId = job.id;
+    current = { kind, id: job.id, links: job.links || {}, source: null, timer: null, finished: false };
+    document.body.dataset[KINDS[kind].idKey] = job.id;
     setState("running");
-    setStatus("Plan " + job.id + " queued.");
+    setStatus(noun() + " " + job.id + " queued.");
     watch();
   }
 
@@ -242,7 +272,7 @@
   // ---- Following a job ----------------------------------------------------------------------
 
   function selfUrl() {
-    return current.links.self || API + "/" + encodeURIComponent(current.id);
+    return current.links.self || KINDS[current.kind].api + "/" + encodeURIComponent(current.id);
   }
 
   function eventsUrl() {
@@ -262,7 +292,7 @@
     const p = job.progress || {};
     setProgress(p);
     const pct = typeof p.fraction === "number" ? " (" + Math.round(p.fraction * 100) + " %)" : "";
-    setStatus("Plan " + current.id + ": " + (job.status || "running") + (p.stage ? ", " + p.stage : "") + pct + ".");
+    setStatus(noun() + " " + current.id + ": " + (job.status || "running") + (p.stage ? ", " + p.stage : "") + pct + ".");
   }
 
   function watch() {
@@ -306,7 +336,7 @@
         const res = await fetch(selfUrl(), { headers: { Accept: "application/json" } });
         if (!current || current.id !== id || current.finished) return;
         if (!res.ok) {
-          fail(await readProblem(res), "error", "Could not read the plan");
+          fail(await readProblem(res), "error", "Could not read the " + current.kind);
           return;
         }
         const job = await res.json();
@@ -336,7 +366,7 @@
       try {
         const res = await fetch(selfUrl(), { headers: { Accept: "application/json" } });
         if (!res.ok) {
-          fail(await readProblem(res), "error", "Could not read the plan");
+          fail(await readProblem(res), "error", "Could not read the " + current.kind);
           return;
         }
         const job = await res.json();
@@ -357,12 +387,12 @@
     if (job.status === "cancelled") {
       current.finished = true;
       setBusy(false);
-      setStatus("Plan " + current.id + " was cancelled.");
+      setStatus(noun() + " " + current.id + " was cancelled.");
       setState("cancelled");
       return;
     }
     if (job.status === "failed") {
-      fail(job.error || { title: "The plan failed" }, "failed", "The plan failed");
+      fail(job.error || { title: "The " + current.kind + " failed" }, "failed", "The " + current.kind + " failed");
       return;
     }
     let result = job.result;
@@ -377,13 +407,23 @@
       }
     }
     if (!result) {
-      fail({ title: "The finished plan holds no result" }, "error");
+      fail({ title: "The finished " + current.kind + " holds no result" }, "error");
       return;
     }
     current.finished = true;
     setBusy(false);
     setProgress({ fraction: 1 });
     setState("loading");
+    if (current.kind === "comparison") {
+      setStatus("Comparison " + current.id + " succeeded; drawing the plot…");
+      showComparison(current.id, result);
+      await loadPlot("comparison", selfUrl() + "/plots/comparison.svg", "comparison-" + current.id + ".svg");
+      const n = (result.methods || []).length;
+      const trials = result.trials === 1 ? "1 trial" : result.trials + " trials";
+      setStatus("Comparison " + current.id + " succeeded (" + n + (n === 1 ? " method, " : " methods, ") + trials + " each).");
+      setState("done");
+      return;
+    }
     setStatus("Plan " + current.id + " succeeded; drawing the plots…");
     showResult(current.id, result);
     await loadPlots(current.id, result);
@@ -394,7 +434,7 @@
   async function cancel() {
     if (!current || current.finished) return;
     $("cancel").disabled = true;
-    setStatus("Cancelling plan " + current.id + "…");
+    setStatus("Cancelling " + current.kind + " " + current.id + "…");
     try {
       const res = await fetch(selfUrl(), { method: "DELETE", headers: { Accept: "application/json" } });
       if (!res.ok && res.status !== 404) {
@@ -428,9 +468,72 @@
       fig.removeAttribute("data-ready");
       fig.querySelectorAll(":scope > :not(figcaption)").forEach((n) => n.remove());
     }
+    $("comparison").hidden = true;
+    const ctable = $("comparison-table");
+    ctable.tBodies[0].textContent = "";
+    ctable.removeAttribute("data-ready");
+    const cfig = $("plot-comparison");
+    cfig.removeAttribute("data-ready");
+    cfig.querySelectorAll(":scope > :not(figcaption)").forEach((n) => n.remove());
     if (jsonUrl) URL.revokeObjectURL(jsonUrl);
     jsonUrl = null;
     delete document.body.dataset.planId;
+    delete document.body.dataset.comparisonId;
+  }
+
+  // The JSON of a result as a download link.
+  function offerJson(link, result, name) {
+    if (jsonUrl) URL.revokeObjectURL(jsonUrl);
+    jsonUrl = URL.createObjectURL(new Blob([JSON.stringify(result, null, 2)], { type: "application/json" }));
+    link.href = jsonUrl;
+    link.download = name;
+  }
+
+  // "average (worst)": the worst trial is the maximum, or the minimum for the clearance.
+  function avgWorst(avg, worst, digits) {
+    if (avg === null || avg === undefined) return "none";
+    const w = worst === null || worst === undefined ? "" : " (" + fmt(worst, digits) + ")";
+    return fmt(avg, digits) + w;
+  }
+
+  function comparisonRows(result) {
+    const rows = [];
+    for (const m of result.methods || []) {
+      const a = m.average || {};
+      const x = m.maximum || {};
+      const trials = m.trials || [];
+      const ok = trials.filter((t) => t.metrics).length;
+      const clear = trials.map((t) => t.metrics && t.metrics.min_clearance_m).filter((c) => typeof c === "number");
+      rows.push([
+        m.method,
+        avgWorst(a.collisions_detected, x.collisions_detected, 1),
+        avgWorst(a.mean_deviation_m, x.mean_deviation_m, 2),
+        avgWorst(a.max_deviation_m, x.max_deviation_m, 2),
+        avgWorst(a.length_m, x.length_m, 1),
+        avgWorst(a.duration_s, x.duration_s, 1),
+        avgWorst(a.min_clearance_m, clear.length ? Math.min(...clear) : null, 2),
+        a.share_first_bin === undefined ? "n/a" : fmt(100 * a.share_first_bin, 1) + " %",
+        ok + " of " + trials.length,
+      ]);
+    }
+    return rows;
+  }
+
+  function showComparison(id, result) {
+    const body = $("comparison-table").tBodies[0];
+    for (const cells of comparisonRows(result)) {
+      const tr = document.createElement("tr");
+      cells.forEach((value, i) => {
+        const cell = document.createElement(i === 0 ? "th" : "td");
+        if (i === 0) cell.scope = "row";
+        cell.textContent = value;
+        tr.appendChild(cell);
+      });
+      body.appendChild(tr);
+    }
+    $("comparison-table").dataset.ready = "true";
+    offerJson($("download-comparison-json"), result, "comparison-" + id + ".json");
+    $("comparison").hidden = false;
   }
 
   function metricRows(result) {
@@ -485,10 +588,7 @@
       body.appendChild(tr);
     }
     $("metrics").dataset.ready = "true";
-    jsonUrl = URL.createObjectURL(new Blob([JSON.stringify(result, null, 2)], { type: "application/json" }));
-    const j = $("download-json");
-    j.href = jsonUrl;
-    j.download = "plan-" + id + ".json";
+    offerJson($("download-json"), result, "plan-" + id + ".json");
     const c = $("download-csv");
     c.href = selfUrl() + "/samples.csv";
     c.download = "plan-" + id + ".csv";
@@ -496,10 +596,9 @@
     $("results").hidden = false;
   }
 
-  // Fetches one plot and inlines it; on failure says why in the figure.
-  async function loadPlot(id, kind) {
+  // Fetches one plot into #plot-<kind> and inlines it; on failure says why in the figure.
+  async function loadPlot(kind, url, downloadName) {
     const fig = $("plot-" + kind);
-    const url = selfUrl() + "/plots/" + kind + ".svg";
     try {
       const res = await fetch(url, { headers: { Accept: "image/svg+xml" } });
       if (!res.ok) {
@@ -522,7 +621,7 @@
       open.href = url;
       open.className = "plot-link";
       open.textContent = "Open SVG";
-      open.setAttribute("download", "plan-" + id + "-" + kind + ".svg");
+      open.setAttribute("download", downloadName);
       fig.appendChild(open);
       fig.dataset.ready = "true";
     } catch (e) {
@@ -536,7 +635,7 @@
 
   async function loadPlots(id, result) {
     const kinds = PLOTS.filter((k) => k !== "tracking" || result.tracking);
-    await Promise.all(kinds.map((k) => loadPlot(id, k)));
+    await Promise.all(kinds.map((k) => loadPlot(k, selfUrl() + "/plots/" + k + ".svg", "plan-" + id + "-" + k + ".svg")));
   }
 
   // ---- Wiring -------------------------------------------------------------------------------
@@ -550,6 +649,7 @@
   function init() {
     $("plan-form").addEventListener("submit", submit);
     $("cancel").addEventListener("click", cancel);
+    $("compare").addEventListener("click", () => submit(null, "comparison"));
     $("scene-default").addEventListener("change", syncSceneSource);
     $("scene-custom").addEventListener("change", syncSceneSource);
     setState("idle");
@@ -557,10 +657,11 @@
     const method = q.get("method");
     if (method && [...$("method").options].some((o) => o.value === method)) $("method").value = method;
     if (q.get("simulate") === "1") $("simulate").checked = true;
+    if (q.get("trials")) $("compare-trials").value = q.get("trials");
     if (q.get("autorun") === "1") {
       $("scene-default").checked = true;
       syncSceneSource();
-      submit(null);
+      submit(null, q.get("compare") === "1" ? "comparison" : "plan");
     }
   }
 
