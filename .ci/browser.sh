@@ -63,39 +63,49 @@ curl -fsS --max-time 2 "http://127.0.0.1:$PORT/healthz" >/dev/null || die "serve
 flags=(--headless --no-sandbox --disable-gpu --disable-quic --no-first-run --disable-background-networking
   --disable-component-update --disable-sync --user-data-dir="$tmp/profile" "--window-size=1280,2400"
   --virtual-time-budget=120000)
-url="http://127.0.0.1:$PORT/?autorun=1"
+# load URL OUT WHAT: let the page run its job, dump the final DOM to OUT, require data-state=done.
+load() {
+  say "load $1 and dump the DOM"
+  timeout 180 "$browser" "${flags[@]}" --dump-dom "$1" >"$2" 2>"$tmp/browser.log" \
+    || { tail -n 30 "$tmp/browser.log" >&2; die "chromium failed"; }
+  grep -q 'data-state="done"' "$2" || { grep -o 'data-state="[a-z]*"' "$2" >&2 || true; die "the page did not finish the $3"; }
+}
+# ready ID FILE: the element with this id carries data-ready="true".
+ready() {
+  grep -q "id=\"$1\"[^>]*data-ready=\"true\"\|data-ready=\"true\"[^>]*id=\"$1\"" "$2"
+}
+# has_svg ID FILE: an inline <svg> follows the element with this id.
+has_svg() {
+  awk -v id="id=\"$1\"" 'index($0, id){found=1} found && /<svg/{print "svg"; exit}' "$2" | grep -q svg
+}
+# shot URL NAME: a screenshot of the finished page to target/NAME.
+shot() {
+  say "screenshot to target/$2"
+  timeout 180 "$browser" "${flags[@]}" --screenshot="$CI_ROOT/target/$2" "$1" >/dev/null 2>"$tmp/browser.log" \
+    || { tail -n 30 "$tmp/browser.log" >&2; die "chromium screenshot failed"; }
+  [ -s "$CI_ROOT/target/$2" ] || die "no screenshot written to target/$2"
+}
 
-say "load $url and dump the DOM"
-timeout 180 "$browser" "${flags[@]}" --dump-dom "$url" >"$tmp/dom.html" 2>"$tmp/browser.log" \
-  || { tail -n 30 "$tmp/browser.log" >&2; die "chromium failed"; }
-grep -q 'data-state="done"' "$tmp/dom.html" || { grep -o 'data-state="[a-z]*"' "$tmp/dom.html" >&2 || true; die "the page did not finish the plan"; }
-grep -q 'id="metrics"[^>]*data-ready="true"\|data-ready="true"[^>]*id="metrics"' "$tmp/dom.html" || die "no metrics table"
+url="http://127.0.0.1:$PORT/?autorun=1"
+load "$url" "$tmp/dom.html" plan
+ready metrics "$tmp/dom.html" || die "no metrics table"
 grep -q 'Mean deviation\|mean_deviation\|mean deviation' "$tmp/dom.html" || die "the metrics table lacks the deviation row"
-awk '/id="plot-scene"/{found=1} found && /<svg/{print "svg"; exit}' "$tmp/dom.html" | grep -q svg || die "no scene plot"
+has_svg plot-scene "$tmp/dom.html" || die "no scene plot"
 say "DOM: state done, metrics table and scene plot present"
 
 cmp_url="http://127.0.0.1:$PORT/?autorun=1&compare=1&trials=1"
-say "load $cmp_url and dump the DOM"
-timeout 180 "$browser" "${flags[@]}" --dump-dom "$cmp_url" >"$tmp/cmp.html" 2>"$tmp/browser.log" \
-  || { tail -n 30 "$tmp/browser.log" >&2; die "chromium failed"; }
-grep -q 'data-state="done"' "$tmp/cmp.html" || { grep -o 'data-state="[a-z]*"' "$tmp/cmp.html" >&2 || true; die "the page did not finish the comparison"; }
+load "$cmp_url" "$tmp/cmp.html" comparison
 grep -q 'data-job-kind="comparison"' "$tmp/cmp.html" || die "the page did not run a comparison"
-grep -q 'id="comparison-table"[^>]*data-ready="true"\|data-ready="true"[^>]*id="comparison-table"' "$tmp/cmp.html" || die "no comparison table"
+ready comparison-table "$tmp/cmp.html" || die "no comparison table"
 for m in quayplan corridor uqp; do
   grep -q "<th scope=\"row\">$m</th>" "$tmp/cmp.html" || die "the comparison table has no row for $m"
 done
-awk '/id="plot-comparison"/{found=1} found && /<svg/{print "svg"; exit}' "$tmp/cmp.html" | grep -q svg || die "no comparison plot"
+has_svg plot-comparison "$tmp/cmp.html" || die "no comparison plot"
 say "DOM: comparison done, a row per method and the comparison plot present"
 
 mkdir -p "$CI_ROOT/target"
-say "screenshot to target/web-page.png"
-timeout 180 "$browser" "${flags[@]}" --screenshot="$CI_ROOT/target/web-page.png" "$url" >/dev/null 2>"$tmp/browser.log" \
-  || { tail -n 30 "$tmp/browser.log" >&2; die "chromium screenshot failed"; }
-[ -s "$CI_ROOT/target/web-page.png" ] || die "no screenshot written"
-say "screenshot to target/web-comparison.png"
-timeout 180 "$browser" "${flags[@]}" --screenshot="$CI_ROOT/target/web-comparison.png" "$cmp_url" >/dev/null 2>"$tmp/browser.log" \
-  || { tail -n 30 "$tmp/browser.log" >&2; die "chromium screenshot failed"; }
-[ -s "$CI_ROOT/target/web-comparison.png" ] || die "no comparison screenshot written"
+shot "$url" web-page.png
+shot "$cmp_url" web-comparison.png
 
 kill -TERM "$pid"
 rc=0
