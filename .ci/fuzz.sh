@@ -9,6 +9,8 @@
 #   FUZZ_EXAMPLES      schemathesis --max-examples per operation (40)
 #   FUZZ_TIMEOUT       seconds for the whole schemathesis run before it is killed (600)
 #   FUZZ_MIN_REQUESTS  fewer requests than this counts as a failure (300)
+#   FUZZ_SEED          for a local soak: random generation from this seed instead of the
+#                      deterministic generation CI uses
 #
 # It fails when: schemathesis reports a failure (checks: not_a_server_error,
 # status_code_conformance, content_type_conformance, response_schema_conformance), the server's
@@ -83,8 +85,16 @@ until curl -fs --max-time 2 -o /dev/null "$BASE/healthz" 2>/dev/null; do
 done
 say "server up (pid $pid)"
 
+if [ -n "${FUZZ_SEED:-}" ]; then
+  generation=(--seed "$FUZZ_SEED")
+  mode="random from seed $FUZZ_SEED"
+else
+  generation=(--generation-deterministic)
+  mode=deterministic
+fi
+
 # schemathesis in the background (so a signal reaches the trap at once), bounded by timeout.
-say "schemathesis: max $EXAMPLES examples per operation, deterministic, at most ${TIMEOUT}s"
+say "schemathesis: max $EXAMPLES examples per operation, $mode, at most ${TIMEOUT}s"
 # From $tmp, so schemathesis' own state (.schemathesis/) stays out of the repository.
 # Deterministic generation (schemathesis then ignores --seed): the same requests every run.
 # One worker: with two, hypothesis' lambda-source parsing under threads crashed CPython 3.11's
@@ -96,7 +106,7 @@ say "schemathesis: max $EXAMPLES examples per operation, deterministic, at most 
     --url "$BASE" \
     --checks not_a_server_error,status_code_conformance,content_type_conformance,response_schema_conformance \
     --max-examples "$EXAMPLES" \
-    --generation-deterministic \
+    "${generation[@]}" \
     --workers 1 \
     --request-timeout 75 \
     --suppress-health-check too_slow,data_too_large,filter_too_much \
