@@ -77,6 +77,15 @@ fn quayplan_and_corridor_beat_uqp_on_the_five_trial_average() {
             uqp.length_m
         );
     }
+    // Ours also flies the route sooner than the baseline: its long legs are split so that it
+    // can cruise (the paper's corridor method, held to its sampled corridor, flies longest).
+    let q = &method(Method::Quayplan).average;
+    assert!(
+        q.duration_s < uqp.duration_s,
+        "quayplan {} s vs uqp {} s",
+        q.duration_s,
+        uqp.duration_s
+    );
 }
 
 #[test]
@@ -327,4 +336,40 @@ fn without_obstacles_min_clearance_is_null_not_zero() {
             .unwrap()
             >= 1.0
     );
+}
+
+#[test]
+fn quayplan_cruises_down_a_long_straight_leg() {
+    // One 60 m leg in an empty volume. A single degree-7 piece that starts and ends at rest peaks
+    // at 35/16 of its mean speed, so the UQP needs at least 60 / (6 / 2.1875) = 21.875 s; the
+    // trapezoid at vmax = 6 m/s and amax = 3 m/s^2 takes 60 / 6 + 2 = 12 s. quayplan splits the
+    // leg into pieces on it, which can hold their speed through the joints: 17.3 s, still on the
+    // line (minimum snap, not minimum time, shapes the rest).
+    let mut scene = corner_scene();
+    scene.obstacles.clear();
+    scene.vulnerable_points.clear();
+    scene.start = [-30.0, 0.0, 10.0];
+    scene.end = [30.0, 0.0, 10.0];
+    let q = plan_scene(scene.clone(), Method::Quayplan);
+    let u = plan_scene(scene, Method::Uqp);
+    assert_eq!(u.metrics.segments, 1);
+    let single_piece_s = 60.0 * (35.0 / 16.0) / 6.0;
+    assert!(
+        u.metrics.duration_s >= single_piece_s * (1.0 - 1e-9),
+        "uqp {}",
+        u.metrics.duration_s
+    );
+    assert!(q.metrics.segments > 1);
+    assert!(
+        q.metrics.duration_s < 0.85 * u.metrics.duration_s && q.metrics.duration_s >= 12.0,
+        "quayplan {} s, uqp {} s",
+        q.metrics.duration_s,
+        u.metrics.duration_s
+    );
+    assert!(
+        q.metrics.max_deviation_m < 1e-6,
+        "{}",
+        q.metrics.max_deviation_m
+    );
+    assert!(q.metrics.max_speed_mps <= 6.0 * (1.0 + 1e-9));
 }
