@@ -687,9 +687,10 @@ fn route_error(e: route::RouteError, p: &Prepared) -> PlanError {
 ///
 /// One degree-7 piece that starts and ends slow peaks at 35/16 of its mean speed, so it cannot
 /// cruise: a 38 m leg took 13.8 s where a trapezoid at vmax takes 8.3 s. Pieces joined on the
-/// straight leg can, and the exact corridor keeps them on it. On the default crane, 1.25 cut the
-/// flight from 299 s to 225 s at the same deviation; shorter pieces gained little more (217 s at
-/// 10 m) for many more segments, because the sharp corners then set the pace.
+/// straight leg can, and the exact corridor keeps them on it. On the default crane, 1.25 (15 m,
+/// 84 pieces) cut the flight from 299 s to 225 s at the same deviation; shorter pieces gained
+/// little more (217 s at 10 m, 110 pieces) for a much larger QP, because the sharp corners then
+/// set the pace. (Measured with three re-timing rounds; with the two of `traj::plan` now, 227 s.)
 const SPLIT_LENGTH_ACCEL_UNITS: f64 = 1.25;
 /// The split adds at most as many pieces as the route has legs, but at least `SPLIT_MIN_ADDED`
 /// and at most `SPLIT_MAX_ADDED`, so the QP grows by a bounded amount whatever the route's size

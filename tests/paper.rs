@@ -343,7 +343,7 @@ fn quayplan_cruises_down_a_long_straight_leg() {
     // One 60 m leg in an empty volume. A single degree-7 piece that starts and ends at rest peaks
     // at 35/16 of its mean speed, so the UQP needs at least 60 / (6 / 2.1875) = 21.875 s; the
     // trapezoid at vmax = 6 m/s and amax = 3 m/s^2 takes 60 / 6 + 2 = 12 s. quayplan splits the
-    // leg into pieces on it, which can hold their speed through the joints: 17.3 s, still on the
+    // leg into pieces on it, which can hold their speed through the joints: 17.5 s, still on the
     // line (minimum snap, not minimum time, shapes the rest).
     let mut scene = corner_scene();
     scene.obstacles.clear();

@@ -357,8 +357,10 @@ fn finish_report(plan: &mut TrajPlan, waypoints: &[Vec3], opts: &TrajOptions, dw
 /// rounds; the path then changes slightly between rounds).
 /// Rounds of per-segment re-timing for corridor plans, and how far each round moves towards equal
 /// limit use (1 = all the way; less damps the interaction between neighbouring segments).
-const RETIME_ROUNDS: usize = 3;
-const RETIME_GAIN: f64 = 0.6;
+/// Each round is one more exact-corridor QP. On the default crane (84 pieces), 2 rounds at 0.8 fly
+/// 227 s in a 57 ms plan; 3 rounds at 0.6 flew 225 s in 76 ms.
+const RETIME_ROUNDS: usize = 2;
+const RETIME_GAIN: f64 = 0.8;
 
 pub fn plan(
     waypoints: &[Vec3],
