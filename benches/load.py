@@ -282,7 +282,11 @@ def main():
         ok &= ov["accepted_jobs_ended"].get("unfinished", 0) == 0
         ok &= all(not any(s.startswith("5") or s == "0" for s in r["answers_by_status"]) for r in out["closed_loop"])
         if proc is not None:
-            out["server"]["peak_rss_kb"] = vm_hwm_kb(proc.pid)
+            rss = vm_hwm_kb(proc.pid)
+            out["server"]["peak_rss_kb"] = rss
+            # The bound the README states: 512 MiB, the deployment's memory limit.
+            out["server"]["peak_rss_under_512_mib"] = rss is not None and rss < 512 * 1024
+            ok &= out["server"]["peak_rss_under_512_mib"]
     finally:
         if proc is not None:
             proc.send_signal(signal.SIGTERM)

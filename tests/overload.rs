@@ -178,7 +178,29 @@ async fn overload_answers_only_200_202_429_and_every_accepted_job_ends() {
     );
     // A sanity bound only: liveness must not queue behind the CPU-bound jobs.
     assert!(p99 < 5.0, "/healthz p99 {p99} s while the workers are busy");
+    // The memory bound the README states (the deployment's limit), on this whole process's peak:
+    // server, clients and whatever test of this binary ran before.
+    if let Some(kb) = peak_rss_kb() {
+        eprintln!(
+            "overload: peak RSS of the test process {:.1} MB",
+            kb as f64 / 1e3
+        );
+        assert!(
+            kb < MAX_RSS_KB,
+            "peak RSS {kb} kB over the stated {MAX_RSS_KB} kB"
+        );
+    }
     s.shutdown().await.unwrap();
+}
+
+/// The peak RSS the README states for the service under overload at the default limits: 512 MiB.
+const MAX_RSS_KB: u64 = 512 * 1024;
+
+/// This process's peak resident set (VmHWM), in kB; `None` where /proc has no such line.
+fn peak_rss_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 /// Sends a POST ?wait=60 over a raw socket and closes it after `after`, mid-wait.
