@@ -697,9 +697,12 @@ const SPLIT_LENGTH_ACCEL_UNITS: f64 = 1.25;
 /// and the limits, while a short mission of long legs can still cruise.
 const SPLIT_MIN_ADDED: usize = 64;
 const SPLIT_MAX_ADDED: usize = 256;
+/// No piece is made shorter than this, whatever the limits: slow, agile vehicles gain nothing from
+/// pieces of millimetres, and the engine refuses legs under 1 mm.
+const SPLIT_MIN_PIECE_M: f64 = 1.0;
 
-/// The piece length for `split_long_legs`: `SPLIT_LENGTH_ACCEL_UNITS` vmax^2/amax, lengthened
-/// (doubled) until the split adds no more than its budget of pieces.
+/// The piece length for `split_long_legs`: `SPLIT_LENGTH_ACCEL_UNITS` vmax^2/amax, at least
+/// `SPLIT_MIN_PIECE_M`, lengthened (doubled) until the split adds no more than its budget of pieces.
 fn split_length_m(pts: &[Vec3], vmax_mps: f64, amax_mps2: f64) -> f64 {
     let legs = pts.len().saturating_sub(1);
     let budget = legs + legs.clamp(SPLIT_MIN_ADDED, SPLIT_MAX_ADDED);
@@ -708,7 +711,7 @@ fn split_length_m(pts: &[Vec3], vmax_mps: f64, amax_mps2: f64) -> f64 {
             .map(|w| ((w[1] - w[0]).norm() / m).ceil().max(1.0))
             .sum()
     };
-    let mut m = SPLIT_LENGTH_ACCEL_UNITS * vmax_mps * vmax_mps / amax_mps2;
+    let mut m = (SPLIT_LENGTH_ACCEL_UNITS * vmax_mps * vmax_mps / amax_mps2).max(SPLIT_MIN_PIECE_M);
     // Each doubling about halves the pieces; 64 doublings outgrow any finite leg.
     for _ in 0..64 {
         if !(m.is_finite() && m > 0.0) || pieces(m) <= budget as f64 {
@@ -955,5 +958,16 @@ mod tests {
         let (out, _) = split_long_legs(&huge, &vec![None; huge.len()], m);
         assert!(out.len() <= huge.len() + SPLIT_MAX_ADDED, "{}", out.len());
         assert!(m.is_finite());
+        // A slow, agile vehicle (1.25 x 0.01 / 100 = 0.125 mm): no piece under 1 m, so a route of
+        // 2 mm legs stays as it is rather than being cut below the engine's 1 mm minimum leg.
+        let tiny: Vec<Vec3> = (0..100)
+            .map(|k| Vec3::new(0.002 * k as f64, 0.0, 0.0))
+            .collect();
+        let m = split_length_m(&tiny, 0.1, 100.0);
+        assert_eq!(m, SPLIT_MIN_PIECE_M);
+        assert_eq!(split_long_legs(&tiny, &vec![None; tiny.len()], m).0, tiny);
+        let (out, _) = split_long_legs(&pts, &[None, None], split_length_m(&pts, 0.1, 100.0));
+        // 100 m in 1 m pieces would be 100, over the 65 the budget allows: 2 m pieces, 50 of them.
+        assert_eq!(out.len(), 51);
     }
 }
