@@ -3,7 +3,7 @@
 use super::data::{PlanSamples, decimate_minmax, finite_max, finite_mean, finite_range};
 use super::{
     BLUE, DrawResult, FONT, GREEN, MAX_SERIES_POINTS, ORANGE, PURPLE, RED, fmt_num, fmt_short,
-    fmt_tick, padded, ticks,
+    fmt_tick, padded, series_legend, ticks,
 };
 use crate::pipeline::PlanResult;
 use crate::sim::Tracking;
@@ -113,14 +113,7 @@ impl Panel<'_> {
                     });
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(150, 150, 150))
-            .label_font((FONT, 16))
-            .draw()?;
-        Ok(())
+        series_legend(&mut chart, SeriesLabelPosition::UpperRight, 16)
     }
 }
 
@@ -235,14 +228,7 @@ pub(super) fn histogram(result: &PlanResult) -> DrawResult<String> {
                 below.clone(),
             ))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(150, 150, 150))
-            .label_font((FONT, 16))
-            .draw()?;
-        Ok(())
+        series_legend(&mut chart, SeriesLabelPosition::UpperRight, 16)
     })
 }
 

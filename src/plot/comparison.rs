@@ -1,7 +1,7 @@
 //! The methods of a comparison side by side: small multiples of the paper's Table 3 columns,
 //! each with the average and the maximum over the successful trials.
 
-use super::{BLUE, DrawResult, FONT, ORANGE, fmt_num, fmt_tick};
+use super::{BLUE, DrawResult, FONT, ORANGE, fmt_num, fmt_tick, series_legend};
 use crate::pipeline::{ComparisonResult, Summary};
 use plotters::prelude::{
     ChartBuilder, Color, IntoDrawingArea, RGBColor, Rectangle, SVGBackend, SeriesLabelPosition,
@@ -131,13 +131,7 @@ pub(super) fn draw(result: &ComparisonResult) -> DrawResult<String> {
                 let (px, py) = (px - bx, py - by);
                 area.draw(&Text::new(name.clone(), (px, py + 6), below.clone()))?;
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .background_style(WHITE.mix(0.85))
-                .border_style(RGBColor(150, 150, 150))
-                .label_font((FONT, 15))
-                .draw()?;
+            series_legend(&mut chart, SeriesLabelPosition::UpperLeft, 15)?;
         }
         root.present()?;
     }

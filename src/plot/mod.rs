@@ -171,6 +171,30 @@ pub enum PlotError {
 
 pub(crate) type DrawResult<T> = Result<T, Box<dyn std::error::Error>>;
 
+/// The plots' legend box: translucent white with a grey border, at `pos`, in `font_px` text.
+pub(crate) fn series_legend<'a, 'b: 'a>(
+    chart: &mut plotters::prelude::ChartContext<
+        'a,
+        plotters::prelude::SVGBackend<'b>,
+        plotters::prelude::Cartesian2d<
+            plotters::coord::types::RangedCoordf64,
+            plotters::coord::types::RangedCoordf64,
+        >,
+    >,
+    pos: plotters::prelude::SeriesLabelPosition,
+    font_px: u32,
+) -> DrawResult<()> {
+    use plotters::prelude::{Color, WHITE};
+    chart
+        .configure_series_labels()
+        .position(pos)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(150, 150, 150))
+        .label_font((FONT, font_px))
+        .draw()?;
+    Ok(())
+}
+
 fn render_error(e: Box<dyn std::error::Error>) -> PlotError {
     PlotError::Render(e.to_string())
 }
