@@ -309,16 +309,13 @@ fn cmd_plan(a: PlanArgs) -> Result<(), String> {
     let prepared = pipeline::prepare(&req).map_err(|e| e.to_string())?;
     let r = pipeline::run(&prepared, &|_, _| {}, &cancel).map_err(|e| e.to_string())?;
     if let Some(dir) = &a.plots {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         for kind in quayplan::plot::PlotKind::ALL {
             if !kind.available_for(&r) {
                 continue;
             }
             let svg = quayplan::plot::render_plan(kind, &prepared.scene, &r)
                 .map_err(|e| e.to_string())?;
-            let path = dir.join(format!("{}.svg", kind.as_str()));
-            std::fs::write(&path, svg).map_err(|e| format!("{}: {e}", path.display()))?;
-            eprintln!("wrote {}", path.display());
+            write_svg(dir, kind.as_str(), &svg)?;
         }
     }
     if a.common.json {
@@ -329,6 +326,15 @@ fn cmd_plan(a: PlanArgs) -> Result<(), String> {
     } else {
         print_plan_summary(&r);
     }
+    Ok(())
+}
+
+/// Writes DIR/NAME.svg (creating DIR) and says so on stderr.
+fn write_svg(dir: &std::path::Path, name: &str, svg: &str) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let path = dir.join(format!("{name}.svg"));
+    std::fs::write(&path, svg).map_err(|e| format!("{}: {e}", path.display()))?;
+    eprintln!("wrote {}", path.display());
     Ok(())
 }
 
@@ -343,6 +349,12 @@ fn cmd_compare(a: CompareArgs) -> Result<(), String> {
     let prepared = pipeline::prepare_compare(&req).map_err(|e| e.to_string())?;
     let r = pipeline::run_compare(&prepared, &|_, _| {}, &quayplan::cancel::Cancel::new())
         .map_err(|e| e.to_string())?;
+    if let Some(dir) = &a.plots {
+        for kind in quayplan::plot::ComparisonPlotKind::ALL {
+            let svg = quayplan::plot::render_comparison(kind, &r).map_err(|e| e.to_string())?;
+            write_svg(dir, kind.as_str(), &svg)?;
+        }
+    }
     if a.common.json {
         println!(
             "{}",
