@@ -378,30 +378,8 @@ pub fn deviation_pairs(
 /// Spacing of the dense samples used for max deviation and clearance, in metres.
 pub const DENSE_SPACING_M: f64 = 0.05;
 
-/// Everything in [`Metrics`] for a finished trajectory.
-pub fn evaluate(
-    traj: &Trajectory,
-    route: &[Vec3],
-    world: &CollisionWorld,
-    margin_m: f64,
-    sample_dt_s: f64,
-    edges_m: &[f64],
-    collisions_detected: u32,
-) -> Metrics {
-    let dense = DenseSamples::new(traj, DENSE_SPACING_M);
-    evaluate_with(
-        traj,
-        &dense,
-        route,
-        world,
-        margin_m,
-        sample_dt_s,
-        edges_m,
-        collisions_detected,
-    )
-}
-
-/// [`evaluate`] on dense samples the caller already has (the collision loop makes them).
+/// Everything in [`Metrics`] for a finished trajectory, from dense samples the caller already has
+/// (the collision loop makes them, spaced by [`DENSE_SPACING_M`]).
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate_with(
     traj: &Trajectory,

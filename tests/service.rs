@@ -209,13 +209,7 @@ async fn bad_requests_get_problem_json_with_pointers() {
     .await;
     assert_eq!(r.status(), 422);
     let p: Value = r.json().await.unwrap();
-    let ptrs: Vec<&str> = p["errors"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|e| e["pointer"].as_str().unwrap())
-        .collect();
-    assert_eq!(ptrs, ["/params/vmax_mps", "/params/sample_dt_s"]);
+    assert_eq!(pointers(&p), ["/params/vmax_mps", "/params/sample_dt_s"]);
     // 422: a wrong type deep inside a scene names the field inside it.
     let mut scene: Value = get_json(&c, &s.url("/v1/scenes/default")).await;
     scene["obstacles"][2]["radius_typo"] = json!(1);
@@ -433,12 +427,9 @@ async fn a_plan_can_be_flown_in_wind_and_bad_wind_is_named() {
     .await;
     assert_eq!(r.status(), 422);
     let p: Value = r.json().await.unwrap();
-    let ptrs: Vec<&str> = p["errors"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|e| e["pointer"].as_str().unwrap())
-        .collect();
-    assert_eq!(ptrs, ["/simulation/wind_mps", "/simulation/gust_std_mps"]);
+    assert_eq!(
+        pointers(&p),
+        ["/simulation/wind_mps", "/simulation/gust_std_mps"]
+    );
     s.shutdown().await.unwrap();
 }

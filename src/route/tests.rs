@@ -75,17 +75,7 @@ fn routing_is_deterministic() {
 
 #[test]
 fn other_crane_and_two_crane_quay_route_cleanly() {
-    let small = QuayCraneParams {
-        rail_x_m: 40.0,
-        rail_gauge_m: 26.0,
-        center_y_m: 20.0,
-        width_m: 18.0,
-        outreach_m: 48.0,
-        backreach_m: 28.0,
-        boom_height_m: 38.0,
-        apex_height_m: 58.0,
-        ..Default::default()
-    };
+    let small = crate::scene::quay_crane::small_crane();
     let s = small.scene();
     let r = route_scene(&s).unwrap();
     check_route(&s, &r);

@@ -456,6 +456,22 @@ impl QuayCraneParams {
     }
 }
 
+/// A smaller crane than the default on another rail, for the tests of several stages.
+#[cfg(test)]
+pub(crate) fn small_crane() -> QuayCraneParams {
+    QuayCraneParams {
+        rail_x_m: 40.0,
+        rail_gauge_m: 26.0,
+        center_y_m: 20.0,
+        width_m: 18.0,
+        outreach_m: 48.0,
+        backreach_m: 28.0,
+        boom_height_m: 38.0,
+        apex_height_m: 58.0,
+        ..Default::default()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -518,17 +534,7 @@ mod tests {
 
     #[test]
     fn another_size_and_a_quay_of_two() {
-        let small = QuayCraneParams {
-            rail_x_m: 40.0,
-            rail_gauge_m: 26.0,
-            center_y_m: 20.0,
-            width_m: 18.0,
-            outreach_m: 48.0,
-            backreach_m: 28.0,
-            boom_height_m: 38.0,
-            apex_height_m: 58.0,
-            ..Default::default()
-        };
+        let small = small_crane();
         small.check().unwrap();
         let s = small.scene();
         let w = CollisionWorld::new(&s).unwrap();

@@ -92,3 +92,13 @@ pub async fn post_json(
 pub async fn get_json(c: &reqwest::Client, url: &str) -> serde_json::Value {
     c.get(url).send().await.unwrap().json().await.unwrap()
 }
+
+/// The JSON pointers of a problem's `errors`, in order.
+pub fn pointers(problem: &serde_json::Value) -> Vec<&str> {
+    problem["errors"]
+        .as_array()
+        .expect("a problem with errors")
+        .iter()
+        .map(|e| e["pointer"].as_str().expect("a pointer per error"))
+        .collect()
+}
