@@ -39,14 +39,13 @@ RUN --mount=type=cache,target=/usr/local/cargo/registry,sharing=locked \
 FROM gcr.io/distroless/cc-debian12:nonroot AS runtime
 ARG VERSION=0.1.0
 ARG REVISION=unknown
-# The repository's public URL is not recorded anywhere in the tree yet, and
-# Cargo.toml declares no license: pass SOURCE at build time, and replace
-# NOASSERTION (SPDX for "not stated") once the project picks a license.
+# The repository's public URL is not recorded anywhere in the tree yet: pass
+# SOURCE at build time. The license is Cargo.toml's (LICENSE-MIT, LICENSE-APACHE).
 ARG SOURCE=unknown
 LABEL org.opencontainers.image.title="quayplan" \
       org.opencontainers.image.description="HTTP service that plans UAV inspection flights around ship-to-shore quay cranes" \
       org.opencontainers.image.source="${SOURCE}" \
-      org.opencontainers.image.licenses="NOASSERTION" \
+      org.opencontainers.image.licenses="MIT OR Apache-2.0" \
       org.opencontainers.image.version="${VERSION}" \
       org.opencontainers.image.revision="${REVISION}"
 
