@@ -90,6 +90,16 @@ struct ServeArgs {
     /// Log format.
     #[arg(long, env = "QUAYPLAN_LOG", value_enum, default_value_t = LogFormat::Text)]
     log: LogFormat,
+    /// File of API keys, one per line (`#` comments). With keys (here or in the environment
+    /// variable QUAYPLAN_API_KEYS, comma-separated), /v1/* and /metrics need one.
+    #[arg(long, env = "QUAYPLAN_API_KEYS_FILE", value_name = "FILE")]
+    api_keys_file: Option<PathBuf>,
+    /// Origins allowed to call the API from a browser (comma-separated, or *); CORS is off without.
+    #[arg(long, env = "QUAYPLAN_CORS_ORIGINS", value_name = "ORIGINS")]
+    cors_origins: Option<String>,
+    /// Serve /metrics on this address instead of the main one.
+    #[arg(long, env = "QUAYPLAN_METRICS_ADDR", value_name = "ADDR")]
+    metrics_addr: Option<String>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -459,6 +469,27 @@ fn cmd_serve(a: ServeArgs) -> Result<(), String> {
     if let Some(w) = a.workers {
         cfg.workers = w.max(1);
     }
+    // Keys only from the environment or a file, never from a flag (a flag shows in `ps`).
+    let env_keys = std::env::var("QUAYPLAN_API_KEYS").ok();
+    let file_keys = match &a.api_keys_file {
+        Some(p) => Some((
+            p.display().to_string(),
+            std::fs::read_to_string(p)
+                .map_err(|e| format!("--api-keys-file {}: {e}", p.display()))?,
+        )),
+        None => None,
+    };
+    cfg.api_keys = service::auth::ApiKeys::parse(
+        env_keys.as_deref(),
+        file_keys.as_ref().map(|(n, t)| (n.as_str(), t.as_str())),
+    )
+    .map_err(|e| e.to_string())?;
+    if a.api_keys_file.is_some() && !cfg.api_keys.enabled() {
+        return Err("--api-keys-file holds no key".into());
+    }
+    cfg.cors = service::door::Cors::parse(a.cors_origins.as_deref().unwrap_or(""))
+        .map_err(|e| e.to_string())?;
+    cfg.metrics_addr = a.metrics_addr.filter(|s| !s.trim().is_empty());
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

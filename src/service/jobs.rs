@@ -143,7 +143,6 @@ pub struct Jobs {
     running: AtomicUsize,
     workers_alive: AtomicUsize,
     draining: AtomicBool,
-    counter: AtomicUsize,
     metrics: Arc<Metrics>,
     threads: Mutex<Vec<std::thread::JoinHandle<()>>>,
 }
@@ -172,7 +171,6 @@ impl Jobs {
             running: AtomicUsize::new(0),
             workers_alive: AtomicUsize::new(0),
             draining: AtomicBool::new(false),
-            counter: AtomicUsize::new(0),
             metrics,
             threads: Mutex::new(Vec::new()),
             cfg,
@@ -196,14 +194,7 @@ impl Jobs {
     }
 
     fn new_id(&self) -> String {
-        let n = self.counter.fetch_add(1, Ordering::Relaxed) as u64;
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos() as u64);
-        let mut g = crate::rng::SplitMix64::new(
-            nanos ^ n.rotate_left(32) ^ (std::process::id() as u64) << 17,
-        );
-        format!("{:016x}{:016x}", g.next_u64(), g.next_u64())
+        new_job_id()
     }
 
     /// Queues work; answers the new id.
@@ -629,4 +620,32 @@ fn worker(jobs: Arc<Jobs>, rx: Arc<Mutex<Receiver<(String, Work)>>>) {
         jobs.metrics.set_queue(jobs.queued(), jobs.running());
     }
     jobs.workers_alive.fetch_sub(1, Ordering::SeqCst);
+}
+
+/// A job id: a UUID v4, 122 random bits from the operating system's generator (getrandom), in
+/// its hyphenated lowercase form. The id is the only thing between a client and another's
+/// results, so it must not be guessable from the time, a counter or the pid.
+pub fn new_job_id() -> String {
+    uuid::Uuid::new_v4().hyphenated().to_string()
+}
+
+#[cfg(test)]
+mod id_tests {
+    use super::new_job_id;
+
+    #[test]
+    fn job_ids_are_uuid_v4_and_unique() {
+        let mut seen = std::collections::HashSet::new();
+        for _ in 0..10_000 {
+            let id = new_job_id();
+            let u = uuid::Uuid::parse_str(&id).expect("a UUID");
+            assert_eq!(u.get_version(), Some(uuid::Version::Random), "{id}");
+            assert_eq!(u.get_variant(), uuid::Variant::RFC4122, "{id}");
+            assert_eq!(id, u.hyphenated().to_string(), "canonical lowercase form");
+            assert!(seen.insert(id), "duplicate id");
+        }
+        // Consecutive ids share no long prefix (no counter or clock in them).
+        let (a, b) = (new_job_id(), new_job_id());
+        assert_ne!(a[..8], b[..8]);
+    }
 }

@@ -1,6 +1,8 @@
 //! HTTP only: `app(state) -> Router`, and `serve()` with graceful shutdown.
 
+pub mod auth;
 pub mod body;
+pub mod door;
 pub mod dto;
 pub mod error;
 pub mod jobs;
@@ -9,7 +11,7 @@ pub mod routes;
 
 use axum::Router;
 use axum::extract::{MatchedPath, Request, State};
-use axum::http::{HeaderValue, header};
+use axum::http::header;
 use axum::middleware::{self, Next};
 use axum::response::Response;
 use error::{ApiError, Problem, problem_response};
@@ -32,6 +34,12 @@ pub struct ServiceConfig {
     pub max_retained_bytes: usize,
     pub max_body_bytes: usize,
     pub shutdown_grace: Duration,
+    /// API keys; empty (the default) leaves the API open.
+    pub api_keys: auth::ApiKeys,
+    /// Origins allowed to call the API from a browser; off by default.
+    pub cors: door::Cors,
+    /// Serve `/metrics` on this address only (not on the main listener).
+    pub metrics_addr: Option<String>,
 }
 
 impl Default for ServiceConfig {
@@ -45,6 +53,9 @@ impl Default for ServiceConfig {
             max_retained_bytes: 256 * 1024 * 1024,
             max_body_bytes: 8 * 1024 * 1024,
             shutdown_grace: Duration::from_secs(20),
+            api_keys: auth::ApiKeys::default(),
+            cors: door::Cors::Off,
+            metrics_addr: None,
         }
     }
 }
@@ -88,7 +99,7 @@ impl AppState {
     info(
         title = "quayplan",
         description = "UAV inspection trajectories around ship-to-shore quay cranes: minimum-snap, corridor-constrained, collision-free. After Tang et al., J. Mar. Sci. Eng. 2020, 8, 592.",
-        license(name = "MIT OR Apache-2.0")
+        license(name = "MIT OR Apache-2.0", identifier = "MIT OR Apache-2.0")
     ),
     tags(
         (name = "plans", description = "Planning jobs"),
@@ -121,12 +132,19 @@ fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(routes::index))
         .routes(routes!(routes::app_js))
         .routes(routes!(routes::style_css))
+        .routes(routes!(auth::auth_js))
 }
 
 /// The OpenAPI document the code generates (committed as openapi/openapi.json).
 pub fn openapi() -> utoipa::openapi::OpenApi {
     let (_, mut api) = api_router().split_for_parts();
     api.info.version = env!("CARGO_PKG_VERSION").to_string();
+    auth::document(&mut api);
+    // The license is Cargo.toml's, so the two cannot drift apart.
+    if let Some(l) = api.info.license.as_mut() {
+        l.name = env!("CARGO_PKG_LICENSE").to_string();
+        l.identifier = Some(env!("CARGO_PKG_LICENSE").to_string());
+    }
     api
 }
 
@@ -134,43 +152,49 @@ pub fn openapi() -> utoipa::openapi::OpenApi {
 pub fn app(state: AppState) -> Router {
     let (router, _) = api_router().split_for_parts();
     let docs = utoipa_swagger_ui::SwaggerUi::new("/docs").url("/openapi.json", openapi());
-    router
-        .merge(docs)
-        .fallback(not_found)
+    let router = door_inner(router.merge(docs).fallback(not_found), &state.cfg)
         .layer(middleware::from_fn_with_state(state.clone(), observe))
-        .layer(middleware::from_fn(problemize))
-        .layer(middleware::from_fn(request_id))
+        .layer(middleware::from_fn(problemize));
+    door_outer(router, &state.cfg).with_state(state)
+}
+
+// ---- The door (issue 12): authentication, CORS, request ids, security headers. --------------
+// Innermost first. `door_inner` (inside `observe`, so 401/403 and panics are counted): the panic
+// guard, then the key check, which answers before any handler reads a body. `door_outer`: CORS
+// answers preflights before any of that; request ids and the span wrap everything; the security
+// headers land on every response, preflights included.
+fn door_inner(router: Router<AppState>, cfg: &ServiceConfig) -> Router<AppState> {
+    let gate = Arc::new(auth::Gate {
+        keys: cfg.api_keys.clone(),
+        metrics_elsewhere: cfg.metrics_addr.is_some(),
+    });
+    router
+        .layer(middleware::from_fn(door::catch_panic))
+        .layer(middleware::from_fn_with_state(gate, auth::gate))
+}
+
+fn door_outer(router: Router<AppState>, cfg: &ServiceConfig) -> Router<AppState> {
+    router
+        .layer(tower::util::option_layer(cfg.cors.layer()))
+        .layer(middleware::from_fn(door::span))
+        .layer(door::propagate_request_id())
+        .layer(door::set_request_id())
+        .layer(middleware::from_fn(door::screen_request_id))
+        .layer(middleware::from_fn(door::security_headers))
+}
+
+/// The separate `/metrics` listener's application (`--metrics-addr`).
+pub fn metrics_app(state: AppState) -> Router {
+    Router::new()
+        .route("/metrics", axum::routing::get(routes::metrics))
+        .fallback(not_found)
+        .layer(middleware::from_fn(door::security_headers))
         .with_state(state)
 }
+// ---- end of the door. ------------------------------------------------------------------------
 
 async fn not_found() -> ApiError {
     ApiError::NotFound("no such endpoint".into())
-}
-
-/// Propagates `x-request-id` (or makes one) and runs the request inside a span carrying it.
-async fn request_id(mut req: Request, next: Next) -> Response {
-    static SEQ: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
-    let id = req
-        .headers()
-        .get("x-request-id")
-        .and_then(|v| v.to_str().ok())
-        .filter(|s| !s.is_empty() && s.len() <= 128 && s.bytes().all(|b| b.is_ascii_graphic()))
-        .map(str::to_string)
-        .unwrap_or_else(|| {
-            format!(
-                "qp-{:x}-{}",
-                std::process::id(),
-                SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
-            )
-        });
-    if let Ok(v) = HeaderValue::from_str(&id) {
-        req.headers_mut().insert("x-request-id", v.clone());
-        let span = tracing::info_span!("request", request_id = %id, method = %req.method(), path = %req.uri().path());
-        let mut res = tracing::Instrument::instrument(next.run(req), span).await;
-        res.headers_mut().insert("x-request-id", v);
-        return res;
-    }
-    next.run(req).await
 }
 
 /// Counts requests by route and status, and their latency; logs each request.
@@ -232,8 +256,27 @@ async fn problemize(req: Request, next: Next) -> Response {
 /// jobs get `shutdown_grace` to finish, the rest is cancelled, and the function returns.
 pub async fn serve(addr: &str, cfg: ServiceConfig) -> std::io::Result<()> {
     let listener = tokio::net::TcpListener::bind(addr).await?;
-    tracing::info!(addr = %listener.local_addr()?, workers = cfg.workers, queue = cfg.queue, "quayplan listening");
-    serve_on(listener, AppState::new(cfg), shutdown_signal()).await
+    let metrics_listener = match &cfg.metrics_addr {
+        Some(a) => Some(tokio::net::TcpListener::bind(a).await?),
+        None => None,
+    };
+    tracing::info!(addr = %listener.local_addr()?, workers = cfg.workers, queue = cfg.queue,
+        auth = cfg.api_keys.enabled(), keys = cfg.api_keys.len(), "quayplan listening");
+    let state = AppState::new(cfg);
+    let metrics = match metrics_listener {
+        Some(l) => {
+            tracing::info!(addr = %l.local_addr()?, "metrics listening");
+            Some(tokio::spawn(
+                axum::serve(l, metrics_app(state.clone())).into_future(),
+            ))
+        }
+        None => None,
+    };
+    let r = serve_on(listener, state, shutdown_signal()).await;
+    if let Some(m) = metrics {
+        m.abort();
+    }
+    r
 }
 
 /// [`serve`] on a bound listener with a given shutdown trigger (tests use this).

@@ -1,0 +1,398 @@
+//! The layers every request passes through before the handlers: request ids and W3C trace
+//! context, CORS, security headers, and a last-resort panic guard. `super::app` stacks them.
+//!
+//! - **Request ids.** tower-http's request-id layers: a client's `x-request-id` is kept when it is
+//!   1-128 visible ASCII characters, otherwise replaced by a fresh UUID v4; the response echoes
+//!   it, and every log line of the request carries it.
+//! - **Trace context.** A valid W3C `traceparent` (version 00, non-zero trace and parent ids)
+//!   puts its `trace_id` and `parent_id` on the request's span, so log lines join the caller's
+//!   trace. An invalid one is ignored, as the spec says. The service makes no outgoing calls and
+//!   starts no child spans anyone could see, so it does not answer a `traceparent` of its own:
+//!   the `x-request-id` answer is the correlation handle.
+//! - **CORS.** Off unless origins are configured; then tower-http's `CorsLayer` answers
+//!   preflights for those exact origins (or `*`), for GET, POST and DELETE, the headers a client
+//!   sends (content type, key, request id, trace context), and exposes `Location`,
+//!   `Retry-After`, `x-request-id` and `WWW-Authenticate`.
+//! - **Security headers** on every response, whatever produced it: `nosniff`, `no-referrer`,
+//!   `X-Frame-Options: DENY`, and a `Content-Security-Policy` chosen by path: the page's allows
+//!   its own scripts, styles and API only; `/docs` (Swagger UI) adds inline styles and data:
+//!   images, which it needs; everything else gets `default-src 'none'`.
+
+use super::error::ApiError;
+use axum::extract::Request;
+use axum::http::{HeaderName, HeaderValue, Method, header};
+use axum::middleware::Next;
+use axum::response::{IntoResponse, Response};
+use futures_util::FutureExt;
+use std::time::Duration;
+use tower_http::cors::{AllowOrigin, CorsLayer};
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+
+pub const X_REQUEST_ID: &str = "x-request-id";
+pub const TRACEPARENT: &str = "traceparent";
+
+/// `SetRequestIdLayer` with UUID v4 ids for requests that bring none (or an unusable one).
+pub fn set_request_id() -> SetRequestIdLayer<MakeRequestUuid> {
+    SetRequestIdLayer::new(HeaderName::from_static(X_REQUEST_ID), MakeRequestUuid)
+}
+
+/// Copies the request's id onto the response.
+pub fn propagate_request_id() -> PropagateRequestIdLayer {
+    PropagateRequestIdLayer::new(HeaderName::from_static(X_REQUEST_ID))
+}
+
+/// A client's request id we are willing to log and echo.
+pub fn usable_request_id(v: &HeaderValue) -> bool {
+    let b = v.as_bytes();
+    !b.is_empty() && b.len() <= 128 && b.iter().all(|c| c.is_ascii_graphic())
+}
+
+/// Drops an `x-request-id` we would not echo (too long, control characters, several of them),
+/// so that the set layer below makes a fresh one.
+pub async fn screen_request_id(mut req: Request, next: Next) -> Response {
+    let mut all = req.headers().get_all(X_REQUEST_ID).iter();
+    let keep = match (all.next(), all.next()) {
+        (Some(v), None) => usable_request_id(v),
+        _ => false,
+    };
+    if !keep {
+        req.headers_mut().remove(X_REQUEST_ID);
+    }
+    next.run(req).await
+}
+
+/// A parsed W3C `traceparent` (trace-context level 1).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TraceParent {
+    pub trace_id: String,
+    pub parent_id: String,
+    pub sampled: bool,
+}
+
+fn lower_hex(s: &str, len: usize) -> bool {
+    s.len() == len && s.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f'))
+}
+
+/// `00-<32 hex trace id>-<16 hex parent id>-<2 hex flags>`; all-zero ids, version `ff` and
+/// uppercase hex are invalid. Later versions may append fields after the flags.
+pub fn parse_traceparent(v: &str) -> Option<TraceParent> {
+    let v = v.trim();
+    let mut it = v.split('-');
+    let (version, trace, parent, flags) = (it.next()?, it.next()?, it.next()?, it.next()?);
+    let rest_ok = match version {
+        "00" => it.next().is_none(),
+        _ => true,
+    };
+    if !rest_ok || !lower_hex(version, 2) || version == "ff" {
+        return None;
+    }
+    if !lower_hex(trace, 32) || trace.bytes().all(|b| b == b'0') {
+        return None;
+    }
+    if !lower_hex(parent, 16) || parent.bytes().all(|b| b == b'0') || !lower_hex(flags, 2) {
+        return None;
+    }
+    let flags = u8::from_str_radix(flags, 16).ok()?;
+    Some(TraceParent {
+        trace_id: trace.to_string(),
+        parent_id: parent.to_string(),
+        sampled: flags & 1 == 1,
+    })
+}
+
+/// Runs the request inside a span carrying its request id and, when given, the caller's trace.
+/// Sits inside the set-request-id layer, so the id is always there.
+pub async fn span(req: Request, next: Next) -> Response {
+    let id = req
+        .headers()
+        .get(X_REQUEST_ID)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("")
+        .to_string();
+    let tp = req
+        .headers()
+        .get(TRACEPARENT)
+        .and_then(|v| v.to_str().ok())
+        .and_then(parse_traceparent);
+    let span = tracing::info_span!(
+        "request",
+        request_id = %id,
+        trace_id = tracing::field::Empty,
+        parent_id = tracing::field::Empty,
+        client = tracing::field::Empty,
+        method = %req.method(),
+        path = %req.uri().path(),
+    );
+    if let Some(tp) = &tp {
+        span.record("trace_id", tp.trace_id.as_str());
+        span.record("parent_id", tp.parent_id.as_str());
+    }
+    tracing::Instrument::instrument(next.run(req), span).await
+}
+
+/// Why an origin list was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("CORS origin {0:?} is not an origin: give scheme://host[:port] without a path, or *")]
+pub struct OriginError(pub String);
+
+/// The configured CORS origins; `Off` is the default.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum Cors {
+    #[default]
+    Off,
+    Any,
+    List(Vec<String>),
+}
+
+impl Cors {
+    /// A comma-separated list of origins (`https://dash.example:8443`), or `*` for any.
+    pub fn parse(list: &str) -> Result<Cors, OriginError> {
+        let items: Vec<&str> = list
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .collect();
+        if items.is_empty() {
+            return Ok(Cors::Off);
+        }
+        if items == ["*"] {
+            return Ok(Cors::Any);
+        }
+        let mut out = Vec::new();
+        for o in items {
+            let origin = o.trim_end_matches('/');
+            let ok = origin.split_once("://").is_some_and(|(scheme, host)| {
+                matches!(scheme, "http" | "https")
+                    && !host.is_empty()
+                    && !host.contains(['/', '?', '#', '*', ' ', '@'])
+            }) && HeaderValue::from_str(origin).is_ok();
+            if !ok {
+                return Err(OriginError(o.to_string()));
+            }
+            let origin = origin.to_ascii_lowercase();
+            if !out.contains(&origin) {
+                out.push(origin);
+            }
+        }
+        Ok(Cors::List(out))
+    }
+
+    /// The tower-http layer, or `None` when CORS is off.
+    pub fn layer(&self) -> Option<CorsLayer> {
+        let allow = match self {
+            Cors::Off => return None,
+            Cors::Any => AllowOrigin::any(),
+            Cors::List(list) => {
+                AllowOrigin::list(list.iter().filter_map(|o| HeaderValue::from_str(o).ok()))
+            }
+        };
+        Some(
+            CorsLayer::new()
+                .allow_origin(allow)
+                .allow_methods([Method::GET, Method::POST, Method::DELETE])
+                .allow_headers([
+                    header::CONTENT_TYPE,
+                    header::ACCEPT,
+                    header::AUTHORIZATION,
+                    HeaderName::from_static("x-api-key"),
+                    HeaderName::from_static(X_REQUEST_ID),
+                    HeaderName::from_static(TRACEPARENT),
+                    HeaderName::from_static("tracestate"),
+                ])
+                .expose_headers([
+                    header::LOCATION,
+                    header::RETRY_AFTER,
+                    header::WWW_AUTHENTICATE,
+                    HeaderName::from_static(X_REQUEST_ID),
+                ])
+                .max_age(Duration::from_secs(600)),
+        )
+    }
+}
+
+/// The page and its assets: own scripts, styles and API calls; images from the API's SVGs,
+/// data: and blob: URLs (downloads, three.js textures).
+pub const CSP_PAGE: &str = "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' data: blob:; connect-src 'self'; font-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'";
+/// Swagger UI sets inline styles and uses data: icons; its "try it out" calls the API.
+pub const CSP_DOCS: &str = "default-src 'none'; script-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data:; connect-src 'self'; font-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'";
+/// JSON, problems, SVG plots, CSV, event streams: nothing to load, nothing to run.
+pub const CSP_API: &str =
+    "default-src 'none'; frame-ancestors 'none'; base-uri 'none'; form-action 'none'";
+
+/// The page's paths (served by `routes::index` and the asset handlers).
+pub fn is_page(path: &str) -> bool {
+    matches!(path, "/" | "/index.html" | "/auth.js")
+        || path.ends_with(".js") && !path.starts_with("/v1/") && !path.starts_with("/docs")
+        || path.ends_with(".css") && !path.starts_with("/v1/") && !path.starts_with("/docs")
+        || path.starts_with("/web/")
+}
+
+pub fn csp_for(path: &str) -> &'static str {
+    if path == "/docs" || path.starts_with("/docs/") {
+        CSP_DOCS
+    } else if is_page(path) {
+        CSP_PAGE
+    } else {
+        CSP_API
+    }
+}
+
+/// Adds the security headers to every response (a handler's own CSP wins).
+pub async fn security_headers(req: Request, next: Next) -> Response {
+    let csp = csp_for(req.uri().path());
+    let mut res = next.run(req).await;
+    let h = res.headers_mut();
+    let mut set = |name: HeaderName, value: &'static str| {
+        if !h.contains_key(&name) {
+            h.insert(name, HeaderValue::from_static(value));
+        }
+    };
+    set(header::X_CONTENT_TYPE_OPTIONS, "nosniff");
+    set(header::REFERRER_POLICY, "no-referrer");
+    set(header::X_FRAME_OPTIONS, "DENY");
+    set(header::CONTENT_SECURITY_POLICY, csp);
+    set(
+        HeaderName::from_static("cross-origin-opener-policy"),
+        "same-origin",
+    );
+    res
+}
+
+/// A handler that panics answers the usual 500 problem (nothing of the panic leaks) instead of
+/// a dropped connection; the panic is logged with the request's span.
+pub async fn catch_panic(req: Request, next: Next) -> Response {
+    match std::panic::AssertUnwindSafe(next.run(req))
+        .catch_unwind()
+        .await
+    {
+        Ok(res) => res,
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            tracing::error!(panic = %msg, "handler panicked");
+            ApiError::Internal.into_response()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn traceparent_parses_per_w3c() {
+        let tp =
+            parse_traceparent("00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01").unwrap();
+        assert_eq!(tp.trace_id, "4bf92f3577b34da6a3ce929d0e0e4736");
+        assert_eq!(tp.parent_id, "00f067aa0ba902b7");
+        assert!(tp.sampled);
+        // A later version may carry more fields.
+        assert!(
+            parse_traceparent("01-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-00-zz")
+                .is_some()
+        );
+        for bad in [
+            "",
+            "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7",
+            "00-00000000000000000000000000000000-00f067aa0ba902b7-01",
+            "00-4bf92f3577b34da6a3ce929d0e0e4736-0000000000000000-01",
+            "ff-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01",
+            "00-4BF92F3577B34DA6A3CE929D0E0E4736-00f067aa0ba902b7-01",
+            "00-4bf92f3577b34da6a3ce929d0e0e473-00f067aa0ba902b7-01",
+            "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01-extra",
+            "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-0g",
+        ] {
+            assert_eq!(parse_traceparent(bad), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn cors_origins_parse() {
+        assert_eq!(Cors::parse("").unwrap(), Cors::Off);
+        assert_eq!(Cors::parse(" , ").unwrap(), Cors::Off);
+        assert_eq!(Cors::parse("*").unwrap(), Cors::Any);
+        assert_eq!(
+            Cors::parse("https://Dash.example:8443/, http://localhost:3000").unwrap(),
+            Cors::List(vec![
+                "https://dash.example:8443".into(),
+                "http://localhost:3000".into()
+            ])
+        );
+        for bad in [
+            "dash.example",
+            "https://dash.example/path",
+            "ftp://x",
+            "https://",
+            "https://*.example",
+            "*,https://a.example",
+        ] {
+            assert!(Cors::parse(bad).is_err(), "{bad}");
+        }
+        assert!(Cors::Off.layer().is_none());
+        assert!(Cors::Any.layer().is_some());
+    }
+
+    #[test]
+    fn csp_by_path() {
+        assert_eq!(csp_for("/"), CSP_PAGE);
+        assert_eq!(csp_for("/app.js"), CSP_PAGE);
+        assert_eq!(csp_for("/style.css"), CSP_PAGE);
+        assert_eq!(csp_for("/docs/"), CSP_DOCS);
+        assert_eq!(csp_for("/docs/swagger-ui.css"), CSP_DOCS);
+        assert_eq!(csp_for("/v1/plans"), CSP_API);
+        assert_eq!(csp_for("/v1/plans/x/plots/scene.svg"), CSP_API);
+        assert_eq!(csp_for("/openapi.json"), CSP_API);
+        assert_eq!(csp_for("/healthz"), CSP_API);
+        for csp in [CSP_PAGE, CSP_DOCS, CSP_API] {
+            assert!(csp.contains("frame-ancestors 'none'"));
+            assert!(!csp.contains("unsafe-eval"));
+        }
+        assert!(!CSP_PAGE.contains("unsafe-inline"));
+    }
+
+    #[tokio::test]
+    async fn a_panicking_handler_answers_a_bare_500_problem() {
+        use axum::routing::get;
+        use tower::ServiceExt;
+        async fn boom() -> &'static str {
+            panic!("secret internal detail at /srv/db.rs:42")
+        }
+        let app = axum::Router::new()
+            .route("/boom", get(boom))
+            .layer(axum::middleware::from_fn(catch_panic));
+        let res = app
+            .oneshot(
+                axum::http::Request::get("/boom")
+                    .body(axum::body::Body::empty())
+                    .unwrap(),
+            )
+            .await
+            .unwrap();
+        assert_eq!(res.status(), 500);
+        assert_eq!(
+            res.headers()[header::CONTENT_TYPE],
+            "application/problem+json"
+        );
+        let body = axum::body::to_bytes(res.into_body(), 1 << 16)
+            .await
+            .unwrap();
+        let text = String::from_utf8_lossy(&body);
+        assert!(text.contains("\"status\":500"), "{text}");
+        assert!(
+            !text.contains("secret") && !text.contains("db.rs"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn request_ids_we_echo() {
+        assert!(usable_request_id(&HeaderValue::from_static("abc-123")));
+        assert!(!usable_request_id(&HeaderValue::from_static("")));
+        assert!(!usable_request_id(&HeaderValue::from_static("a b")));
+        let long = "a".repeat(129);
+        assert!(!usable_request_id(&HeaderValue::from_str(&long).unwrap()));
+    }
+}
