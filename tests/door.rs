@@ -497,8 +497,17 @@ fn the_document_declares_the_security_schemes_on_the_api() {
         sec.contains(&json!({})),
         "optional: a server without keys is open"
     );
-    assert!(post["responses"]["401"]["headers"]["WWW-Authenticate"].is_object());
-    assert!(post["responses"]["403"].is_object());
+    assert_eq!(
+        post["responses"]["401"]["$ref"],
+        "#/components/responses/Unauthorized"
+    );
+    assert_eq!(
+        post["responses"]["403"]["$ref"],
+        "#/components/responses/Forbidden"
+    );
+    let unauthorized = &api["components"]["responses"]["Unauthorized"];
+    assert!(unauthorized["headers"]["WWW-Authenticate"].is_object());
+    assert!(unauthorized["content"]["application/problem+json"].is_object());
     // Probes and the page are open.
     assert!(api["paths"]["/healthz"]["get"]["security"].is_null());
     assert!(api["paths"]["/"]["get"]["security"].is_null());

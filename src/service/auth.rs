@@ -340,6 +340,11 @@ pub fn document(api: &mut utoipa::openapi::OpenApi) {
         .description("The API key is not one of the server's keys")
         .content("application/problem+json", problem())
         .build();
+    // Named once in components.responses; every protected operation refers to them.
+    comps.responses.insert("Unauthorized".into(), r401.into());
+    comps.responses.insert("Forbidden".into(), r403.into());
+    let r401 = || Ref::new("#/components/responses/Unauthorized");
+    let r403 = || Ref::new("#/components/responses/Forbidden");
     for (path, item) in api.paths.paths.iter_mut() {
         if !is_protected(path) {
             continue;
@@ -358,11 +363,11 @@ pub fn document(api: &mut utoipa::openapi::OpenApi) {
             op.responses
                 .responses
                 .entry("401".into())
-                .or_insert_with(|| r401.clone().into());
+                .or_insert_with(|| r401().into());
             op.responses
                 .responses
                 .entry("403".into())
-                .or_insert_with(|| r403.clone().into());
+                .or_insert_with(|| r403().into());
         }
     }
 }
