@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# The web page in a real headless browser: start the release binary, let Debian's Chromium load
-# /?autorun=1 (the page submits the default plan, follows it over SSE and draws the results), and
-# require that the DOM ends with the metrics table and the scene plot. Then the same for a one-trial
-# comparison (/?autorun=1&compare=1&trials=1): a row per method and the comparison plot. Saves
-# screenshots to target/web-page.png and target/web-comparison.png as CI artefacts.
+# The operator's page in a real headless browser with software WebGL (SwiftShader). Starts the
+# release binary, measures the page's weight (HTML, JS, CSS and the vendored three.js, gzip -9,
+# must stay under 1 MB), then lets .ci/browser.mjs drive Debian's Chromium through playwright-core
+# at 1400 px and 820 px: the default plan finishes, the 3-D canvas has drawn pixels (in the page
+# and on the screenshot), the labels L1..R20 are in the DOM, playback moves the drone marker, no
+# text is under 11 px, the layout is full width / stacked, a 422 lands next to its field, and a
+# one-trial comparison marks the paper's Table 3. Screenshots: target/web-*.png (CI artefacts).
 #
 # usage: .ci/browser.sh [BINARY]   (default target/release/quayplan); PORT (18280)
 set -euo pipefail
@@ -12,25 +14,33 @@ set -euo pipefail
 
 bin=${1:-${QUAYPLAN_BIN:-$CI_ROOT/target/release/quayplan}}
 PORT=${PORT:-18280}
+PLAYWRIGHT_VERSION=1.66.0
+MAX_PAGE_BYTES=1000000
 [ -x "$bin" ] || die "binary not found: $bin"
 
+# Debian's full chromium: it ships SwiftShader, so WebGL works without a GPU.
 browser=
-for b in chromium chromium-headless-shell; do
-  if command -v "$b" >/dev/null 2>&1; then browser=$(command -v "$b"); break; fi
-done
+if command -v chromium >/dev/null 2>&1; then browser=$(command -v chromium); fi
 if [ -z "$browser" ]; then
-  say "apt-get install chromium-headless-shell"
+  say "apt-get install chromium"
   [ "$(id -u)" -eq 0 ] || die "need root to install chromium"
   apt-get update -qq || die "apt-get update"
-  apt-get install -y -qq --no-install-recommends chromium-headless-shell fonts-dejavu-core >/dev/null \
-    || apt-get install -y -qq --no-install-recommends chromium >/dev/null \
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium fonts-dejavu-core >/dev/null \
     || die "apt-get install chromium"
-  for b in chromium-headless-shell chromium; do
-    if command -v "$b" >/dev/null 2>&1; then browser=$(command -v "$b"); break; fi
-  done
+  browser=$(command -v chromium) || die "no chromium after install"
 fi
-[ -n "$browser" ] || die "no chromium after install"
 say "browser: $browser ($("$browser" --version 2>/dev/null | head -n1))"
+command -v node >/dev/null 2>&1 || die "node not found (the machine's Node.js runs playwright-core)"
+
+# playwright-core from the npm registry, cached under target/ (it downloads no browser).
+tools="$CI_ROOT/target/browser-tools"
+if [ ! -f "$tools/node_modules/playwright-core/package.json" ] \
+  || ! grep -q "\"version\": \"$PLAYWRIGHT_VERSION\"" "$tools/node_modules/playwright-core/package.json"; then
+  say "npm install playwright-core@$PLAYWRIGHT_VERSION"
+  mkdir -p "$tools"
+  npm install --silent --no-audit --no-fund --prefix "$tools" "playwright-core@$PLAYWRIGHT_VERSION" >/dev/null \
+    || die "npm install playwright-core"
+fi
 
 tmp=$(mktemp -d)
 log="$tmp/server.log"
@@ -60,52 +70,24 @@ for _ in $(seq 300); do
 done
 curl -fsS --max-time 2 "http://127.0.0.1:$PORT/healthz" >/dev/null || die "server did not answer /healthz"
 
-flags=(--headless --no-sandbox --disable-gpu --disable-quic --no-first-run --disable-background-networking
-  --disable-component-update --disable-sync --user-data-dir="$tmp/profile" "--window-size=1280,2400"
-  --virtual-time-budget=120000)
-# load URL OUT WHAT: let the page run its job, dump the final DOM to OUT, require data-state=done.
-load() {
-  say "load $1 and dump the DOM"
-  timeout 180 "$browser" "${flags[@]}" --dump-dom "$1" >"$2" 2>"$tmp/browser.log" \
-    || { tail -n 30 "$tmp/browser.log" >&2; die "chromium failed"; }
-  grep -q 'data-state="done"' "$2" || { grep -o 'data-state="[a-z]*"' "$2" >&2 || true; die "the page did not finish the $3"; }
-}
-# ready ID FILE: the element with this id carries data-ready="true".
-ready() {
-  grep -q "id=\"$1\"[^>]*data-ready=\"true\"\|data-ready=\"true\"[^>]*id=\"$1\"" "$2"
-}
-# has_svg ID FILE: an inline <svg> follows the element with this id.
-has_svg() {
-  awk -v id="id=\"$1\"" 'index($0, id){found=1} found && /<svg/{print "svg"; exit}' "$2" | grep -q svg
-}
-# shot URL NAME: a screenshot of the finished page to target/NAME.
-shot() {
-  say "screenshot to target/$2"
-  timeout 180 "$browser" "${flags[@]}" --screenshot="$CI_ROOT/target/$2" "$1" >/dev/null 2>"$tmp/browser.log" \
-    || { tail -n 30 "$tmp/browser.log" >&2; die "chromium screenshot failed"; }
-  [ -s "$CI_ROOT/target/$2" ] || die "no screenshot written to target/$2"
-}
-
-url="http://127.0.0.1:$PORT/?autorun=1"
-load "$url" "$tmp/dom.html" plan
-ready metrics "$tmp/dom.html" || die "no metrics table"
-grep -q 'Mean deviation\|mean_deviation\|mean deviation' "$tmp/dom.html" || die "the metrics table lacks the deviation row"
-has_svg plot-scene "$tmp/dom.html" || die "no scene plot"
-say "DOM: state done, metrics table and scene plot present"
-
-cmp_url="http://127.0.0.1:$PORT/?autorun=1&compare=1&trials=1"
-load "$cmp_url" "$tmp/cmp.html" comparison
-grep -q 'data-job-kind="comparison"' "$tmp/cmp.html" || die "the page did not run a comparison"
-ready comparison-table "$tmp/cmp.html" || die "no comparison table"
-for m in quayplan corridor uqp; do
-  grep -q "<th scope=\"row\">$m</th>" "$tmp/cmp.html" || die "the comparison table has no row for $m"
+# The page's weight as a browser fetches it, compressed.
+total=0
+for asset in / /app.js /view3d.js /style.css /vendor/three/three.module.min.js \
+  /vendor/three/three.core.min.js /vendor/three/OrbitControls.js; do
+  curl -fsS --max-time 10 "http://127.0.0.1:$PORT$asset" -o "$tmp/asset" || die "GET $asset"
+  raw=$(wc -c <"$tmp/asset")
+  gz=$(gzip -9 -c "$tmp/asset" | wc -c)
+  printf '    %-36s %8d bytes, %7d gzip -9\n' "$asset" "$raw" "$gz"
+  total=$((total + gz))
 done
-has_svg plot-comparison "$tmp/cmp.html" || die "no comparison plot"
-say "DOM: comparison done, a row per method and the comparison plot present"
+say "page weight: $total bytes gzip -9 (limit $MAX_PAGE_BYTES)"
+[ "$total" -lt "$MAX_PAGE_BYTES" ] || die "the page weighs $total bytes compressed, over $MAX_PAGE_BYTES"
 
 mkdir -p "$CI_ROOT/target"
-shot "$url" web-page.png
-shot "$cmp_url" web-comparison.png
+say "drive the page at 1400 and 820 px"
+CHROMIUM="$browser" PLAYWRIGHT_REQUIRE_FROM="$tools/" \
+  timeout 900 node "$CI_ROOT/.ci/browser.mjs" "http://127.0.0.1:$PORT" "$CI_ROOT/target" \
+  || die "the page checks failed (screenshots in target/web-*.png)"
 
 kill -TERM "$pid"
 rc=0

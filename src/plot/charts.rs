@@ -2,9 +2,10 @@
 
 use super::data::{PlanSamples, decimate_minmax, finite_max, finite_mean, finite_range};
 use super::{
-    BLUE, DrawResult, FONT, GREEN, MAX_SERIES_POINTS, ORANGE, PURPLE, RED, fmt_num, fmt_short,
-    fmt_tick, padded, series_legend, ticks,
+    BLUE, DrawResult, FONT, GREEN, GREY, HistogramBins, MAX_SERIES_POINTS, ORANGE, PURPLE, RED,
+    fmt_num, fmt_short, fmt_tick, padded, series_legend, ticks,
 };
+use crate::math::v3;
 use crate::pipeline::PlanResult;
 use crate::sim::Tracking;
 use plotters::coord::Shift;
@@ -12,6 +13,7 @@ use plotters::prelude::{
     ChartBuilder, Color, DashedLineSeries, DrawingArea, EmptyElement, IntoDrawingArea, LineSeries,
     PathElement, RGBColor, Rectangle, SVGBackend, SeriesLabelPosition, Text, TextStyle, WHITE,
 };
+use plotters::style::FontTransform;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
@@ -58,6 +60,8 @@ struct Panel<'s> {
     dashed: Vec<(String, RGBColor, f64)>,
     /// Start the y axis at zero.
     from_zero: bool,
+    /// (time, label): thin vertical lines with their label at the top (the inspection points).
+    markers: Vec<(f64, String)>,
 }
 
 impl Panel<'_> {
@@ -68,8 +72,8 @@ impl Panel<'_> {
             .flat_map(|l| l.2.iter().map(|p| p.1))
             .chain(self.dashed.iter().map(|d| d.2));
         let (mut y0, mut y1) = padded(finite_range(ys), 0.06, 1e-6);
-        // Head room for the legend in the upper right.
-        y1 += 0.2 * (y1 - y0);
+        // Head room for the legend in the upper right (and the marker labels).
+        y1 += if self.markers.is_empty() { 0.2 } else { 0.45 } * (y1 - y0);
         if self.from_zero {
             y0 = 0.0;
         }
@@ -94,6 +98,35 @@ impl Panel<'_> {
             .x_labels(10)
             .y_labels(8)
             .draw()?;
+        if !self.markers.is_empty() {
+            let marker_color = RGBColor(170, 170, 170);
+            let label_y = y0 + (y1 - y0) * 0.72;
+            chart
+                .draw_series(self.markers.iter().map(|(t, _)| {
+                    PathElement::new(vec![(*t, y0), (*t, label_y)], marker_color.stroke_width(1))
+                }))?
+                .label("inspection point passed (vertical line)")
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x + 10, y - 7), (x + 10, y + 7)], marker_color)
+                });
+            // Labels stand upright above their line; where they would overlap, every k-th only.
+            let (px0, _) = chart.backend_coord(&(x0, y0));
+            let (px1, _) = chart.backend_coord(&(x1, y0));
+            let per_label = 17.0;
+            let room = f64::from((px1 - px0).max(1)) / per_label;
+            let step = (self.markers.len() as f64 / room).ceil().max(1.0) as usize;
+            let style = TextStyle::from((FONT, 14))
+                .transform(FontTransform::Rotate270)
+                .color(&GREY)
+                .pos(Pos::new(HPos::Left, VPos::Center));
+            chart.draw_series(
+                self.markers
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, _)| k % step == 0)
+                    .map(|(_, (t, l))| Text::new(l.clone(), (*t, label_y), style.clone())),
+            )?;
+        }
         for (label, color, pts) in &self.lines {
             chart
                 .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?
@@ -153,9 +186,103 @@ pub(super) fn deviation(result: &PlanResult, s: &PlanSamples) -> DrawResult<Stri
         )],
         dashed: vec![(format!("mean {} m", fmt_num(mean)), RED, mean)],
         from_zero: true,
+        markers: waypoint_times(result, s),
     };
     let title = format!("Deviation from the route ({})", subtitle(result));
     svg((W, H), &title, |a| panel.draw(a))
+}
+
+/// When the trajectory passes each labelled waypoint of the route (the inspection points, start
+/// and end), in route order: the sample closest to it after the previous one's. A waypoint is
+/// "reached" at the first local minimum of the distance within `reach` of it, else at the closest
+/// sample of the rest of the flight.
+pub(crate) fn waypoint_times(result: &PlanResult, s: &PlanSamples) -> Vec<(f64, String)> {
+    let route = &result.route;
+    let mut out = Vec::new();
+    let mut from = 0usize;
+    let n = s.len();
+    if n == 0 {
+        return out;
+    }
+    let reach = (2.0 * finite_max(&s.deviation)).max(1.0);
+    for (k, label) in route.labels.iter().enumerate() {
+        let Some(wp) = route.waypoints.get(k) else {
+            break;
+        };
+        let target = v3(*wp);
+        let d = |i: usize| (s.pos[i] - target).norm();
+        let mut best = None;
+        let mut i = from;
+        while i < n {
+            if d(i) <= reach {
+                // Walk down to the local minimum.
+                while i + 1 < n && d(i + 1) <= d(i) {
+                    i += 1;
+                }
+                best = Some(i);
+                break;
+            }
+            i += 1;
+        }
+        let idx = best.unwrap_or_else(|| {
+            (from..n)
+                .min_by(|a, b| d(*a).total_cmp(&d(*b)))
+                .unwrap_or(from)
+        });
+        from = idx;
+        if let Some(l) = label
+            && s.t[idx].is_finite()
+        {
+            out.push((s.t[idx], l.clone()));
+        }
+    }
+    out
+}
+
+/// Round bin edges from 0 past `max`: five to ten equal bins of 1, 2, 2.5 or 5 times a power of
+/// ten (the last one holds `max`).
+pub(crate) fn fitted_edges(max: f64) -> Vec<f64> {
+    let max = if max.is_finite() && max > 0.0 {
+        max
+    } else {
+        1.0
+    };
+    let raw = max / 10.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 2.5, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|st| *st >= raw)
+        .unwrap_or(10.0 * mag);
+    let bins = ((max / step).floor() as usize + 1).clamp(1, 64);
+    (0..=bins).map(|k| k as f64 * step).collect()
+}
+
+/// Shares (0..=1) of the finite values per bin of `edges` (closed bins, the last holds the rest).
+pub(crate) fn shares(values: &[f64], edges: &[f64]) -> Vec<f64> {
+    let bins = edges.len().saturating_sub(1).max(1);
+    let mut counts = vec![0usize; bins];
+    let mut total = 0usize;
+    for v in values.iter().copied().filter(|v| v.is_finite()) {
+        let k = edges
+            .iter()
+            .skip(1)
+            .position(|e| v < *e)
+            .unwrap_or(bins - 1)
+            .min(bins - 1);
+        counts[k] += 1;
+        total += 1;
+    }
+    counts
+        .iter()
+        .map(|c| {
+            if total > 0 {
+                *c as f64 / total as f64
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 /// Human label of a histogram bin: "0-5 m", ">= 10 m".
@@ -166,25 +293,73 @@ pub(crate) fn bin_label(lo: f64, hi: Option<f64>) -> String {
     }
 }
 
-/// Table 5: share of samples per deviation bin, in percent.
-pub(super) fn histogram(result: &PlanResult) -> DrawResult<String> {
-    let bins = &result.metrics.deviation_histogram;
-    let n = bins.len();
-    let shares: Vec<f64> = bins
-        .iter()
-        .map(|b| {
-            if b.share.is_finite() {
-                (b.share * 100.0).max(0.0)
+/// Table 5: share of samples per deviation bin, in percent. `Fit` bins the samples' deviation in
+/// round bins fitted to its largest value (falling back to the plan's edges without samples);
+/// `Edges` draws `metrics.deviation_histogram` (the paper's 5 m bins by default).
+pub(super) fn histogram(
+    result: &PlanResult,
+    s: &PlanSamples,
+    bins: HistogramBins,
+) -> DrawResult<String> {
+    let max = finite_max(&s.deviation);
+    let fitted = bins == HistogramBins::Fit && !s.is_empty() && max.is_finite();
+    let (labels, shares_pct, note): (Vec<String>, Vec<f64>, String) = if fitted {
+        let edges = fitted_edges(max);
+        let sh = shares(&s.deviation, &edges);
+        let step = edges[1] - edges[0];
+        // Enough decimals for the step ("0.025"), no float noise ("0.30000000000000004").
+        let decimals = (-(step.log10().floor()) as i32 + 1).clamp(0, 6) as usize;
+        let f = |v: f64| {
+            let t = format!("{v:.decimals$}");
+            if t.contains('.') {
+                t.trim_end_matches('0').trim_end_matches('.').to_string()
             } else {
-                0.0
+                t
             }
-        })
+        };
+        let labels = edges
+            .windows(2)
+            .map(|w| format!("{}–{} m", f(w[0]), f(w[1])))
+            .collect();
+        let paper = &result.metrics.deviation_histogram;
+        let first = paper
+            .first()
+            .map(|b| {
+                format!(
+                    "; with the plan's bins: {:.1} % in {}",
+                    100.0 * b.share,
+                    bin_label(b.lo_m, b.hi_m)
+                )
+            })
+            .unwrap_or_default();
+        (
+            labels,
+            sh.iter().map(|v| 100.0 * v).collect(),
+            format!(
+                "bins of {} m fitted to the largest deviation, {} m{first}",
+                f(step),
+                fmt_num(max)
+            ),
+        )
+    } else {
+        let b = &result.metrics.deviation_histogram;
+        (
+            b.iter().map(|b| bin_label(b.lo_m, b.hi_m)).collect(),
+            b.iter().map(|b| 100.0 * b.share).collect(),
+            "the plan's bins (histogram_edges_m)".to_string(),
+        )
+    };
+    let shares_pct: Vec<f64> = shares_pct
+        .iter()
+        .map(|v| if v.is_finite() { v.max(0.0) } else { 0.0 })
         .collect();
-    let top = shares.iter().copied().fold(0.0, f64::max).max(1.0) * 1.15;
+    let n = shares_pct.len();
+    let top = shares_pct.iter().copied().fold(0.0, f64::max).max(1.0) * 1.25;
     let title = format!("Deviation distribution ({})", subtitle(result));
     svg((W, H), &title, |area| {
         let mut chart = ChartBuilder::on(area)
             .margin(14)
+            .caption(&note, (FONT, 16))
             .x_label_area_size(56)
             .y_label_area_size(74)
             .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..top)?;
@@ -201,9 +376,9 @@ pub(super) fn histogram(result: &PlanResult) -> DrawResult<String> {
             .bold_line_style(RGBColor(220, 220, 220))
             .y_labels(8)
             .draw()?;
-        let legend = format!("share of samples in bin (n = {} bins)", n);
+        let legend = format!("share of samples in bin ({n} bins)");
         chart
-            .draw_series(shares.iter().enumerate().map(|(i, v)| {
+            .draw_series(shares_pct.iter().enumerate().map(|(i, v)| {
                 let x = i as f64;
                 Rectangle::new([(x - 0.35, 0.0), (x + 0.35, *v)], BLUE.filled())
             }))?
@@ -211,22 +386,18 @@ pub(super) fn histogram(result: &PlanResult) -> DrawResult<String> {
             .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], BLUE.filled()));
         let above = TextStyle::from((FONT, 14)).pos(Pos::new(HPos::Center, VPos::Bottom));
         chart.draw_series(
-            shares
+            shares_pct
                 .iter()
                 .enumerate()
                 .map(|(i, v)| Text::new(format!("{v:.1} %"), (i as f64, *v), above.clone())),
         )?;
         // Bin names under the axis, one per bar.
         let below = TextStyle::from((FONT, 14)).pos(Pos::new(HPos::Center, VPos::Top));
-        for (i, b) in bins.iter().enumerate() {
+        for (i, label) in labels.iter().enumerate() {
             let (px, py) = chart.backend_coord(&(i as f64, 0.0));
             let (bx, by) = area.get_base_pixel();
             let (px, py) = (px - bx, py - by);
-            area.draw(&Text::new(
-                bin_label(b.lo_m, b.hi_m),
-                (px, py + 6),
-                below.clone(),
-            ))?;
+            area.draw(&Text::new(label.clone(), (px, py + 6), below.clone()))?;
         }
         series_legend(&mut chart, SeriesLabelPosition::UpperRight, 16)
     })
@@ -250,6 +421,7 @@ pub(super) fn speed(result: &PlanResult, s: &PlanSamples) -> DrawResult<String> 
         )],
         dashed: vec![(format!("vmax {} m/s", fmt_num(p.vmax_mps)), RED, p.vmax_mps)],
         from_zero: true,
+        markers: Vec::new(),
     };
     let bottom = Panel {
         caption: Some("Acceleration".to_string()),
@@ -267,6 +439,7 @@ pub(super) fn speed(result: &PlanResult, s: &PlanSamples) -> DrawResult<String> 
             p.amax_mps2,
         )],
         from_zero: true,
+        markers: Vec::new(),
     };
     let title = format!("Speed and acceleration ({})", subtitle(result));
     svg((W, H2), &title, |area| {
@@ -324,6 +497,7 @@ pub(super) fn tracking(result: &PlanResult, tr: &Tracking) -> DrawResult<String>
         lines,
         dashed: Vec::new(),
         from_zero: false,
+        markers: Vec::new(),
     };
     let peak_yaw = yaw
         .iter()
@@ -343,6 +517,7 @@ pub(super) fn tracking(result: &PlanResult, tr: &Tracking) -> DrawResult<String>
         )],
         dashed: Vec::new(),
         from_zero: false,
+        markers: Vec::new(),
     };
     let title = format!(
         "Tracking error of the simulated flight ({}, RMS {} m)",

@@ -155,6 +155,46 @@ impl FromStr for ComparisonPlotKind {
     }
 }
 
+/// The bins of the histogram plot (`?bins=` of `GET /v1/plans/{id}/plots/histogram.svg`).
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum HistogramBins {
+    /// Equal bins of a round width (1, 2, 2.5 or 5 times a power of ten) fitted to the largest
+    /// deviation of the flight, about eight of them: the plot says something at any scale.
+    #[default]
+    Fit,
+    /// The plan's `histogram_edges_m` (the paper's 5 m bins by default), as in `metrics`.
+    Edges,
+}
+
+impl HistogramBins {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            HistogramBins::Fit => "fit",
+            HistogramBins::Edges => "edges",
+        }
+    }
+}
+
+impl FromStr for HistogramBins {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "fit" => Ok(HistogramBins::Fit),
+            "edges" => Ok(HistogramBins::Edges),
+            other => Err(format!("expected fit or edges, got {other:?}")),
+        }
+    }
+}
+
+/// Choices a plot takes beyond its kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PlotOptions {
+    pub bins: HistogramBins,
+}
+
 /// Why a plot could not be drawn.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlotError {
@@ -206,6 +246,16 @@ pub fn render_plan(
     scene: &Scene,
     result: &PlanResult,
 ) -> Result<String, PlotError> {
+    render_plan_with(kind, scene, result, PlotOptions::default())
+}
+
+/// [`render_plan`] with options (the histogram's bins).
+pub fn render_plan_with(
+    kind: PlotKind,
+    scene: &Scene,
+    result: &PlanResult,
+    opts: PlotOptions,
+) -> Result<String, PlotError> {
     let not_available = |reason: &str| PlotError::NotAvailable {
         kind: kind.as_str(),
         reason: reason.to_string(),
@@ -224,7 +274,13 @@ pub fn render_plan(
             if result.metrics.deviation_histogram.is_empty() {
                 return Err(not_available("the plan has no deviation histogram"));
             }
-            charts::histogram(result).map_err(render_error)
+            let samples = match opts.bins {
+                HistogramBins::Fit => {
+                    data::sample_plan(result, result.params.sample_dt_s, MAX_SAMPLES)
+                }
+                HistogramBins::Edges => data::PlanSamples::default(),
+            };
+            charts::histogram(result, &samples, opts.bins).map_err(render_error)
         }
         PlotKind::Scene | PlotKind::Deviation | PlotKind::Speed => {
             let samples = data::sample_plan(result, result.params.sample_dt_s, MAX_SAMPLES);
@@ -298,6 +354,11 @@ pub(crate) fn fmt_num(v: f64) -> String {
         format!("{v:.2}")
     }
 }
+
+/// The smallest text any plot writes, in px at the plot's own size. The page never draws an SVG
+/// narrower than its own width at 1400 px (and keeps every text at 11 px or more at any width,
+/// see `app.js` fitText), so this bounds the text a reader sees.
+pub const MIN_FONT_PX: u32 = 14;
 
 /// Short numbers for category labels: "5", "2.5", "0.25" (no trailing zeros).
 pub(crate) fn fmt_short(v: f64) -> String {

@@ -121,6 +121,9 @@ fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(routes::index))
         .routes(routes!(routes::app_js))
         .routes(routes!(routes::style_css))
+        .routes(routes!(routes::view3d_js))
+        .routes(routes!(routes::vendor_three))
+        .routes(routes!(routes::defaults))
 }
 
 /// The OpenAPI document the code generates (committed as openapi/openapi.json).

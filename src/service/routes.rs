@@ -561,20 +561,41 @@ fn plot_answer(
     }
 }
 
+/// `?bins=` of the histogram plot.
+#[derive(Clone, Debug, Default, serde::Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct PlotQuery {
+    /// Histogram bins: `fit` (default: round bins fitted to the flight's largest deviation) or
+    /// `edges` (the plan's `histogram_edges_m`, the paper's 5 m bins by default). Other plots
+    /// ignore it.
+    #[param(pattern = "^(fit|edges)$")]
+    pub bins: Option<String>,
+}
+
 /// An SVG plot of a finished plan: `scene.svg`, `deviation.svg`, `histogram.svg`, `speed.svg`, or
 /// `tracking.svg` (simulated plans only).
 #[utoipa::path(get, path = "/v1/plans/{id}/plots/{file}", tag = "plans",
     params(("id" = String, Path, description = "Job id"),
-           ("file" = String, Path, description = "scene.svg, deviation.svg, histogram.svg, speed.svg or tracking.svg")),
+           ("file" = String, Path, description = "scene.svg, deviation.svg, histogram.svg, speed.svg or tracking.svg"),
+           PlotQuery),
     responses(
         (status = 200, description = "The plot", content_type = "image/svg+xml", body = String),
         (status = 404, description = "Unknown job or plot", body = Problem, content_type = "application/problem+json"),
         (status = 409, description = "The job has not succeeded", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Unknown `bins`", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn plan_plot(
     State(state): State<AppState>,
     Path((id, file)): Path<(String, String)>,
+    Query(q): Query<PlotQuery>,
 ) -> Result<Response, ApiError> {
+    let bins = match q.bins.as_deref() {
+        None => crate::plot::HistogramBins::default(),
+        Some(b) => b
+            .parse()
+            .map_err(|m: String| ApiError::field("/bins", format!("query parameter bins: {m}")))?,
+    };
+    let opts = crate::plot::PlotOptions { bins };
     let kind: crate::plot::PlotKind = file
         .parse()
         .map_err(|e: crate::plot::PlotError| ApiError::NotFound(e.to_string()))?;
@@ -584,7 +605,10 @@ pub async fn plan_plot(
     };
     let scene = scene.unwrap_or_else(|| Arc::new(crate::scene::quay_crane::default_scene()));
     plot_answer(
-        tokio::task::spawn_blocking(move || crate::plot::render_plan(kind, &scene, &result)).await,
+        tokio::task::spawn_blocking(move || {
+            crate::plot::render_plan_with(kind, &scene, &result, opts)
+        })
+        .await,
     )
 }
 
@@ -670,4 +694,103 @@ pub async fn app_js() -> Response {
 #[utoipa::path(get, path = "/style.css", tag = "web", responses((status = 200, description = "CSS", content_type = "text/css", body = String)))]
 pub async fn style_css() -> Response {
     asset(include_str!("web/style.css"), "text/css; charset=utf-8")
+}
+
+/// The 3-D view of the page (an ES module that imports the vendored three.js).
+#[utoipa::path(get, path = "/view3d.js", tag = "web", responses((status = 200, description = "JavaScript module", content_type = "text/javascript", body = String)))]
+pub async fn view3d_js() -> Response {
+    asset(
+        include_str!("web/view3d.js"),
+        "text/javascript; charset=utf-8",
+    )
+}
+
+/// The vendored three.js files (npm `three@0.180.0`, MIT), embedded in the binary.
+const VENDOR_THREE: [(&str, &str, &str); 4] = [
+    (
+        "three.module.min.js",
+        include_str!("web/vendor/three/three.module.min.js"),
+        "text/javascript; charset=utf-8",
+    ),
+    (
+        "three.core.min.js",
+        include_str!("web/vendor/three/three.core.min.js"),
+        "text/javascript; charset=utf-8",
+    ),
+    (
+        "OrbitControls.js",
+        include_str!("web/vendor/three/OrbitControls.js"),
+        "text/javascript; charset=utf-8",
+    ),
+    (
+        "LICENSE",
+        include_str!("web/vendor/three/LICENSE"),
+        "text/plain; charset=utf-8",
+    ),
+];
+
+/// three.js for the page's 3-D view, served from the binary (no CDN; works offline).
+#[utoipa::path(get, path = "/vendor/three/{file}", tag = "web",
+    params(("file" = String, Path, description = "three.module.min.js, three.core.min.js, OrbitControls.js or LICENSE")),
+    responses(
+        (status = 200, description = "The file", content_type = "text/javascript", body = String),
+        (status = 404, description = "Not a vendored file", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn vendor_three(Path(file): Path<String>) -> Result<Response, ApiError> {
+    VENDOR_THREE
+        .iter()
+        .find(|(name, _, _)| *name == file)
+        .map(|(_, body, ct)| asset(body, ct))
+        .ok_or_else(|| {
+            ApiError::NotFound(format!(
+                "no vendored file {file:?}; expected one of: {}",
+                VENDOR_THREE.map(|v| v.0).join(", ")
+            ))
+        })
+}
+
+/// The effective defaults: what a plan takes for each parameter left out, per method (on the
+/// default crane; `safety_margin_m` is the scene's own), the default crane's dimensions, and the
+/// comparison's trials.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
+pub struct Defaults {
+    /// Per method name (`quayplan`, `corridor`, `uqp`): the parameters it plans with by default.
+    pub methods: std::collections::BTreeMap<String, pipeline::PlanParams>,
+    /// The method a request without `method` gets.
+    pub method: pipeline::Method,
+    /// The dimensions of the default crane (`POST /v1/scenes/quay-crane` with `{}`).
+    pub crane: QuayCraneParams,
+    /// Trials per method of a comparison without `trials`.
+    pub trials: u32,
+    /// Most trials a comparison may ask for.
+    pub max_trials: u32,
+}
+
+/// Trials per method when a comparison does not say (`pipeline::compare` uses the same).
+pub const DEFAULT_TRIALS: u32 = 5;
+
+/// The server's effective defaults, for forms that show them.
+#[utoipa::path(get, path = "/v1/defaults", tag = "scenes",
+    responses((status = 200, description = "The defaults", body = Defaults)))]
+pub async fn defaults() -> Json<Defaults> {
+    Json(effective_defaults())
+}
+
+pub fn effective_defaults() -> Defaults {
+    let scene = crate::scene::quay_crane::default_scene();
+    Defaults {
+        methods: pipeline::Method::ALL
+            .iter()
+            .map(|m| {
+                (
+                    m.as_str().to_string(),
+                    crate::request::default_params(*m, &scene),
+                )
+            })
+            .collect(),
+        method: pipeline::Method::default(),
+        crane: QuayCraneParams::default(),
+        trials: DEFAULT_TRIALS,
+        max_trials: crate::request::limits::MAX_TRIALS,
+    }
 }

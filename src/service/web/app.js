@@ -9,6 +9,9 @@
 // hold inline <svg>).
 // ?autorun=1 submits the default plan on load (?method=uqp and ?simulate=1 are honoured too);
 // with ?compare=1 it submits a comparison instead (?trials=N sets its trials).
+// The form's boxes show the server's defaults from GET /v1/defaults (per method). The 3-D view
+// (view3d.js, a module) is driven through window.QuayplanView when it has loaded; the page works
+// without it.
 "use strict";
 
 (function () {
@@ -27,13 +30,72 @@
     ["sample_dt_s", "number"],
     ["seed", "integer"],
     ["time_allocation", "choice"],
+    ["dwell", "ids"],
   ];
+  const EXPORTS = ["mission.plan", "mission.waypoints", "wayline.kmz", "route.geojson", "route.kml", "setpoints.csv"];
   const PLOTS = ["scene", "deviation", "histogram", "speed", "tracking"];
   const TERMINAL = ["succeeded", "failed", "cancelled"];
 
   const $ = (id) => document.getElementById(id);
-  let current = null; // { kind, id, links, source, timer, finished }
+  let current = null; // { kind, id, links, source, timer, finished, scene }
   let jsonUrl = null;
+  let defaults = null; // GET /v1/defaults
+  let defaultScene = null; // GET /v1/scenes/default, once
+
+  // Calls fn(view) once the 3-D view module has loaded (now, or when it announces itself).
+  function withView(fn) {
+    if (window.QuayplanView) {
+      try {
+        fn(window.QuayplanView);
+      } catch (e) {
+        console.error("3-D view:", e);
+      }
+      return;
+    }
+    window.addEventListener("quayplan-view-ready", () => withView(fn), { once: true });
+  }
+
+  async function getDefaultScene() {
+    if (defaultScene) return defaultScene;
+    const res = await fetch("/v1/scenes/default", { headers: { Accept: "application/json" } });
+    if (!res.ok) throw new Error("HTTP " + res.status);
+    defaultScene = await res.json();
+    return defaultScene;
+  }
+
+  // The boxes say what the server will use when they are left alone.
+  function showDefaults() {
+    if (!defaults) return;
+    const method = $("method").value;
+    const p = (defaults.methods || {})[method] || {};
+    for (const [name, kind] of PARAMS) {
+      const el = $("param-" + name);
+      const v = p[name];
+      if (kind === "choice") {
+        const opt = el.querySelector('option[value=""]');
+        if (opt) opt.textContent = "method's default" + (v ? ": " + v : "");
+      } else if (kind === "ids") {
+        el.placeholder = Array.isArray(v) && v.length ? v.join(", ") + " (default)" : "none (default)";
+      } else if (v !== undefined && v !== null) {
+        el.placeholder = String(v) + " (default)";
+      }
+    }
+    const crane = defaults.crane || {};
+    if (typeof crane.standoff_m === "number") $("crane-standoff_m").placeholder = crane.standoff_m + " (default)";
+    if (typeof defaults.trials === "number") $("compare-trials").placeholder = defaults.trials + " (default)";
+    document.body.dataset.defaults = "loaded";
+  }
+
+  async function loadDefaults() {
+    try {
+      const res = await fetch("/v1/defaults", { headers: { Accept: "application/json" } });
+      if (!res.ok) throw new Error("HTTP " + res.status);
+      defaults = await res.json();
+      showDefaults();
+    } catch (e) {
+      document.body.dataset.defaults = "unavailable";
+    }
+  }
 
   function setState(state) {
     document.body.dataset.state = state;
@@ -71,6 +133,8 @@
     if (parts[0] === "method" || parts[0] === "methods") return $("method");
     if (parts[0] === "simulate") return $("simulate");
     if (parts[0] === "trials") return $("compare-trials");
+    if (parts[0] === "waypoints") return $("points");
+    if (parts[0] === "crane") return $("crane-standoff_m");
     return null;
   }
 
@@ -184,6 +248,10 @@
         params[name] = raw;
         continue;
       }
+      if (kind === "ids") {
+        params[name] = idList(raw);
+        continue;
+      }
       const v = Number(raw);
       if (!isFinite(v)) {
         markField(el, "Enter a number.");
@@ -196,7 +264,41 @@
       }
     }
     if (Object.keys(params).length) body.params = params;
+    const points = idList($("points").value);
+    if (points.length) body.waypoints = ["start"].concat(points.filter((p) => p !== "start" && p !== "end"), ["end"]);
     return ok ? body : null;
+  }
+
+  // "L1, L2 R3" -> ["L1", "L2", "R3"].
+  function idList(raw) {
+    return raw.split(/[\s,;]+/).filter((s) => s !== "");
+  }
+
+  // The scene the request names: a stand-off other than the default builds the crane first
+  // (POST /v1/scenes/quay-crane); its 422 pointers are the stand-off box's. null after marking.
+  async function resolveScene(body) {
+    const el = $("crane-standoff_m");
+    const raw = el.value.trim();
+    if (body.scene !== "default" || raw === "") return true;
+    const v = Number(raw);
+    if (!isFinite(v)) {
+      markField(el, "Enter a number.");
+      return false;
+    }
+    const res = await fetch("/v1/scenes/quay-crane", {
+      method: "POST",
+      headers: { "Content-Type": "application/json", Accept: "application/json, application/problem+json" },
+      body: JSON.stringify({ standoff_m: v }),
+    });
+    if (!res.ok) {
+      const p = await readProblem(res);
+      for (const e of p.errors || []) e.pointer = "/crane" + (e.pointer || "");
+      showProblem(p, "The crane could not be built");
+      if (!(p.errors || []).length) markField(el, p.detail || "not accepted");
+      return false;
+    }
+    body.scene = await res.json();
+    return true;
   }
 
   function setBusy(busy) {
@@ -223,6 +325,17 @@
     resetResults();
     setBusy(true);
     setState("submitting");
+    try {
+      if (!(await resolveScene(body))) {
+        setBusy(false);
+        setStatus("Please correct the marked fields.");
+        setState("error");
+        return;
+      }
+    } catch (e) {
+      fail({ title: "Could not reach the server", detail: String(e) }, "error");
+      return;
+    }
     setStatus(kind === "comparison" ? "Submitting the comparison…" : "Submitting the plan…");
     setProgress(null);
     document.body.dataset.jobKind = kind;
@@ -252,7 +365,7 @@
       fail({ title: "The server did not return a job id" }, "error");
       return;
     }
-    current = { kind, id: job.id, links: job.links || {}, source: null, timer: null, finished: false };
+    current = { kind, id: job.id, links: job.links || {}, source: null, timer: null, finished: false, scene: body.scene };
     document.body.dataset[KINDS[kind].idKey] = job.id;
     setState("running");
     setStatus(noun() + " " + job.id + " queued.");
@@ -419,14 +532,14 @@
       showComparison(current.id, result);
       await loadPlot("comparison", selfUrl() + "/plots/comparison.svg", "comparison-" + current.id + ".svg");
       const n = (result.methods || []).length;
-      const trials = result.trials === 1 ? "1 trial" : result.trials + " trials";
+      const trials = result.trials === 1 ? "one trial" : result.trials + " trials";
       setStatus("Comparison " + current.id + " succeeded (" + n + (n === 1 ? " method, " : " methods, ") + trials + " each).");
       setState("done");
       return;
     }
     setStatus("Plan " + current.id + " succeeded; drawing the plots…");
     showResult(current.id, result);
-    await loadPlots(current.id, result);
+    await Promise.all([loadPlots(current.id, result), show3d(current, result), offerExports(current.id)]);
     setStatus("Plan " + current.id + " succeeded (" + result.method + ", " + fmt(result.metrics.segments, 0) + " segments).");
     setState("done");
   }
@@ -477,6 +590,11 @@
     cfig.querySelectorAll(":scope > :not(figcaption)").forEach((n) => n.remove());
     if (jsonUrl) URL.revokeObjectURL(jsonUrl);
     jsonUrl = null;
+    $("inspections").tBodies[0].textContent = "";
+    $("inspections").removeAttribute("data-ready");
+    $("exports").textContent = "";
+    $("exports-note").hidden = true;
+    withView((v) => v.clearPlan());
     delete document.body.dataset.planId;
     delete document.body.dataset.comparisonId;
   }
@@ -498,6 +616,7 @@
 
   function comparisonRows(result) {
     const rows = [];
+    const one = result.trials === 1;
     for (const m of result.methods || []) {
       const a = m.average || {};
       const x = m.maximum || {};
@@ -506,12 +625,12 @@
       const clear = trials.map((t) => t.metrics && t.metrics.min_clearance_m).filter((c) => typeof c === "number");
       rows.push([
         m.method,
-        avgWorst(a.collisions_detected, x.collisions_detected, 1),
-        avgWorst(a.mean_deviation_m, x.mean_deviation_m, 2),
-        avgWorst(a.max_deviation_m, x.max_deviation_m, 2),
-        avgWorst(a.length_m, x.length_m, 1),
-        avgWorst(a.duration_s, x.duration_s, 1),
-        avgWorst(a.min_clearance_m, clear.length ? Math.min(...clear) : null, 2),
+        avgWorst(a.collisions_detected, one ? null : x.collisions_detected, one ? 0 : 1),
+        avgWorst(a.mean_deviation_m, one ? null : x.mean_deviation_m, 2),
+        avgWorst(a.max_deviation_m, one ? null : x.max_deviation_m, 2),
+        avgWorst(a.length_m, one ? null : x.length_m, 1),
+        avgWorst(a.duration_s, one ? null : x.duration_s, 1),
+        avgWorst(a.min_clearance_m, one || !clear.length ? null : Math.min(...clear), 2),
         a.share_first_bin === undefined ? "n/a" : fmt(100 * a.share_first_bin, 1) + " %",
         ok + " of " + trials.length,
       ]);
@@ -531,6 +650,10 @@
       });
       body.appendChild(tr);
     }
+    $("comparison-caption").textContent =
+      result.trials === 1
+        ? "Per method: the values of its one trial (seed " + result.seed + "); the paper's Table 3 averages five."
+        : "Per method: the average over " + result.trials + " trials, with the worst trial in brackets (the paper's Table 3)";
     $("comparison-table").dataset.ready = "true";
     offerJson($("download-comparison-json"), result, "comparison-" + id + ".json");
     $("comparison").hidden = false;
@@ -556,6 +679,10 @@
       const range = b.hi_m === null || b.hi_m === undefined ? "≥ " + fmt(b.lo_m, 2) + " m" : fmt(b.lo_m, 2) + "–" + fmt(b.hi_m, 2) + " m";
       rows.push(["Samples deviating " + range, fmt(100 * b.share, 1) + " %"]);
     }
+    if (typeof m.points_inspected === "number") {
+      rows.push(["Points inspected", fmt(m.points_inspected, 0) + " of " + fmt(m.points_inspected + (m.points_missed || 0), 0)]);
+    }
+    if (typeof m.points_missed === "number") rows.push(["Points missed", fmt(m.points_missed, 0)]);
     const s = result.solver;
     if (s && (s.mode || s.status)) {
       const iters = s.iterations ? ", " + s.iterations + " iterations" : "";
@@ -588,6 +715,8 @@
       body.appendChild(tr);
     }
     $("metrics").dataset.ready = "true";
+    showInspections(result);
+    $("histogram-paper").href = selfUrl() + "/plots/histogram.svg?bins=edges";
     offerJson($("download-json"), result, "plan-" + id + ".json");
     const c = $("download-csv");
     c.href = selfUrl() + "/samples.csv";
@@ -614,6 +743,7 @@
       const node = document.importNode(svg, true);
       node.setAttribute("role", "img");
       node.setAttribute("aria-label", fig.querySelector("figcaption").textContent);
+      fitText(node);
       node.removeAttribute("width");
       node.removeAttribute("height");
       fig.insertBefore(node, fig.querySelector("figcaption"));
@@ -638,11 +768,118 @@
     await Promise.all(kinds.map((k) => loadPlot(k, selfUrl() + "/plots/" + k + ".svg", "plan-" + id + "-" + k + ".svg")));
   }
 
+  // An SVG is drawn no narrower than the width at which its smallest text is 11 px: on a narrow
+  // screen its figure scrolls sideways instead of shrinking the text.
+  function fitText(svg) {
+    const w = parseFloat(svg.getAttribute("width")) || (svg.viewBox && svg.viewBox.baseVal && svg.viewBox.baseVal.width);
+    if (!w) return;
+    if (!svg.getAttribute("viewBox") && svg.getAttribute("width") && svg.getAttribute("height")) {
+      svg.setAttribute("viewBox", "0 0 " + parseFloat(svg.getAttribute("width")) + " " + parseFloat(svg.getAttribute("height")));
+    }
+    let smallest = Infinity;
+    svg.querySelectorAll("text").forEach((t) => {
+      const f = parseFloat(t.getAttribute("font-size") || (t.style && t.style.fontSize) || "");
+      if (f > 0) smallest = Math.min(smallest, f);
+    });
+    if (isFinite(smallest)) svg.style.minWidth = Math.ceil((w * 11) / smallest) + "px";
+  }
+
+  // The inspections table: result.inspections when the server sends them (newer servers), else
+  // the route's labelled waypoints with the time the trajectory passes closest.
+  function showInspections(result) {
+    const list = Array.isArray(result.inspections) ? result.inspections : null;
+    if (!list || !list.length) return;
+    const body = $("inspections").tBodies[0];
+    for (const i of list) {
+      const tr = document.createElement("tr");
+      const th = document.createElement("th");
+      th.scope = "row";
+      th.textContent = i.id;
+      const t = document.createElement("td");
+      t.textContent = fmt(i.time_s, 1) + " s";
+      const d = document.createElement("td");
+      d.textContent = fmt(i.closest_approach_m, 2) + " m";
+      const ok = document.createElement("td");
+      ok.textContent = i.inspected ? "yes" : "missed";
+      if (!i.inspected) ok.className = "missed";
+      tr.append(th, t, d, ok);
+      body.appendChild(tr);
+    }
+    $("inspections").dataset.ready = "true";
+  }
+
+  // samples.csv (t_s,x_m,y_m,z_m,yaw_rad,vx_mps,vy_mps,vz_mps,deviation_m) as columns.
+  function parseSamples(text) {
+    const lines = text.split(/\r?\n/).filter((l) => l.trim() !== "");
+    const head = (lines.shift() || "").split(",");
+    const col = (name) => head.indexOf(name);
+    const [ct, cx, cy, cz, cvx, cvy, cvz, cd] = ["t_s", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps", "deviation_m"].map(col);
+    if (ct < 0 || cx < 0 || cy < 0 || cz < 0) throw new Error("samples.csv lacks t_s, x_m, y_m or z_m");
+    const out = { t: [], p: [], speed: [], deviation: [] };
+    for (const l of lines) {
+      const f = l.split(",").map(Number);
+      if (!isFinite(f[ct])) continue;
+      out.t.push(f[ct]);
+      out.p.push([f[cx], f[cy], f[cz]]);
+      out.speed.push(cvx >= 0 ? Math.hypot(f[cvx], f[cvy], f[cvz]) : NaN);
+      out.deviation.push(cd >= 0 ? f[cd] : NaN);
+    }
+    return out;
+  }
+
+  // The plan in 3-D: the scene it was planned on, the route, the trajectory and the playback.
+  async function show3d(job, result) {
+    let scene = job.scene;
+    try {
+      if (!scene || scene === "default") scene = await getDefaultScene();
+      const res = await fetch(selfUrl() + "/samples.csv", { headers: { Accept: "text/csv" } });
+      if (!res.ok) throw new Error("samples: HTTP " + res.status);
+      const samples = parseSamples(await res.text());
+      withView((v) => v.showPlan(scene, result, samples));
+    } catch (e) {
+      withView((v) => v.showPlan(typeof scene === "object" ? scene : null, result, null));
+      console.error("3-D view:", e);
+    }
+  }
+
+  // Flight-controller downloads, where the server has them: links for the formats it answers,
+  // a note when the scene has no geo origin (409), nothing when it does not offer them (404).
+  async function offerExports(id) {
+    const box = $("exports");
+    const note = $("exports-note");
+    let conflict = null;
+    const answers = await Promise.all(
+      EXPORTS.map(async (name) => {
+        const url = selfUrl() + "/exports/" + name;
+        try {
+          const res = await fetch(url, { method: "HEAD" });
+          if (res.status === 409) conflict = true;
+          return res.ok ? { name, url } : null;
+        } catch (_) {
+          return null;
+        }
+      })
+    );
+    for (const a of answers.filter(Boolean)) {
+      const link = document.createElement("a");
+      link.href = a.url;
+      link.download = "plan-" + id + "-" + a.name;
+      link.textContent = a.name;
+      box.appendChild(link);
+    }
+    if (conflict && !box.childElementCount) {
+      note.textContent = "Flight-controller exports (QGroundControl, DJI, KML, GeoJSON) need a scene with a geo origin; this one has none.";
+      note.hidden = false;
+    }
+    box.dataset.ready = "true";
+  }
+
   // ---- Wiring -------------------------------------------------------------------------------
 
   function syncSceneSource() {
     const custom = $("scene-custom").checked;
     $("scene-json").disabled = !custom;
+    $("crane-standoff_m").disabled = custom;
     if (custom) $("scene-json").focus();
   }
 
@@ -652,7 +889,12 @@
     $("compare").addEventListener("click", () => submit(null, "comparison"));
     $("scene-default").addEventListener("change", syncSceneSource);
     $("scene-custom").addEventListener("change", syncSceneSource);
+    $("method").addEventListener("change", showDefaults);
     setState("idle");
+    loadDefaults();
+    getDefaultScene()
+      .then((scene) => withView((v) => { if (!current) v.showScene(scene); }))
+      .catch(() => {});
     const q = new URLSearchParams(window.location.search);
     const method = q.get("method");
     if (method && [...$("method").options].some((o) => o.value === method)) $("method").value = method;

@@ -1,0 +1,271 @@
+// The operator's page in headless Chromium with software WebGL (SwiftShader), driven by
+// playwright-core: at 1400 px (desktop) and 820 px (tablet) it plans the default flight and checks
+// what a person would look at. Run by .ci/browser.sh, which starts the server and installs the
+// tools; screenshots go to OUT_DIR (target/).
+//
+// usage: node .ci/browser.mjs BASE_URL OUT_DIR   (env CHROMIUM: the browser binary)
+import { createRequire } from "node:module";
+import { inflateSync } from "node:zlib";
+import { writeFileSync } from "node:fs";
+import path from "node:path";
+
+const require = createRequire(process.env.PLAYWRIGHT_REQUIRE_FROM || import.meta.url);
+const { chromium } = require("playwright-core");
+
+const [base, outDir] = process.argv.slice(2);
+if (!base || !outDir) {
+  console.error("usage: node browser.mjs BASE_URL OUT_DIR");
+  process.exit(2);
+}
+const failures = [];
+let passed = 0;
+function check(ok, what) {
+  if (ok) {
+    passed += 1;
+    console.log("  ok   " + what);
+  } else {
+    failures.push(what);
+    console.log("  FAIL " + what);
+  }
+}
+
+// A PNG (8-bit RGB or RGBA, not interlaced, as Chromium writes them) as RGBA pixels.
+function decodePng(buf) {
+  if (buf.readUInt32BE(0) !== 0x89504e47) throw new Error("not a PNG");
+  let off = 8;
+  let width = 0;
+  let height = 0;
+  let type = 0;
+  const idat = [];
+  while (off < buf.length) {
+    const len = buf.readUInt32BE(off);
+    const kind = buf.toString("ascii", off + 4, off + 8);
+    const body = buf.subarray(off + 8, off + 8 + len);
+    if (kind === "IHDR") {
+      width = body.readUInt32BE(0);
+      height = body.readUInt32BE(4);
+      if (body[8] !== 8 || body[12] !== 0) throw new Error("unsupported PNG (depth or interlace)");
+      type = body[9];
+    } else if (kind === "IDAT") idat.push(body);
+    else if (kind === "IEND") break;
+    off += 12 + len;
+  }
+  const bpp = type === 6 ? 4 : type === 2 ? 3 : 0;
+  if (!bpp) throw new Error("unsupported PNG colour type " + type);
+  const raw = inflateSync(Buffer.concat(idat));
+  const stride = width * bpp;
+  const out = Buffer.alloc(width * height * 4);
+  let prev = Buffer.alloc(stride);
+  for (let y = 0; y < height; y++) {
+    const f = raw[y * (stride + 1)];
+    const line = Buffer.from(raw.subarray(y * (stride + 1) + 1, (y + 1) * (stride + 1)));
+    for (let i = 0; i < stride; i++) {
+      const a = i >= bpp ? line[i - bpp] : 0;
+      const b = prev[i];
+      const c = i >= bpp ? prev[i - bpp] : 0;
+      let v = line[i];
+      if (f === 1) v += a;
+      else if (f === 2) v += b;
+      else if (f === 3) v += (a + b) >> 1;
+      else if (f === 4) {
+        const p = a + b - c;
+        const pa = Math.abs(p - a);
+        const pb = Math.abs(p - b);
+        const pc = Math.abs(p - c);
+        v += pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+      }
+      line[i] = v & 255;
+    }
+    for (let x = 0; x < width; x++) {
+      out[(y * width + x) * 4] = line[x * bpp];
+      out[(y * width + x) * 4 + 1] = line[x * bpp + 1];
+      out[(y * width + x) * 4 + 2] = line[x * bpp + 2];
+      out[(y * width + x) * 4 + 3] = bpp === 4 ? line[x * bpp + 3] : 255;
+    }
+    prev = line;
+  }
+  return { width, height, data: out };
+}
+
+// Share of pixels that are not the view's background (#eaf0f5) and how many distinct colours.
+function drawnShare(png) {
+  const bg = [0xea, 0xf0, 0xf5];
+  let drawn = 0;
+  const colours = new Set();
+  for (let k = 0; k < png.data.length; k += 4) {
+    const d = png.data;
+    if (Math.abs(d[k] - bg[0]) + Math.abs(d[k + 1] - bg[1]) + Math.abs(d[k + 2] - bg[2]) > 24) drawn++;
+    colours.add((d[k] >> 4) * 256 + (d[k + 1] >> 4) * 16 + (d[k + 2] >> 4));
+  }
+  return { share: drawn / (png.width * png.height), colours: colours.size };
+}
+
+// The smallest text on the page as rendered, in CSS px: HTML text by its computed size, SVG text
+// by its font-size times the scale the SVG is drawn at. Only what is visible counts.
+function smallestText() {
+  const visible = (el) => {
+    const r = el.getBoundingClientRect();
+    if (r.width === 0 || r.height === 0) return false;
+    const st = getComputedStyle(el);
+    return st.visibility !== "hidden" && st.display !== "none";
+  };
+  let min = Infinity;
+  let where = "";
+  const walker = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT);
+  for (let n = walker.nextNode(); n; n = walker.nextNode()) {
+    if (!n.textContent.trim()) continue;
+    const el = n.parentElement;
+    if (!el || el.closest("svg") || el.closest("script, style, option")) continue;
+    if (!visible(el)) continue;
+    const f = parseFloat(getComputedStyle(el).fontSize);
+    if (f < min) {
+      min = f;
+      where = el.tagName + " " + n.textContent.trim().slice(0, 40);
+    }
+  }
+  for (const svg of document.querySelectorAll(".plot svg")) {
+    if (!visible(svg)) continue;
+    const vb = svg.viewBox && svg.viewBox.baseVal;
+    const scale = vb && vb.width ? svg.getBoundingClientRect().width / vb.width : 1;
+    for (const t of svg.querySelectorAll("text")) {
+      if (!t.textContent.trim()) continue;
+      const f = parseFloat(t.getAttribute("font-size") || getComputedStyle(t).fontSize) * scale;
+      if (f < min) {
+        min = f;
+        where = "svg text " + t.textContent.trim().slice(0, 40) + " in " + svg.parentElement.id;
+      }
+    }
+  }
+  return { min, where };
+}
+
+async function waitDone(page, what) {
+  await page.waitForFunction(
+    () => ["done", "failed", "error", "cancelled"].includes(document.body.dataset.state),
+    null,
+    { timeout: 300_000, polling: 250 }
+  );
+  const state = await page.evaluate(() => document.body.dataset.state);
+  const status = await page.textContent("#status");
+  check(state === "done", what + " finished (state " + state + ": " + status.trim() + ")");
+  return state === "done";
+}
+
+const marker = (page) => page.evaluate(() => [document.getElementById("view3d").dataset.marker, Number(document.getElementById("view3d").dataset.timeS)]);
+
+async function planAt(browser, width) {
+  console.log("plan at " + width + " px");
+  const page = await browser.newPage({ viewport: { width, height: 1000 } });
+  const errors = [];
+  page.on("pageerror", (e) => errors.push(String(e)));
+  await page.goto(base + "/?autorun=1");
+  if (!(await waitDone(page, "the default plan"))) return page.close();
+  await page.waitForSelector('#view3d[data-plan="true"]', { timeout: 60_000 });
+  check(errors.length === 0, "no script errors (" + errors.join("; ") + ")");
+
+  // Defaults in the boxes, not the word "default" alone.
+  const defaults = await (await page.request.get(base + "/v1/defaults")).json();
+  const vmaxPh = await page.getAttribute("#param-vmax_mps", "placeholder");
+  check(vmaxPh && vmaxPh.startsWith(String(defaults.methods.quayplan.vmax_mps)), "the max-speed box shows the server default (" + vmaxPh + ")");
+  const unlabelled = await page.evaluate(() => [...document.querySelectorAll("input, select, textarea")].filter((c) => !c.labels || c.labels.length === 0).map((c) => c.id));
+  check(unlabelled.length === 0, "every control has a label (" + unlabelled.join(", ") + ")");
+
+  // Labels of the inspection points in the DOM.
+  const labels = await page.$$eval(".label3d", (els) => els.map((e) => e.dataset.id));
+  check(labels.length >= 40 && labels.includes("L1") && labels.includes("R20"), "3-D labels L1..R20 in the DOM (" + labels.length + ")");
+
+  // The canvas has drawn pixels: in the page, and on the screenshot of the view.
+  const inPage = await page.evaluate(() => window.QuayplanView.drawnPixels());
+  check(inPage > 0.05 * 160 * 90, "the 3-D canvas draws (" + inPage + " of 14400 sampled pixels not background)");
+  const viewShot = await page.locator("#view3d").screenshot({ path: path.join(outDir, "web-3d-" + width + ".png") });
+  const drawn = drawnShare(decodePng(viewShot));
+  check(drawn.share > 0.05 && drawn.colours > 20, "the 3-D view's screenshot is not blank (" + (100 * drawn.share).toFixed(1) + " % drawn, " + drawn.colours + " colours)");
+
+  // Playback moves the drone marker: the play button, then the slider by keyboard.
+  const [m0, t0] = await marker(page);
+  await page.click("#play");
+  await page.waitForFunction((t) => Number(document.getElementById("view3d").dataset.timeS) > t + 1, t0, { timeout: 20_000 }).catch(() => {});
+  await page.click("#play");
+  const [m1, t1] = await marker(page);
+  check(m1 !== m0 && t1 > t0, "play moves the drone marker (" + m0 + " at " + t0 + " s -> " + m1 + " at " + t1 + " s)");
+  check((await page.textContent("#play")).trim() === "Play", "pause stops the playback");
+  await page.focus("#time-slider");
+  await page.keyboard.press("End");
+  const [m2, t2] = await marker(page);
+  check(m2 !== m1 && t2 > t1, "the time slider works from the keyboard (End -> " + t2 + " s)");
+  await page.click("#colour-speed");
+  check((await page.getAttribute("#view3d", "data-colour-by")) === "speed", "the trajectory recolours by speed");
+  await page.click("#colour-deviation");
+
+  // Readable text everywhere, plots across the page (desktop) or stacked (tablet).
+  const text = await page.evaluate(smallestText);
+  check(text.min >= 11, "no text under 11 px (smallest " + text.min.toFixed(1) + " px: " + text.where + ")");
+  const box = await page.evaluate(() => {
+    const r = (id) => document.getElementById(id).getBoundingClientRect();
+    const main = document.querySelector("main").getBoundingClientRect();
+    return { main: main.width, form: r("plan-form"), view: r("view"), plot: r("plot-deviation") };
+  });
+  check(box.plot.width >= 0.9 * (box.main - 60), "plots span the page (" + Math.round(box.plot.width) + " of " + Math.round(box.main) + " px)");
+  if (width >= 1200) check(box.form.right <= box.view.left + 1, "desktop: the form beside the 3-D view");
+  else check(box.view.top >= box.form.bottom - 1, "tablet: the 3-D view below the form");
+  const scroll = await page.evaluate(() => document.documentElement.scrollWidth <= window.innerWidth + 1);
+  check(scroll, "no sideways scrolling of the page");
+
+  await page.screenshot({ path: path.join(outDir, "web-page-" + width + ".png"), fullPage: true });
+
+  if (width >= 1200) {
+    // A problem is shown next to the field it names (the server's 422 pointer).
+    await page.fill("#param-vmax_mps", "-5");
+    await page.click("#submit");
+    await page.waitForFunction(() => document.body.dataset.state === "error", null, { timeout: 30_000 }).catch(() => {});
+    const err = (await page.textContent("#err-param-vmax_mps")).trim();
+    const invalid = await page.getAttribute("#param-vmax_mps", "aria-invalid");
+    check(err.length > 0 && invalid === "true", "a 422 on /params/vmax_mps is shown at the max-speed box (" + err + ")");
+  }
+  await page.close();
+}
+
+async function comparisonAt(browser, width) {
+  console.log("comparison at " + width + " px");
+  const page = await browser.newPage({ viewport: { width, height: 1000 } });
+  await page.goto(base + "/?autorun=1&compare=1&trials=1");
+  if (!(await waitDone(page, "the one-trial comparison"))) return page.close();
+  const rows = await page.$$eval("#comparison-table tbody th", (ths) => ths.map((t) => t.textContent));
+  check(["quayplan", "corridor", "uqp"].every((m) => rows.includes(m)), "a table row per method (" + rows.join(", ") + ")");
+  const svgText = await page.$eval("#plot-comparison svg", (s) => s.textContent);
+  check(svgText.includes("paper average") && svgText.includes("paper maximum"), "the comparison plot marks the paper's Table 3");
+  check(svgText.includes("one trial") && !/\b1 trials\b/.test(await page.textContent("body")), "one trial is worded as such");
+  const text = await page.evaluate(smallestText);
+  check(text.min >= 11, "comparison: no text under 11 px (smallest " + text.min.toFixed(1) + " px: " + text.where + ")");
+  await page.screenshot({ path: path.join(outDir, "web-comparison-" + width + ".png"), fullPage: true });
+  await page.close();
+}
+
+const browser = await chromium.launch({
+  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
+  args: [
+    "--no-sandbox",
+    "--use-gl=angle",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--ignore-gpu-blocklist",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-quic",
+    "--no-first-run",
+  ],
+});
+try {
+  await planAt(browser, 1400);
+  await planAt(browser, 820);
+  await comparisonAt(browser, 1400);
+} catch (e) {
+  failures.push("exception: " + (e && e.stack ? e.stack : e));
+  console.log("  FAIL " + e);
+} finally {
+  await browser.close();
+}
+writeFileSync(path.join(outDir, "web-checks.txt"), "passed " + passed + "\nfailed: " + failures.join("\n") + "\n");
+console.log(passed + " passed, " + failures.length + " failed");
+process.exit(failures.length ? 1 : 0);

@@ -1,0 +1,547 @@
+// quayplan 3-D view: the crane's obstacles, the straight route, the trajectory coloured by deviation
+// or speed, the inspection points labelled (missed ones marked) and the drone played back along the
+// trajectory. three.js is vendored and served by the binary (/vendor/three/); nothing else loads.
+//
+// app.js drives it through window.QuayplanView:
+//   showScene(scene)                      obstacles, flight volume, the scene's vulnerable points
+//   showPlan(scene, result, samples)      route, trajectory, inspection labels, playback
+//   clearPlan()                           back to the bare scene
+// samples = { t: [s], p: [[x, y, z] m], speed: [m/s], deviation: [m] } (from samples.csv).
+//
+// For automated browsers: #view3d gets data-ready="true" once a scene is drawn, data-plan="true"
+// with a plan, data-time-s and data-marker ("x y z" of the drone marker, metres) as playback moves,
+// data-labels (how many labels are in the DOM); QuayplanView.drawnPixels() counts canvas pixels
+// that are not the background.
+import * as THREE from "three";
+import { OrbitControls } from "/vendor/three/OrbitControls.js";
+
+const BG = 0xeaf0f5;
+const STEEL = 0x8796a8;
+const root = document.getElementById("view3d");
+const labelLayer = document.getElementById("view3d-labels");
+const message = document.getElementById("view3d-message");
+const legend = document.getElementById("view3d-legend");
+const playBtn = document.getElementById("play");
+const slider = document.getElementById("time-slider");
+const readout = document.getElementById("time-readout");
+const speedSel = document.getElementById("play-speed");
+
+let renderer = null;
+let camera = null;
+let controls = null;
+let world = null; // THREE.Scene
+let sceneGroup = null; // obstacles, volume, ground
+let planGroup = null; // route, trajectory, inspection marks
+let marker = null;
+let labels = []; // { el, pos: THREE.Vector3 }
+let plan = null; // { samples, duration, colourBy }
+let playing = false;
+let lastFrame = 0;
+let pending = false;
+
+function say(text) {
+  message.textContent = text;
+}
+
+function webglAvailable() {
+  try {
+    const c = document.createElement("canvas");
+    return !!(window.WebGL2RenderingContext && c.getContext("webgl2"));
+  } catch (_) {
+    return false;
+  }
+}
+
+function init() {
+  if (!webglAvailable()) {
+    say("This browser has no WebGL 2, so the 3-D view is off; the plots below show the flight in three projections.");
+    root.dataset.ready = "unsupported";
+    return false;
+  }
+  renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+  renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+  renderer.setClearColor(BG, 1);
+  renderer.domElement.setAttribute("role", "img");
+  renderer.domElement.setAttribute("aria-label", "3-D view of the crane, the route and the trajectory");
+  root.insertBefore(renderer.domElement, root.firstChild);
+  world = new THREE.Scene();
+  camera = new THREE.PerspectiveCamera(40, 1, 0.5, 20000);
+  camera.up.set(0, 0, 1); // the scene's z is up
+  camera.position.set(-150, -160, 110);
+  world.add(new THREE.HemisphereLight(0xffffff, 0x8a8f80, 2.2));
+  const sun = new THREE.DirectionalLight(0xffffff, 1.6);
+  sun.position.set(-0.5, -0.8, 1.2);
+  world.add(sun);
+  controls = new OrbitControls(camera, renderer.domElement);
+  controls.enableDamping = false;
+  controls.screenSpacePanning = true;
+  root.tabIndex = 0;
+  controls.listenToKeyEvents(root); // arrow keys pan while the view has focus
+  controls.addEventListener("change", requestRender);
+  new ResizeObserver(resize).observe(root);
+  resize();
+  playBtn.addEventListener("click", togglePlay);
+  slider.addEventListener("input", () => {
+    setTime(Number(slider.value));
+  });
+  document.querySelectorAll('input[name="colour-by"]').forEach((r) =>
+    r.addEventListener("change", () => {
+      if (plan) drawTrajectory();
+    })
+  );
+  return true;
+}
+
+function resize() {
+  if (!renderer) return;
+  const w = Math.max(1, root.clientWidth);
+  const h = Math.max(1, root.clientHeight);
+  renderer.setSize(w, h, false);
+  camera.aspect = w / h;
+  camera.updateProjectionMatrix();
+  requestRender();
+}
+
+function requestRender() {
+  if (pending || !renderer) return;
+  pending = true;
+  requestAnimationFrame(frame);
+}
+
+function frame(now) {
+  pending = false;
+  if (playing && plan) {
+    const dt = lastFrame ? Math.min(0.25, (now - lastFrame) / 1000) : 0;
+    lastFrame = now;
+    let t = Number(slider.value) + dt * Number(speedSel.value || 1);
+    if (t >= plan.duration) {
+      t = plan.duration;
+      stop();
+    }
+    setTime(t, true);
+    if (playing) requestRender();
+  }
+  renderer.render(world, camera);
+  placeLabels();
+}
+
+// ---- The scene ------------------------------------------------------------------------------
+
+function v3(a) {
+  return new THREE.Vector3(a[0], a[1], a[2]);
+}
+
+function dispose(group) {
+  if (!group) return;
+  group.traverse((o) => {
+    if (o.geometry) o.geometry.dispose();
+    if (o.material) o.material.dispose();
+  });
+  world.remove(group);
+}
+
+// One obstacle of the scene JSON as a mesh (or null for a shape it cannot draw).
+function obstacleMesh(o, material) {
+  let geom = null;
+  const m = new THREE.Mesh();
+  switch (o.type) {
+    case "box": {
+      const h = o.half_extents;
+      geom = new THREE.BoxGeometry(2 * h[0], 2 * h[1], 2 * h[2]);
+      m.position.copy(v3(o.center));
+      if (Array.isArray(o.quaternion)) {
+        const q = o.quaternion;
+        m.quaternion.set(q[0], q[1], q[2], q[3]).normalize();
+      } else if (typeof o.yaw_deg === "number") {
+        m.rotation.z = THREE.MathUtils.degToRad(o.yaw_deg);
+      }
+      break;
+    }
+    case "cylinder": {
+      const axis = v3(o.axis);
+      if (axis.lengthSq() === 0) return null;
+      axis.normalize();
+      geom = new THREE.CylinderGeometry(o.radius, o.radius, o.height, 24);
+      m.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), axis);
+      m.position.copy(v3(o.base_center).addScaledVector(axis, o.height / 2));
+      break;
+    }
+    case "capsule": {
+      const a = v3(o.a);
+      const b = v3(o.b);
+      const d = b.clone().sub(a);
+      const len = d.length();
+      geom = new THREE.CapsuleGeometry(o.radius, len, 4, 12);
+      if (len > 0) m.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), d.normalize());
+      m.position.copy(a.add(b).multiplyScalar(0.5));
+      break;
+    }
+    case "mesh": {
+      geom = new THREE.BufferGeometry();
+      geom.setAttribute("position", new THREE.Float32BufferAttribute(o.vertices.flat(), 3));
+      geom.setIndex(o.triangles.flat());
+      geom.computeVertexNormals();
+      break;
+    }
+    default:
+      return null;
+  }
+  m.geometry = geom;
+  m.material = material;
+  return m;
+}
+
+function showScene(scene) {
+  if (!renderer && !init()) return;
+  dispose(sceneGroup);
+  clearPlan();
+  sceneGroup = new THREE.Group();
+  const steel = new THREE.MeshLambertMaterial({ color: STEEL, side: THREE.DoubleSide });
+  let drawn = 0;
+  for (const o of scene.obstacles || []) {
+    const mesh = obstacleMesh(o, steel);
+    if (mesh) {
+      sceneGroup.add(mesh);
+      drawn += 1;
+    }
+  }
+  const vol = scene.volume;
+  const box = new THREE.Box3();
+  if (vol) {
+    box.set(v3(vol.min), v3(vol.max));
+    const size = box.getSize(new THREE.Vector3());
+    const edges = new THREE.LineSegments(
+      new THREE.EdgesGeometry(new THREE.BoxGeometry(size.x, size.y, size.z)),
+      new THREE.LineBasicMaterial({ color: 0xa9b7c6 })
+    );
+    edges.position.copy(box.getCenter(new THREE.Vector3()));
+    sceneGroup.add(edges);
+    // The quay: a grid on z = 0 under the volume.
+    const extent = Math.max(size.x, size.y) * 1.2;
+    const grid = new THREE.GridHelper(extent, 24, 0xb8c4d0, 0xd3dbe3);
+    grid.rotation.x = Math.PI / 2;
+    const c = box.getCenter(new THREE.Vector3());
+    grid.position.set(c.x, c.y, 0);
+    sceneGroup.add(grid);
+  } else {
+    box.setFromObject(sceneGroup);
+  }
+  world.add(sceneGroup);
+  frameBox(box.isEmpty() ? new THREE.Box3(new THREE.Vector3(-50, -50, 0), new THREE.Vector3(50, 50, 50)) : box);
+  // Before a plan: the scene's vulnerable points, labelled.
+  setLabels(
+    (scene.vulnerable_points || []).map((p) => ({ id: p.id, position: p.position, state: "point" })),
+    false
+  );
+  root.dataset.ready = "true";
+  root.dataset.obstacles = String(drawn);
+  say("");
+  requestRender();
+}
+
+function frameBox(box) {
+  const c = box.getCenter(new THREE.Vector3());
+  const r = box.getSize(new THREE.Vector3()).length() / 2 || 50;
+  const dist = r / Math.sin(THREE.MathUtils.degToRad(camera.fov / 2)) * 0.85;
+  const dir = new THREE.Vector3(-0.55, -0.65, 0.45).normalize();
+  camera.position.copy(c).addScaledVector(dir, dist);
+  camera.near = Math.max(0.1, dist / 1000);
+  camera.far = dist * 20;
+  camera.updateProjectionMatrix();
+  controls.target.copy(c);
+  controls.update();
+}
+
+// ---- Labels ---------------------------------------------------------------------------------
+
+// points: [{ id, position, state: "point" | "inspected" | "missed" | "planned" | "endpoint" }]
+function setLabels(points, withSpheres) {
+  labelLayer.textContent = "";
+  labels = [];
+  for (const p of points) {
+    if (!Array.isArray(p.position) || p.position.length !== 3) continue;
+    const el = document.createElement("span");
+    el.className = "label3d" + (p.state === "missed" ? " missed" : p.state === "endpoint" ? " endpoint" : "");
+    el.textContent = p.state === "missed" ? p.id + " ✕ missed" : p.id;
+    el.dataset.id = p.id;
+    if (p.state) el.dataset.state = p.state;
+    labelLayer.appendChild(el);
+    labels.push({ el, pos: v3(p.position) });
+  }
+  root.dataset.labels = String(labels.length);
+  if (withSpheres && planGroup) {
+    const geom = new THREE.SphereGeometry(0.9, 12, 8);
+    const mats = {
+      missed: new THREE.MeshLambertMaterial({ color: 0xd0342c }),
+      inspected: new THREE.MeshLambertMaterial({ color: 0x2e9e44 }),
+      planned: new THREE.MeshLambertMaterial({ color: 0x2a6fb0 }),
+      endpoint: new THREE.MeshLambertMaterial({ color: 0x2d6a2d }),
+    };
+    for (const p of points) {
+      const m = new THREE.Mesh(geom, mats[p.state] || mats.planned);
+      m.position.copy(v3(p.position));
+      planGroup.add(m);
+    }
+  }
+}
+
+const _p = new THREE.Vector3();
+function placeLabels() {
+  const w = root.clientWidth;
+  const h = root.clientHeight;
+  for (const l of labels) {
+    _p.copy(l.pos).project(camera);
+    const behind = _p.z > 1 || _p.z < -1;
+    l.el.classList.toggle("behind", behind);
+    if (!behind) {
+      l.el.style.left = ((_p.x + 1) / 2) * w + "px";
+      l.el.style.top = ((1 - _p.y) / 2) * h + "px";
+    }
+  }
+}
+
+// ---- The plan -------------------------------------------------------------------------------
+
+function clearPlan() {
+  stop();
+  dispose(planGroup);
+  planGroup = null;
+  marker = null;
+  plan = null;
+  legend.hidden = true;
+  playBtn.disabled = true;
+  slider.disabled = true;
+  delete root.dataset.plan;
+  delete root.dataset.marker;
+  delete root.dataset.timeS;
+}
+
+// Blue (low) to red (high) through cyan, green and yellow.
+function ramp(u) {
+  const stops = [
+    [0.0, [0.17, 0.32, 0.75]],
+    [0.25, [0.1, 0.65, 0.85]],
+    [0.5, [0.2, 0.7, 0.3]],
+    [0.75, [0.95, 0.75, 0.1]],
+    [1.0, [0.85, 0.15, 0.12]],
+  ];
+  const x = Math.max(0, Math.min(1, isFinite(u) ? u : 0));
+  for (let i = 1; i < stops.length; i++) {
+    if (x <= stops[i][0]) {
+      const [a, ca] = stops[i - 1];
+      const [b, cb] = stops[i];
+      const f = (x - a) / (b - a);
+      return ca.map((c, k) => c + f * (cb[k] - c));
+    }
+  }
+  return stops[stops.length - 1][1];
+}
+
+function colourBy() {
+  const r = document.querySelector('input[name="colour-by"]:checked');
+  return r ? r.value : "deviation";
+}
+
+function drawTrajectory() {
+  const old = planGroup.getObjectByName("trajectory");
+  if (old) {
+    old.geometry.dispose();
+    old.material.dispose();
+    planGroup.remove(old);
+  }
+  const s = plan.samples;
+  const by = colourBy();
+  const values = by === "speed" ? s.speed : s.deviation;
+  const finite = values.filter((v) => isFinite(v));
+  const hi = finite.length ? Math.max(...finite) : 1;
+  const lo = by === "speed" ? 0 : 0;
+  const span = hi - lo > 1e-9 ? hi - lo : 1;
+  // Points with the repeated ones (hovering) dropped, and each kept point's arc length.
+  const pts = [];
+  const idx = [];
+  for (let i = 0; i < s.p.length; i++) {
+    const q = v3(s.p[i]);
+    if (pts.length && q.distanceToSquared(pts[pts.length - 1]) < 1e-8) continue;
+    pts.push(q);
+    idx.push(i);
+  }
+  if (pts.length < 2) return;
+  const cum = [0];
+  for (let i = 1; i < pts.length; i++) cum.push(cum[i - 1] + pts[i].distanceTo(pts[i - 1]));
+  const total = cum[cum.length - 1] || 1;
+  const curve = new THREE.CatmullRomCurve3(pts, false, "centripetal");
+  const tubular = Math.min(6000, Math.max(64, pts.length * 2));
+  const radial = 6;
+  const geom = new THREE.TubeGeometry(curve, tubular, 0.45, radial, false);
+  const colours = new Float32Array(geom.attributes.position.count * 3);
+  let j = 0;
+  for (let i = 0; i <= tubular; i++) {
+    const target = (i / tubular) * total;
+    while (j < cum.length - 2 && cum[j + 1] < target) j++;
+    const v = values[idx[j]];
+    const c = ramp((v - lo) / span);
+    for (let r = 0; r <= radial; r++) {
+      const k = (i * (radial + 1) + r) * 3;
+      colours[k] = c[0];
+      colours[k + 1] = c[1];
+      colours[k + 2] = c[2];
+    }
+  }
+  geom.setAttribute("color", new THREE.Float32BufferAttribute(colours, 3));
+  const tube = new THREE.Mesh(geom, new THREE.MeshLambertMaterial({ vertexColors: true }));
+  tube.name = "trajectory";
+  planGroup.add(tube);
+  // The colour legend.
+  legend.textContent = "";
+  const title = document.createElement("div");
+  title.textContent = by === "speed" ? "Speed (m/s)" : "Deviation from the route (m)";
+  const bar = document.createElement("div");
+  bar.className = "bar";
+  bar.style.background =
+    "linear-gradient(to right, " + [0, 0.25, 0.5, 0.75, 1].map((u) => "rgb(" + ramp(u).map((c) => Math.round(c * 255)).join(",") + ")").join(", ") + ")";
+  const ends = document.createElement("div");
+  ends.className = "ends";
+  const a = document.createElement("span");
+  a.textContent = lo.toFixed(hi < 10 ? 2 : 1);
+  const b = document.createElement("span");
+  b.textContent = hi.toFixed(hi < 10 ? 2 : 1);
+  ends.append(a, b);
+  legend.append(title, bar, ends);
+  legend.hidden = false;
+  root.dataset.colourBy = by;
+  requestRender();
+}
+
+// points for the labels: result.inspections when the server sends them, else the route's
+// labelled waypoints.
+function inspectionPoints(result) {
+  if (Array.isArray(result.inspections) && result.inspections.length) {
+    return result.inspections.map((i) => ({
+      id: String(i.id),
+      position: i.position,
+      state: i.inspected === false ? "missed" : "inspected",
+    }));
+  }
+  const route = result.route || {};
+  const out = [];
+  (route.labels || []).forEach((l, k) => {
+    if (!l) return;
+    const p = (route.waypoints || [])[k];
+    out.push({ id: l, position: p, state: l === "start" || l === "end" ? "endpoint" : "planned" });
+  });
+  return out;
+}
+
+function showPlan(scene, result, samples) {
+  if (!renderer && !init()) return;
+  if (scene) showScene(scene);
+  clearPlan();
+  planGroup = new THREE.Group();
+  world.add(planGroup);
+  const wps = ((result.route || {}).waypoints || []).map(v3);
+  if (wps.length >= 2) {
+    const line = new THREE.Line(
+      new THREE.BufferGeometry().setFromPoints(wps),
+      new THREE.LineDashedMaterial({ color: 0x333333, dashSize: 2, gapSize: 1.5 })
+    );
+    line.computeLineDistances();
+    line.name = "route";
+    planGroup.add(line);
+  }
+  let points = inspectionPoints(result);
+  // start and end go last in the label list: the inspection points come first in reading order.
+  points = points.filter((p) => p.state !== "endpoint").concat(points.filter((p) => p.state === "endpoint"));
+  setLabels(points, true);
+  if (samples && samples.t.length >= 2) {
+    plan = { samples, duration: samples.t[samples.t.length - 1] };
+    drawTrajectory();
+    marker = new THREE.Mesh(
+      new THREE.SphereGeometry(1.8, 20, 14),
+      new THREE.MeshLambertMaterial({ color: 0xff7a00, emissive: 0x552200 })
+    );
+    marker.name = "drone";
+    planGroup.add(marker);
+    slider.min = "0";
+    slider.max = String(plan.duration);
+    slider.step = String(Math.max(0.01, plan.duration / 2000));
+    slider.disabled = false;
+    playBtn.disabled = false;
+    setTime(0);
+    root.dataset.plan = "true";
+  } else {
+    say("The plan has no trajectory samples to play back.");
+  }
+  requestRender();
+}
+
+// The sample index at or before time t (binary search).
+function sampleAt(t) {
+  const ts = plan.samples.t;
+  let lo = 0;
+  let hi = ts.length - 1;
+  while (lo < hi) {
+    const mid = (lo + hi + 1) >> 1;
+    if (ts[mid] <= t) lo = mid;
+    else hi = mid - 1;
+  }
+  return lo;
+}
+
+function setTime(t, fromPlayback) {
+  if (!plan || !marker) return;
+  const s = plan.samples;
+  t = Math.max(0, Math.min(plan.duration, isFinite(t) ? t : 0));
+  const i = sampleAt(t);
+  const j = Math.min(i + 1, s.t.length - 1);
+  const f = s.t[j] > s.t[i] ? (t - s.t[i]) / (s.t[j] - s.t[i]) : 0;
+  const a = s.p[i];
+  const b = s.p[j];
+  marker.position.set(a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2]));
+  if (fromPlayback) slider.value = String(t);
+  const speed = s.speed[i];
+  readout.textContent = t.toFixed(1) + " s of " + plan.duration.toFixed(1) + " s" + (isFinite(speed) ? ", " + speed.toFixed(1) + " m/s" : "");
+  root.dataset.timeS = t.toFixed(3);
+  root.dataset.marker = [marker.position.x, marker.position.y, marker.position.z].map((c) => c.toFixed(3)).join(" ");
+  requestRender();
+}
+
+function togglePlay() {
+  if (playing) {
+    stop();
+    return;
+  }
+  if (!plan) return;
+  if (Number(slider.value) >= plan.duration) setTime(0, true);
+  playing = true;
+  lastFrame = 0;
+  playBtn.textContent = "Pause";
+  playBtn.setAttribute("aria-pressed", "true");
+  requestRender();
+}
+
+function stop() {
+  playing = false;
+  playBtn.textContent = "Play";
+  playBtn.setAttribute("aria-pressed", "false");
+}
+
+// Pixels of the canvas that differ from the background, on a 160 x 90 grid.
+function drawnPixels() {
+  if (!renderer) return 0;
+  renderer.render(world, camera);
+  const c = document.createElement("canvas");
+  c.width = 160;
+  c.height = 90;
+  const g = c.getContext("2d");
+  g.drawImage(renderer.domElement, 0, 0, c.width, c.height);
+  const d = g.getImageData(0, 0, c.width, c.height).data;
+  const bg = [(BG >> 16) & 255, (BG >> 8) & 255, BG & 255];
+  let n = 0;
+  for (let k = 0; k < d.length; k += 4) {
+    if (Math.abs(d[k] - bg[0]) + Math.abs(d[k + 1] - bg[1]) + Math.abs(d[k + 2] - bg[2]) > 24) n++;
+  }
+  return n;
+}
+
+window.QuayplanView = { showScene, showPlan, clearPlan, drawnPixels, setTime: (t) => setTime(t, true) };
+window.dispatchEvent(new Event("quayplan-view-ready"));
