@@ -79,7 +79,7 @@ fn clean(v: f64) -> f64 {
 }
 
 /// Integer tick labels for counts: "3" at whole numbers, nothing between them.
-fn count_tick(v: &f64) -> String {
+pub(crate) fn count_tick(v: &f64) -> String {
     let r = v.round();
     if (v - r).abs() < 1e-6 && r >= 0.0 {
         format!("{r:.0}")
@@ -134,7 +134,7 @@ pub(super) fn draw(result: &ComparisonResult) -> DrawResult<String> {
             foot.draw(&Text::new(
                 "Black lines: the paper's Table 3 (average solid, maximum dashed, over 5 trials); corridor is the paper's method, uqp its baseline.",
                 (20, 8),
-                TextStyle::from((FONT, 15)).color(&DARK),
+                TextStyle::from((FONT, 17)).color(&DARK),
             ))?;
         }
         let cells = inner.split_evenly((2, 2));
@@ -187,7 +187,7 @@ pub(super) fn draw(result: &ComparisonResult) -> DrawResult<String> {
                 .x_desc("method")
                 .y_desc(col.y_desc)
                 .axis_desc_style((FONT, 17))
-                .label_style((FONT, 15))
+                .label_style((FONT, 17))
                 .light_line_style(WHITE.mix(0.0))
                 .bold_line_style(RGBColor(220, 220, 220))
                 .y_labels(y_labels)
@@ -223,7 +223,7 @@ pub(super) fn draw(result: &ComparisonResult) -> DrawResult<String> {
                     .legend(move |(x, y)| {
                         Rectangle::new([(x, y - 6), (x + 14, y + 6)], color.filled())
                     });
-                let above = TextStyle::from((FONT, 14)).pos(Pos::new(HPos::Center, VPos::Bottom));
+                let above = TextStyle::from((FONT, 16)).pos(Pos::new(HPos::Center, VPos::Bottom));
                 chart.draw_series(vals.iter().enumerate().map(|(i, v)| {
                     Text::new(
                         digits(*v),
@@ -263,14 +263,14 @@ pub(super) fn draw(result: &ComparisonResult) -> DrawResult<String> {
                 }
                 first = false;
             }
-            let below = TextStyle::from((FONT, 15)).pos(Pos::new(HPos::Center, VPos::Top));
+            let below = TextStyle::from((FONT, 17)).pos(Pos::new(HPos::Center, VPos::Top));
             for (i, name) in names.iter().enumerate() {
                 let (px, py) = chart.backend_coord(&(i as f64, 0.0));
                 let (bx, by) = area.get_base_pixel();
                 let (px, py) = (px - bx, py - by);
                 area.draw(&Text::new(name.clone(), (px, py + 6), below.clone()))?;
             }
-            series_legend(&mut chart, SeriesLabelPosition::UpperLeft, 15)?;
+            series_legend(&mut chart, SeriesLabelPosition::UpperLeft, 17)?;
         }
         root.present()?;
     }

@@ -355,10 +355,11 @@ pub(crate) fn fmt_num(v: f64) -> String {
     }
 }
 
-/// The smallest text any plot writes, in px at the plot's own size. The page never draws an SVG
-/// narrower than its own width at 1400 px (and keeps every text at 11 px or more at any width,
-/// see `app.js` fitText), so this bounds the text a reader sees.
-pub const MIN_FONT_PX: u32 = 14;
+/// The smallest `font-size` any plot writes, in px at the plot's own size (plotters writes a
+/// requested size s as s / 1.24, so 14 is written as 11.3). The page never draws an SVG narrower
+/// than its own width at 1400 px, and below that keeps every text at 11 px or more (`app.js`
+/// fitText), so this bounds the text a reader sees.
+pub const MIN_FONT_PX: f64 = 11.0;
 
 /// Short numbers for category labels: "5", "2.5", "0.25" (no trailing zeros).
 pub(crate) fn fmt_short(v: f64) -> String {

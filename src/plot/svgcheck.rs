@@ -155,9 +155,48 @@ pub fn parse(doc: &str) -> Result<Vec<Element>, String> {
     Ok(elems)
 }
 
+/// (font size in px, text) of every `<text>` with text in it; Err names a text without a size.
+/// plotters writes `font-size` as an attribute in px; a `style` or a unit would need more care,
+/// so anything but a plain number is refused rather than guessed.
+pub fn font_sizes(elems: &[Element]) -> Result<Vec<(f64, String)>, String> {
+    let mut out = Vec::new();
+    for e in elems
+        .iter()
+        .filter(|e| e.name == "text" && !e.text.is_empty())
+    {
+        let raw = e
+            .attr("font-size")
+            .ok_or_else(|| format!("<text> {:?} has no font-size", e.text))?;
+        let px: f64 = raw
+            .trim()
+            .strip_suffix("px")
+            .unwrap_or(raw.trim())
+            .parse()
+            .map_err(|_| format!("<text> {:?} has font-size {raw:?}", e.text))?;
+        out.push((px, e.text.clone()));
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
-    use super::parse;
+    use super::{font_sizes, parse};
+
+    #[test]
+    fn font_sizes_are_read_or_refused() {
+        let e = parse(
+            r#"<svg><text font-size="14.5">a</text><text font-size="12px">b</text><text/></svg>"#,
+        )
+        .unwrap();
+        assert_eq!(
+            font_sizes(&e).unwrap(),
+            vec![(14.5, "a".into()), (12.0, "b".into())]
+        );
+        let bad = parse(r#"<svg><text font-size="1em">a</text></svg>"#).unwrap();
+        assert!(font_sizes(&bad).is_err());
+        let none = parse(r#"<svg><text>a</text></svg>"#).unwrap();
+        assert!(font_sizes(&none).is_err());
+    }
 
     #[test]
     fn accepts_good_and_rejects_bad() {

@@ -205,7 +205,10 @@ fn deviation_plot_has_series_mean_and_units() {
 #[test]
 fn histogram_plot_has_one_bar_per_bin_with_percent() {
     let plan = fixtures::plan(6, false);
-    let e = render(PlotKind::Histogram, &plan);
+    let opts = PlotOptions {
+        bins: HistogramBins::Edges,
+    };
+    let e = check(&render_plan_with(PlotKind::Histogram, &fixtures::scene(), &plan, opts).unwrap());
     assert_texts(
         &e,
         &[
@@ -226,6 +229,142 @@ fn histogram_plot_has_one_bar_per_bin_with_percent() {
         .filter(|e| e.name == "rect" && e.attr("fill") == Some("#1F77B4"))
         .count();
     assert_eq!(bars, 3 + 1, "three bins and the legend swatch");
+}
+
+#[test]
+fn fitted_bins_are_round_and_cover_the_largest_value() {
+    for (max, step, bins) in [
+        (0.46, 0.05, 10),
+        (37.0, 5.0, 8),
+        (1.0, 0.1, 11),
+        (0.013, 0.002, 7),
+    ] {
+        let e = charts::fitted_edges(max);
+        assert_eq!(e.len() - 1, bins, "{max}: {e:?}");
+        assert!((e[1] - e[0] - step).abs() < 1e-12, "{max}: {e:?}");
+        assert_eq!(e[0], 0.0);
+        assert!(
+            *e.last().unwrap() > max && e[e.len() - 2] <= max,
+            "{max}: {e:?}"
+        );
+    }
+    // Degenerate input still gives usable bins.
+    assert!(charts::fitted_edges(0.0).len() >= 2);
+    assert!(charts::fitted_edges(f64::NAN).len() >= 2);
+    let sh = charts::shares(&[0.0, 0.04, 0.05, 0.2, f64::NAN, 9.0], &[0.0, 0.05, 0.1]);
+    assert_eq!(
+        sh,
+        vec![0.4, 0.6],
+        "the last bin holds the rest; NaN is not counted"
+    );
+}
+
+#[test]
+fn histogram_fits_its_bins_to_the_flight_by_default() {
+    let plan = fixtures::plan(6, false);
+    let s = data::sample_plan(&plan, plan.params.sample_dt_s, MAX_SAMPLES);
+    let max = data::finite_max(&s.deviation);
+    assert!(
+        max > 0.0 && max < 5.0,
+        "the fixture deviates {max} m: less than one paper bin"
+    );
+    let e = render(PlotKind::Histogram, &plan);
+    assert_texts(
+        &e,
+        &["fitted to the largest deviation", "with the plan's bins"],
+    );
+    let edges = charts::fitted_edges(max);
+    let bars = e
+        .iter()
+        .filter(|e| e.name == "rect" && e.attr("fill") == Some("#1F77B4"))
+        .count();
+    assert_eq!(
+        bars,
+        edges.len() - 1 + 1,
+        "a bar per fitted bin and the legend swatch"
+    );
+    // The shares printed above the bars add up to 100 %, and no single bin holds everything.
+    let pcts: Vec<f64> = texts(&e)
+        .iter()
+        .filter_map(|t| t.strip_suffix(" %"))
+        .filter_map(|t| t.parse().ok())
+        .collect();
+    assert_eq!(pcts.len(), edges.len() - 1);
+    assert!((pcts.iter().sum::<f64>() - 100.0).abs() < 0.5, "{pcts:?}");
+    assert!(pcts.iter().all(|p| *p < 99.95), "{pcts:?}");
+}
+
+#[test]
+fn deviation_plot_marks_the_labelled_waypoints() {
+    let plan = fixtures::plan(6, false);
+    let labelled: Vec<&str> = plan
+        .route
+        .labels
+        .iter()
+        .flatten()
+        .map(String::as_str)
+        .collect();
+    assert!(labelled.len() >= 3, "{:?}", plan.route.labels);
+    let s = data::sample_plan(&plan, plan.params.sample_dt_s, MAX_SAMPLES);
+    let marks = charts::waypoint_times(&plan, &s);
+    assert_eq!(
+        marks.iter().map(|m| m.1.as_str()).collect::<Vec<_>>(),
+        labelled,
+        "one mark per labelled waypoint, in route order"
+    );
+    assert!(marks.windows(2).all(|w| w[0].0 <= w[1].0), "{marks:?}");
+    assert!(marks[0].0 <= s.t[0] + 1e-9, "start is passed first");
+    let e = render(PlotKind::Deviation, &plan);
+    for l in labelled {
+        assert!(texts(&e).contains(&l), "no label {l} in the deviation plot");
+    }
+    assert_texts(&e, &["inspection point passed"]);
+}
+
+/// Every `<text>` of every plot, at the size it is served, is at least [`MIN_FONT_PX`] px (the
+/// page never draws a plot smaller than that, see app.js fitText; 11 px is the floor).
+#[test]
+fn no_plot_text_is_under_the_minimum_size() {
+    let mut plan = fixtures::plan(12, true);
+    let check_svg = |name: &str, svg: &str| {
+        let e = check(svg);
+        let sizes = svgcheck::font_sizes(&e).unwrap_or_else(|m| panic!("{name}: {m}"));
+        assert!(!sizes.is_empty(), "{name}: no text");
+        let (min, text) = sizes
+            .iter()
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .cloned()
+            .unwrap();
+        assert!(min >= MIN_FONT_PX, "{name}: text {text:?} is {min} px");
+    };
+    for k in PlotKind::ALL {
+        check_svg(
+            k.as_str(),
+            &render_plan(k, &fixtures::scene(), &plan).unwrap(),
+        );
+    }
+    let opts = PlotOptions {
+        bins: HistogramBins::Edges,
+    };
+    check_svg(
+        "histogram edges",
+        &render_plan_with(PlotKind::Histogram, &fixtures::scene(), &plan, opts).unwrap(),
+    );
+    plan.route.labels.iter_mut().for_each(|l| *l = None);
+    check_svg(
+        "deviation without labels",
+        &render_plan(PlotKind::Deviation, &fixtures::scene(), &plan).unwrap(),
+    );
+    for trials in [1, 3] {
+        let c = ComparisonResult {
+            trials,
+            ..comparison()
+        };
+        check_svg(
+            &format!("comparison of {trials}"),
+            &render_comparison(ComparisonPlotKind::Comparison, &c).unwrap(),
+        );
+    }
 }
 
 #[test]
@@ -426,6 +565,26 @@ fn comparison_plot_has_four_panels_with_grouped_bars() {
     // 4 panels x (3 methods + legend swatch).
     assert_eq!(bars(BLUE), 16);
     assert_eq!(bars(ORANGE), 16);
+    // The paper's Table 3 for corridor (its proposed method) and uqp (its baseline), per panel:
+    // a solid line at the average and a dashed one at the maximum, with legend entries.
+    assert_texts(&e, &["paper average", "paper maximum", "Table 3"]);
+    let solid_dark = e
+        .iter()
+        .filter(|e| {
+            e.name == "polyline"
+                && e.attr("stroke") == Some("#222222")
+                && e.attr("stroke-width") == Some("3")
+        })
+        .count();
+    assert_eq!(
+        solid_dark,
+        4 * 2 + 4,
+        "two methods with paper values in four panels, and the swatches"
+    );
+    // Counts get whole-number ticks only.
+    assert_eq!(comparison::count_tick(&2.0), "2");
+    assert_eq!(comparison::count_tick(&0.5), "");
+    assert_eq!(comparison::count_tick(&1.9999999), "2");
     let empty = ComparisonResult {
         methods: Vec::new(),
         ..comparison()
@@ -434,6 +593,37 @@ fn comparison_plot_has_four_panels_with_grouped_bars() {
         render_comparison(ComparisonPlotKind::Comparison, &empty),
         Err(PlotError::NotAvailable { .. })
     ));
+}
+
+#[test]
+fn one_trial_comparison_says_so_and_draws_one_bar_per_method() {
+    let c = ComparisonResult {
+        trials: 1,
+        ..comparison()
+    };
+    let svg = render_comparison(ComparisonPlotKind::Comparison, &c).unwrap();
+    let e = check(&svg);
+    assert_texts(
+        &e,
+        &[
+            "one trial per method, seed 10",
+            "this trial",
+            "paper average",
+        ],
+    );
+    assert!(!svg.contains("1 trials"), "says 1 trials");
+    let bars = |c: RGBColor| {
+        let hex = format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2);
+        e.iter()
+            .filter(|e| e.name == "rect" && e.attr("fill") == Some(hex.as_str()))
+            .count()
+    };
+    assert_eq!(
+        bars(BLUE),
+        4 * (3 + 1),
+        "one bar per method and panel, and the swatch"
+    );
+    assert_eq!(bars(ORANGE), 0, "no second, identical 'maximum' bar");
 }
 
 #[test]
@@ -449,11 +639,17 @@ fn sampled_deviation_follows_the_fixture() {
 mod web {
     const HTML: &str = include_str!("../service/web/index.html");
     const JS: &str = include_str!("../service/web/app.js");
+    const VIEW: &str = include_str!("../service/web/view3d.js");
     const CSS: &str = include_str!("../service/web/style.css");
 
     #[test]
     fn page_uses_only_same_origin_urls() {
-        for (name, src) in [("index.html", HTML), ("app.js", JS), ("style.css", CSS)] {
+        for (name, src) in [
+            ("index.html", HTML),
+            ("app.js", JS),
+            ("view3d.js", VIEW),
+            ("style.css", CSS),
+        ] {
             let lower = src.to_ascii_lowercase();
             for bad in ["http://", "https://", "//cdn", "@import"] {
                 assert!(!lower.contains(bad), "{name} contains {bad}");

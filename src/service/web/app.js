@@ -573,6 +573,7 @@
 
   function resetResults() {
     $("results").hidden = true;
+    $("summary").hidden = true;
     const table = $("metrics");
     table.tBodies[0].textContent = "";
     table.removeAttribute("data-ready");
@@ -723,6 +724,7 @@
     c.download = "plan-" + id + ".csv";
     $("plot-tracking").hidden = !result.tracking;
     $("results").hidden = false;
+    $("summary").hidden = false;
   }
 
   // Fetches one plot into #plot-<kind> and inlines it; on failure says why in the figure.
@@ -879,7 +881,9 @@
   function syncSceneSource() {
     const custom = $("scene-custom").checked;
     $("scene-json").disabled = !custom;
+    $("scene-json").closest(".field").hidden = !custom;
     $("crane-standoff_m").disabled = custom;
+    $("crane-standoff_m").closest(".field").hidden = custom;
     if (custom) $("scene-json").focus();
   }
 
@@ -890,6 +894,7 @@
     $("scene-default").addEventListener("change", syncSceneSource);
     $("scene-custom").addEventListener("change", syncSceneSource);
     $("method").addEventListener("change", showDefaults);
+    syncSceneSource();
     setState("idle");
     loadDefaults();
     getDefaultScene()

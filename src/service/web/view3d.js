@@ -84,6 +84,37 @@ function init() {
   slider.addEventListener("input", () => {
     setTime(Number(slider.value));
   });
+  // Keyboard-friendly camera buttons: turn about the vertical, tilt, zoom, reset.
+  const turn = (axis, angle) => {
+    const off = camera.position.clone().sub(controls.target);
+    if (axis === "z") off.applyAxisAngle(new THREE.Vector3(0, 0, 1), angle);
+    else {
+      const side = new THREE.Vector3().crossVectors(off, camera.up).normalize();
+      const next = off.clone().applyAxisAngle(side, angle);
+      if (Math.abs(next.clone().normalize().z) < 0.98) off.copy(next);
+    }
+    camera.position.copy(controls.target).add(off);
+    controls.update();
+  };
+  const zoom = (f) => {
+    const off = camera.position.clone().sub(controls.target).multiplyScalar(f);
+    camera.position.copy(controls.target).add(off);
+    controls.update();
+  };
+  const on = (id, fn) => {
+    const b = document.getElementById(id);
+    if (b) {
+      b.disabled = false;
+      b.addEventListener("click", fn);
+    }
+  };
+  on("view-left", () => turn("z", -Math.PI / 12));
+  on("view-right", () => turn("z", Math.PI / 12));
+  on("view-up", () => turn("x", -Math.PI / 18));
+  on("view-down", () => turn("x", Math.PI / 18));
+  on("view-in", () => zoom(0.8));
+  on("view-out", () => zoom(1.25));
+  on("view-reset", () => framed && frameBox(framed));
   document.querySelectorAll('input[name="colour-by"]').forEach((r) =>
     r.addEventListener("change", () => {
       if (plan) drawTrajectory();
@@ -227,7 +258,15 @@ function showScene(scene) {
     box.setFromObject(sceneGroup);
   }
   world.add(sceneGroup);
-  frameBox(box.isEmpty() ? new THREE.Box3(new THREE.Vector3(-50, -50, 0), new THREE.Vector3(50, 50, 50)) : box);
+  // Frame the structure and its points (the flight volume is usually much larger).
+  const focus = new THREE.Box3();
+  sceneGroup.children.filter((o) => o.isMesh).forEach((o) => focus.expandByObject(o));
+  for (const p of scene.vulnerable_points || []) {
+    if (Array.isArray(p.position)) focus.expandByPoint(v3(p.position));
+  }
+  if (Array.isArray(scene.start)) focus.expandByPoint(v3(scene.start));
+  const target = !focus.isEmpty() ? focus : !box.isEmpty() ? box : new THREE.Box3(new THREE.Vector3(-50, -50, 0), new THREE.Vector3(50, 50, 50));
+  frameBox(target);
   // Before a plan: the scene's vulnerable points, labelled.
   setLabels(
     (scene.vulnerable_points || []).map((p) => ({ id: p.id, position: p.position, state: "point" })),
@@ -239,10 +278,12 @@ function showScene(scene) {
   requestRender();
 }
 
+let framed = null;
 function frameBox(box) {
+  framed = box.clone();
   const c = box.getCenter(new THREE.Vector3());
   const r = box.getSize(new THREE.Vector3()).length() / 2 || 50;
-  const dist = r / Math.sin(THREE.MathUtils.degToRad(camera.fov / 2)) * 0.85;
+  const dist = (r / Math.sin(THREE.MathUtils.degToRad(camera.fov / 2))) * 0.72;
   const dir = new THREE.Vector3(-0.55, -0.65, 0.45).normalize();
   camera.position.copy(c).addScaledVector(dir, dist);
   camera.near = Math.max(0.1, dist / 1000);
