@@ -193,6 +193,15 @@ async function planAt(browser, width) {
   await page.keyboard.press("End");
   const [m2, t2] = await marker(page);
   check(m2 !== m1 && t2 > t1, "the time slider works from the keyboard (End -> " + t2 + " s)");
+  // The camera by keyboard: focus a camera button, press Enter.
+  const cam0 = await page.getAttribute("#view3d", "data-camera");
+  await page.focus("#view-left");
+  await page.keyboard.press("Enter");
+  await page.focus("#view-in");
+  await page.keyboard.press("Enter");
+  const cam1 = await page.getAttribute("#view3d", "data-camera");
+  check(cam1 && cam1 !== cam0, "the camera turns and zooms from the keyboard (" + cam0 + " -> " + cam1 + ")");
+  await page.click("#view-reset");
   await page.click("#colour-speed");
   check((await page.getAttribute("#view3d", "data-colour-by")) === "speed", "the trajectory recolours by speed");
   await page.click("#colour-deviation");

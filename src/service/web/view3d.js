@@ -10,7 +10,8 @@
 //
 // For automated browsers: #view3d gets data-ready="true" once a scene is drawn, data-plan="true"
 // with a plan, data-time-s and data-marker ("x y z" of the drone marker, metres) as playback moves,
-// data-labels (how many labels are in the DOM); QuayplanView.drawnPixels() counts canvas pixels
+// data-labels (how many labels are in the DOM), data-camera (the camera position, metres) as the
+// view turns; QuayplanView.drawnPixels() counts canvas pixels
 // that are not the background.
 import * as THREE from "three";
 import { OrbitControls } from "/vendor/three/OrbitControls.js";
@@ -77,7 +78,10 @@ function init() {
   controls.screenSpacePanning = true;
   root.tabIndex = 0;
   controls.listenToKeyEvents(root); // arrow keys pan while the view has focus
-  controls.addEventListener("change", requestRender);
+  controls.addEventListener("change", () => {
+    root.dataset.camera = camera.position.toArray().map((c) => c.toFixed(1)).join(" ");
+    requestRender();
+  });
   new ResizeObserver(resize).observe(root);
   resize();
   playBtn.addEventListener("click", togglePlay);
