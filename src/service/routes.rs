@@ -733,7 +733,8 @@ const VENDOR_THREE: [(&str, &str, &str); 4] = [
 #[utoipa::path(get, path = "/vendor/three/{file}", tag = "web",
     params(("file" = String, Path, description = "three.module.min.js, three.core.min.js, OrbitControls.js or LICENSE")),
     responses(
-        (status = 200, description = "The file", content_type = "text/javascript", body = String),
+        (status = 200, description = "The file: JavaScript, or text for LICENSE",
+            content((String = "text/javascript"), (String = "text/plain"))),
         (status = 404, description = "Not a vendored file", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn vendor_three(Path(file): Path<String>) -> Result<Response, ApiError> {
