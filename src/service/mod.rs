@@ -133,6 +133,9 @@ fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(routes::app_js))
         .routes(routes!(routes::style_css))
         .routes(routes!(auth::auth_js))
+        .routes(routes!(routes::view3d_js))
+        .routes(routes!(routes::vendor_three))
+        .routes(routes!(routes::defaults))
 }
 
 /// The OpenAPI document the code generates (committed as openapi/openapi.json).
