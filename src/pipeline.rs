@@ -208,6 +208,9 @@ pub struct Prepared {
     pub method: Method,
     pub params: PlanParams,
     pub simulate: bool,
+    /// Whether the request listed `waypoints` (errors about a mission point then name
+    /// `/waypoints/N`, else the scene's field).
+    pub waypoints_given: bool,
 }
 
 fn resolve_scene(input: Option<&SceneInput>) -> Result<Scene, PlanError> {
@@ -260,6 +263,10 @@ fn resolve_mission(
     let mut out = Vec::with_capacity(list.len());
     for (k, w) in list.iter().enumerate() {
         match w {
+            WaypointInput::Id(id) if id.is_empty() => issues.push(FieldIssue::new(
+                format!("/waypoints/{k}"),
+                "must not be empty: a vulnerable-point id, \"start\" or \"end\"",
+            )),
             WaypointInput::Id(id) if id == "start" => out.push((id.clone(), v3(scene.start))),
             WaypointInput::Id(id) if id == "end" => out.push((id.clone(), v3(scene.end))),
             WaypointInput::Id(id) => match scene.vulnerable_points.iter().find(|v| &v.id == id) {
@@ -288,9 +295,11 @@ fn resolve_mission(
     }
 }
 
-/// Pointer of mission entry `id` for error messages.
+/// Pointer of mission entry `id` for error messages: `/waypoints/N` when the request listed the
+/// waypoints, else `/scene/start`, `/scene/end` or `/scene/vulnerable_points/J`.
 fn mission_pointer(
     req_has_waypoints: bool,
+    scene: &Scene,
     mission: &[(String, Vec3)],
     id: &str,
 ) -> Option<String> {
@@ -300,7 +309,10 @@ fn mission_pointer(
     } else if id == "start" || id == "end" {
         format!("/scene/{id}")
     } else {
-        "/scene/vulnerable_points".to_string()
+        match scene.vulnerable_points.iter().position(|v| v.id == id) {
+            Some(j) => format!("/scene/vulnerable_points/{j}"),
+            None => "/scene/vulnerable_points".to_string(),
+        }
     })
 }
 
@@ -343,6 +355,26 @@ fn prepare_with(
         ));
     }
     let mission = resolve_mission(&scene, waypoints)?;
+    // Every point of the flight lies in the volume: refused here, naming the waypoint, rather than
+    // in the job.
+    let outside: Vec<FieldIssue> = mission
+        .iter()
+        .filter(|(_, p)| !scene.volume.contains(p, 1e-9))
+        .map(|(id, p)| {
+            let ptr = mission_pointer(waypoints.is_some(), &scene, &mission, id)
+                .unwrap_or_else(|| "/waypoints".into());
+            FieldIssue::new(
+                ptr,
+                format!(
+                    "point {id} at [{}, {}, {}] lies outside the flight volume {:?} .. {:?}",
+                    p.x, p.y, p.z, scene.volume.min, scene.volume.max
+                ),
+            )
+        })
+        .collect();
+    if !outside.is_empty() {
+        return Err(PlanError::Invalid(outside));
+    }
     // Points closer than 1 mm are one point; a mission needs two distinct ones.
     let (pts, labels): (Vec<Vec3>, Vec<Option<String>>) =
         mission.iter().map(|(id, p)| (*p, Some(id.clone()))).unzip();
@@ -368,7 +400,7 @@ fn prepare_with(
     for (id, p) in &mission {
         let c = world.clearance(p);
         if c < params.safety_margin_m {
-            let ptr = mission_pointer(waypoints.is_some(), &mission, id)
+            let ptr = mission_pointer(waypoints.is_some(), &scene, &mission, id)
                 .unwrap_or_else(|| "/scene".into());
             issues.push(FieldIssue::new(
                 ptr,
@@ -389,6 +421,7 @@ fn prepare_with(
         method,
         params,
         simulate,
+        waypoints_given: waypoints.is_some(),
     })
 }
 
@@ -661,15 +694,15 @@ fn route_error(e: route::RouteError, p: &Prepared) -> PlanError {
     match e {
         R::Stopped(s) => PlanError::Stopped(s),
         R::PointInObstacle { id, clearance_m } => PlanError::Infeasible {
-            pointer: mission_pointer(false, &p.mission, &id),
+            pointer: mission_pointer(p.waypoints_given, &p.scene, &p.mission, &id),
             message: format!("point {id} is inside an obstacle (clearance {clearance_m:.2} m)"),
         },
         R::OutOfVolume { id } => PlanError::Infeasible {
-            pointer: mission_pointer(false, &p.mission, &id),
+            pointer: mission_pointer(p.waypoints_given, &p.scene, &p.mission, &id),
             message: format!("point {id} is outside the flight volume"),
         },
         R::Unreachable { from, to } => PlanError::Infeasible {
-            pointer: mission_pointer(false, &p.mission, &to),
+            pointer: mission_pointer(p.waypoints_given, &p.scene, &p.mission, &to),
             message: format!("no collision-free path from {from} to {to}"),
         },
         R::InvalidOptions(message) => PlanError::Infeasible {
@@ -875,6 +908,7 @@ pub fn run_compare(
                 method: base.method,
                 params,
                 simulate: false,
+                waypoints_given: base.waypoints_given,
             };
             let stage = |s: Stage, f: f64| {
                 if s != Stage::Done {

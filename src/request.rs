@@ -13,6 +13,8 @@ pub mod limits {
     pub const MAX_HISTOGRAM_BINS: usize = 64;
     pub const MAX_TRIALS: u32 = 20;
     pub const MAX_DWELL: usize = 2_000;
+    /// The largest seed: 2^53 - 1, the largest integer a JavaScript number holds exactly.
+    pub const MAX_SEED: u64 = (1 << 53) - 1;
 }
 
 /// `"default"` or a full scene.
@@ -25,11 +27,49 @@ pub enum SceneInput {
 }
 
 /// A point to visit: a vulnerable-point id of the scene (or "start", "end"), or coordinates.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+/// Its schema is written by hand below (a non-empty id, or exactly three numbers).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum WaypointInput {
     Id(String),
     Point([f64; 3]),
+}
+
+impl utoipa::PartialSchema for WaypointInput {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        use utoipa::openapi::schema::{
+            ArrayBuilder, KnownFormat, ObjectBuilder, OneOfBuilder, SchemaFormat, Type,
+        };
+        OneOfBuilder::new()
+            .description(Some(
+                "A point to visit: a vulnerable-point id of the scene (or \"start\", \"end\"), \
+                 or [x, y, z] in metres inside the scene's flight volume.",
+            ))
+            .item(
+                ObjectBuilder::new()
+                    .schema_type(Type::String)
+                    .min_length(Some(1))
+                    .description(Some("A vulnerable-point id, \"start\" or \"end\".")),
+            )
+            .item(
+                ArrayBuilder::new()
+                    .items(
+                        ObjectBuilder::new()
+                            .schema_type(Type::Number)
+                            .format(Some(SchemaFormat::KnownFormat(KnownFormat::Double))),
+                    )
+                    .min_items(Some(3))
+                    .max_items(Some(3))
+                    .description(Some("[x, y, z] in metres.")),
+            )
+            .into()
+    }
+}
+
+impl ToSchema for WaypointInput {
+    fn name() -> std::borrow::Cow<'static, str> {
+        std::borrow::Cow::Borrowed("WaypointInput")
+    }
 }
 
 /// Optional parameters; anything left out takes the method's default (see `PlanResult.params`).
@@ -38,21 +78,26 @@ pub enum WaypointInput {
 pub struct ParamsInput {
     // The bounds documented here are the ones `resolve_params` enforces (tests/regressions.rs
     // checks that they agree), so clients and fuzzers see them in the OpenAPI document.
-    #[schema(exclusive_minimum = 0.0, maximum = 100.0)]
+    /// Corridor half-width in metres, in [0.01, 100].
+    #[schema(minimum = 0.01, maximum = 100.0)]
     pub corridor_width_m: Option<f64>,
     #[schema(minimum = 0.0, maximum = 100.0)]
     pub preprocess_d_m: Option<f64>,
     #[schema(minimum = 0.0, maximum = 50.0)]
     pub safety_margin_m: Option<f64>,
-    #[schema(exclusive_minimum = 0.0, maximum = 100.0)]
+    /// Speed limit in m/s, in [0.1, 100].
+    #[schema(minimum = 0.1, maximum = 100.0)]
     pub vmax_mps: Option<f64>,
-    #[schema(exclusive_minimum = 0.0, maximum = 100.0)]
+    /// Acceleration limit in m/s^2, in [0.1, 100].
+    #[schema(minimum = 0.1, maximum = 100.0)]
     pub amax_mps2: Option<f64>,
+    /// Seed of every random choice, in [0, 2^53 - 1] (exact in JavaScript).
+    #[schema(minimum = 0, maximum = 9007199254740991_i64)]
     pub seed: Option<u64>,
     #[schema(minimum = 0.001, maximum = 10.0)]
     pub sample_dt_s: Option<f64>,
     pub time_allocation: Option<TimeAllocation>,
-    /// Vulnerable-point ids to hover at (v = a = j = 0).
+    /// Vulnerable-point ids of the scene to hover at (v = a = j = 0).
     #[schema(max_items = 2000)]
     pub dwell: Option<Vec<String>>,
     #[schema(min_items = 1, max_items = 64)]
@@ -61,7 +106,8 @@ pub struct ParamsInput {
     pub grid_resolution_m: Option<f64>,
     #[schema(minimum = 1, maximum = 64)]
     pub corridor_samples: Option<usize>,
-    #[schema(exclusive_minimum = 0.0, maximum = 1e6)]
+    /// Weight of total time against snap, in [0.001, 1e6].
+    #[schema(minimum = 0.001, maximum = 1e6)]
     pub time_weight: Option<f64>,
     #[schema(maximum = 200)]
     pub max_collision_rounds: Option<u32>,
@@ -90,8 +136,9 @@ pub struct PlanRequest {
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({"wind_mps": [8.0, 0.0, 0.0], "gust_std_mps": 2.0, "sensor_noise": true}))]
 pub struct SimulationInput {
-    /// Steady wind in the world frame, [x, y, z] in m/s (each at most 30).
+    /// Steady wind in the world frame, [x, y, z] in m/s (at most 30 long).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(min_items = 3, max_items = 3)]
     pub wind_mps: Option<[f64; 3]>,
     /// Gust standard deviation on each horizontal axis (a third of it vertically), m/s, at most 15.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -103,6 +150,7 @@ pub struct SimulationInput {
     /// Where the vehicle starts relative to the trajectory's first point, [x, y, z] in m (at most
     /// 20 m away).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(min_items = 3, max_items = 3)]
     pub initial_offset_m: Option<[f64; 3]>,
 }
 
@@ -275,16 +323,23 @@ pub fn resolve_params(
             }
         };
     }
-    real!(corridor_width_m, 0.0, 100.0, true);
+    real!(corridor_width_m, 0.01, 100.0, false);
     real!(preprocess_d_m, 0.0, 100.0, false);
     real!(safety_margin_m, 0.0, 50.0, false);
-    real!(vmax_mps, 0.0, 100.0, true);
-    real!(amax_mps2, 0.0, 100.0, true);
+    real!(vmax_mps, 0.1, 100.0, false);
+    real!(amax_mps2, 0.1, 100.0, false);
     real!(sample_dt_s, 0.001, 10.0, false);
     real!(grid_resolution_m, 0.1, 20.0, false);
-    real!(time_weight, 0.0, 1e6, true);
+    real!(time_weight, 0.001, 1e6, false);
     if let Some(s) = i.seed {
-        p.seed = s;
+        if s <= limits::MAX_SEED {
+            p.seed = s;
+        } else {
+            issues.push(FieldIssue::new(
+                ptr("seed"),
+                format!("must be at most 2^53 - 1 = {}, got {s}", limits::MAX_SEED),
+            ));
+        }
     }
     if let Some(t) = i.time_allocation {
         p.time_allocation = t;

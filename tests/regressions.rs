@@ -160,7 +160,7 @@ fn documented_parameter_bounds_are_the_enforced_ones() {
     let scene = quayplan::scene::quay_crane::default_scene();
     let accepts = |field: &str, v: f64| -> Option<bool> {
         let v = if v.fract() == 0.0
-            && v.abs() < 1e15
+            && v.abs() < 1e16
             && props[field]["type"].to_string().contains("integer")
         {
             json!(v as i64)

@@ -3,6 +3,7 @@
 
 pub mod collision;
 pub mod quay_crane;
+pub mod schema;
 pub mod validate;
 
 use crate::math::{Vec3, v3};
@@ -31,17 +32,24 @@ pub struct Scene {
     /// A name for people.
     #[serde(default)]
     pub name: Option<String>,
+    /// At most 2000 (and 200,000 mesh triangles in all).
+    #[schema(max_items = 2000)]
     pub obstacles: Vec<Obstacle>,
+    /// At most 2000, ids unique.
+    #[schema(max_items = 2000)]
     pub vulnerable_points: Vec<VulnerablePoint>,
     /// Take-off point [x, y, z] in metres.
+    #[schema(min_items = 3, max_items = 3)]
     pub start: [f64; 3],
     /// Landing point [x, y, z] in metres.
+    #[schema(min_items = 3, max_items = 3)]
     pub end: [f64; 3],
     /// The inspection order as vulnerable-point ids. Omitted: the order of `vulnerable_points`.
     #[serde(default)]
     pub expert_order: Option<Vec<String>>,
     pub volume: FlightVolume,
     /// Minimum distance the vehicle keeps from every obstacle, in metres.
+    #[schema(minimum = 0.0)]
     pub safety_margin_m: f64,
 }
 
@@ -49,12 +57,17 @@ pub struct Scene {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FlightVolume {
+    /// The low corner [x, y, z] in metres.
+    #[schema(min_items = 3, max_items = 3)]
     pub min: [f64; 3],
+    /// The high corner [x, y, z] in metres, above `min` on every axis.
+    #[schema(min_items = 3, max_items = 3)]
     pub max: [f64; 3],
 }
 
-/// A solid obstacle.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+/// A solid obstacle. Its OpenAPI schema (a `oneOf` of named variants with a discriminator on
+/// `type`) is written by hand in `schema.rs`, which tests it against these serde types.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Obstacle {
     /// An oriented box. Rotation: `yaw_deg` about +z, or a unit quaternion `[x, y, z, w]`; not both.
@@ -121,15 +134,19 @@ impl Obstacle {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct VulnerablePoint {
-    /// Such as "L7" or "R12".
+    /// Such as "L7" or "R12"; unique in the scene.
+    #[schema(min_length = 1)]
     pub id: String,
     /// The point on the structure, [x, y, z] in metres.
+    #[schema(min_items = 3, max_items = 3)]
     pub position: [f64; 3],
-    /// Outward unit normal of the structure there (normalised on use).
+    /// Outward unit normal of the structure there (normalised on use; not the zero vector).
     #[serde(default)]
+    #[schema(min_items = 3, max_items = 3)]
     pub normal: Option<[f64; 3]>,
     /// How far out along the normal to inspect from, in metres.
     #[serde(default)]
+    #[schema(minimum = 0.0)]
     pub standoff_m: Option<f64>,
 }
 

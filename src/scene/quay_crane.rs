@@ -23,14 +23,16 @@
 //! The expert order is start, L1..L20, R20..R1, end: the R frame is flown in reverse, so the
 //! vehicle crosses between frames once, at the landside legs.
 
+use super::validate::FieldError;
 use super::{FlightVolume, Obstacle, Scene, VulnerablePoint};
 use serde::{Deserialize, Serialize};
-use utoipa::ToSchema;
 
 /// The parameters of one ship-to-shore quay crane. Every length is in metres.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+///
+/// The OpenAPI schema of this type is built from [`QUAY_CRANE_FIELDS`] (see `super::schema`), the
+/// table [`QuayCraneParams::check`] enforces, so the document and the validation cannot disagree.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-#[schema(example = json!({"outreach_m": 50.0, "boom_height_m": 42.0, "apex_height_m": 62.0}))]
 pub struct QuayCraneParams {
     /// x of the seaside rail (the seaside legs stand on it).
     pub rail_x_m: f64,
@@ -63,6 +65,116 @@ pub struct QuayCraneParams {
     /// Free space around the crane's bounding box in the flight volume (not below the deck).
     pub volume_padding_m: f64,
 }
+
+/// One field of [`QuayCraneParams`]: its name, inclusive range and description (the default is
+/// appended from `QuayCraneParams::default()` in the schema).
+pub struct CraneField {
+    pub name: &'static str,
+    pub min: f64,
+    pub max: f64,
+    pub description: &'static str,
+}
+
+const fn field(name: &'static str, min: f64, max: f64, description: &'static str) -> CraneField {
+    CraneField {
+        name,
+        min,
+        max,
+        description,
+    }
+}
+
+/// Every field's range, in declaration order. The bounds keep every coordinate of the built scene
+/// finite (no response holds a non-finite number) and contain the defaults; the couplings between
+/// fields (`width_m` >= 4 `member_m`, the apex 10 m above the girder, ...) are listed in the
+/// schema's description and checked by [`QuayCraneParams::check`].
+pub const QUAY_CRANE_FIELDS: [CraneField; 15] = [
+    field(
+        "rail_x_m",
+        -10_000.0,
+        10_000.0,
+        "x of the seaside rail (the seaside legs stand on it).",
+    ),
+    field(
+        "rail_gauge_m",
+        10.0,
+        100.0,
+        "Distance from the seaside to the landside rail (along +x).",
+    ),
+    field(
+        "center_y_m",
+        -10_000.0,
+        10_000.0,
+        "y of the crane's centre plane (between the two frames).",
+    ),
+    field(
+        "width_m",
+        4.0,
+        100.0,
+        "Width across the outer faces of the two frames (along y).",
+    ),
+    field(
+        "outreach_m",
+        10.0,
+        200.0,
+        "From the seaside rail to the boom tip (along -x, over the water).",
+    ),
+    field(
+        "backreach_m",
+        25.0,
+        200.0,
+        "From the landside rail to the girder's landside end (along +x; the machinery house needs 25 m).",
+    ),
+    field(
+        "boom_height_m",
+        10.0,
+        200.0,
+        "Height of the boom and girder centre line.",
+    ),
+    field(
+        "apex_height_m",
+        20.0,
+        300.0,
+        "Height of the top of the apex (the crane's highest point), at least 10 m above the girder's top.",
+    ),
+    field(
+        "sill_height_m",
+        3.5,
+        100.0,
+        "Height of the sill beams' centre line, well below the portal beams (3 m clear of them).",
+    ),
+    field(
+        "member_m",
+        0.1,
+        10.0,
+        "Thickness of the frame members (legs, beams, boom, girder) across the frame.",
+    ),
+    field(
+        "girder_depth_m",
+        0.1,
+        20.0,
+        "Depth (along z) of the boom and girder.",
+    ),
+    field(
+        "trolley_offset_m",
+        0.0,
+        100.0,
+        "Where the trolley (8 m long) is parked, measured landward from the seaside rail; it stays between the legs.",
+    ),
+    field(
+        "standoff_m",
+        0.0,
+        50.0,
+        "Inspection distance from the structure along each point's normal; more than `safety_margin_m`.",
+    ),
+    field("safety_margin_m", 0.0, 50.0, "The scene's safety margin."),
+    field(
+        "volume_padding_m",
+        0.0,
+        100.0,
+        "Free space around the crane's bounding box in the flight volume (not below the deck).",
+    ),
+];
 
 impl Default for QuayCraneParams {
     fn default() -> Self {
@@ -199,67 +311,103 @@ impl QuayCraneParams {
             .collect()
     }
 
-    /// Whether the parameters describe a buildable crane; the message names the offending field.
-    pub fn check(&self) -> Result<(), String> {
-        let fields = [
-            ("rail_x_m", self.rail_x_m),
-            ("rail_gauge_m", self.rail_gauge_m),
-            ("center_y_m", self.center_y_m),
-            ("width_m", self.width_m),
-            ("outreach_m", self.outreach_m),
-            ("backreach_m", self.backreach_m),
-            ("boom_height_m", self.boom_height_m),
-            ("apex_height_m", self.apex_height_m),
-            ("sill_height_m", self.sill_height_m),
-            ("member_m", self.member_m),
-            ("girder_depth_m", self.girder_depth_m),
-            ("trolley_offset_m", self.trolley_offset_m),
-            ("standoff_m", self.standoff_m),
-            ("safety_margin_m", self.safety_margin_m),
-            ("volume_padding_m", self.volume_padding_m),
-        ];
-        for (name, v) in fields {
-            if !v.is_finite() {
-                return Err(format!("{name} must be finite"));
-            }
-            if name != "rail_x_m" && name != "center_y_m" && v < 0.0 {
-                return Err(format!("{name} must not be negative"));
+    /// The fields' values in the order of [`QUAY_CRANE_FIELDS`].
+    pub fn values(&self) -> [f64; 15] {
+        [
+            self.rail_x_m,
+            self.rail_gauge_m,
+            self.center_y_m,
+            self.width_m,
+            self.outreach_m,
+            self.backreach_m,
+            self.boom_height_m,
+            self.apex_height_m,
+            self.sill_height_m,
+            self.member_m,
+            self.girder_depth_m,
+            self.trolley_offset_m,
+            self.standoff_m,
+            self.safety_margin_m,
+            self.volume_padding_m,
+        ]
+    }
+
+    /// Whether the parameters describe a buildable crane. Every problem names its field by a
+    /// pointer relative to the parameters ("/backreach_m"); the ranges come first, and the
+    /// couplings between fields are only checked when every field is in range.
+    pub fn check(&self) -> Result<(), Vec<FieldError>> {
+        let mut issues = Vec::new();
+        for (f, v) in QUAY_CRANE_FIELDS.iter().zip(self.values()) {
+            if !(v.is_finite() && v >= f.min && v <= f.max) {
+                issues.push(FieldError {
+                    pointer: format!("/{}", f.name),
+                    message: format!("must be a finite number in [{}, {}], got {v}", f.min, f.max),
+                });
             }
         }
+        if !issues.is_empty() {
+            return Err(issues);
+        }
         let m = self.member_m;
-        let need = |ok: bool, msg: &str| if ok { Ok(()) } else { Err(msg.to_string()) };
-        need(m > 0.0, "member_m must be positive")?;
-        need(self.girder_depth_m > 0.0, "girder_depth_m must be positive")?;
+        let mut need = |ok: bool, name: &str, msg: &str| {
+            if !ok {
+                issues.push(FieldError {
+                    pointer: format!("/{name}"),
+                    message: msg.to_string(),
+                });
+            }
+        };
         need(
             self.width_m >= 4.0 * m,
-            "width_m must be at least 4 member_m",
-        )?;
+            "width_m",
+            "must be at least 4 member_m",
+        );
         need(
             self.rail_gauge_m >= 4.0 * m + 2.0 * self.trolley_half_length(),
-            "rail_gauge_m is too small for the legs and the trolley",
-        )?;
+            "rail_gauge_m",
+            "is too small for the legs and the trolley (at least 4 member_m + 8 m)",
+        );
         need(
-            self.outreach_m >= 10.0 && self.backreach_m >= 25.0,
-            "outreach_m must be at least 10 and backreach_m at least 25 (machinery house)",
-        )?;
-        need(
-            self.sill_height_m > 3.0 && self.sill_height_m + 3.0 < self.girder_bottom() - 3.0,
-            "sill_height_m must be above 3 m and well below the portal beams",
-        )?;
+            self.sill_height_m + 3.0 < self.girder_bottom() - 3.0,
+            "sill_height_m",
+            "must be well below the portal beams (6 m under the girder's bottom)",
+        );
         need(
             self.apex_height_m >= self.girder_top() + 10.0,
-            "apex_height_m must be at least 10 m above the girder",
-        )?;
+            "apex_height_m",
+            "must be at least 10 m above the girder's top",
+        );
         need(
             self.trolley_offset_m >= self.trolley_half_length() + m
                 && self.trolley_offset_m + self.trolley_half_length() + m <= self.rail_gauge_m,
-            "trolley_offset_m must keep the trolley between the legs",
-        )?;
+            "trolley_offset_m",
+            "must keep the trolley between the legs",
+        );
         need(
             self.standoff_m > self.safety_margin_m,
-            "standoff_m must exceed safety_margin_m",
-        )?;
-        Ok(())
+            "standoff_m",
+            "must exceed safety_margin_m",
+        );
+        if issues.is_empty() {
+            Ok(())
+        } else {
+            Err(issues)
+        }
+    }
+
+    /// The crane's footprint on the deck, `([x_min, y_min], [x_max, y_max])`: boom tip to girder
+    /// end, outer face to outer face.
+    pub fn footprint(&self) -> ([f64; 2], [f64; 2]) {
+        (
+            [
+                self.rail_x_m - self.outreach_m,
+                self.center_y_m - self.width_m / 2.0,
+            ],
+            [
+                self.rail_x_m + self.rail_gauge_m + self.backreach_m,
+                self.center_y_m + self.width_m / 2.0,
+            ],
+        )
     }
 
     fn trolley_half_length(&self) -> f64 {
@@ -559,13 +707,56 @@ mod tests {
         }
     }
 
+    /// serde_json writes a non-finite f64 as null: no null may stand where a number belongs.
+    fn numbers_finite(v: &serde_json::Value) -> bool {
+        use serde_json::Value;
+        match v {
+            Value::Array(a) => a.iter().all(|x| !x.is_null() && numbers_finite(x)),
+            Value::Object(o) => o.iter().all(|(k, x)| {
+                if x.is_null() {
+                    ["name", "yaw_deg", "quaternion", "normal", "standoff_m"].contains(&k.as_str())
+                } else {
+                    numbers_finite(x)
+                }
+            }),
+            _ => true,
+        }
+    }
+
     #[test]
     fn params_reject_nonsense() {
         let bad = QuayCraneParams {
             apex_height_m: 40.0,
             ..Default::default()
         };
-        assert!(bad.check().unwrap_err().contains("apex_height_m"));
+        assert_eq!(bad.check().unwrap_err()[0].pointer, "/apex_height_m");
+        // The pointer names the field at fault, not the first field of a shared message.
+        let short = QuayCraneParams {
+            backreach_m: 12.0,
+            ..Default::default()
+        };
+        let e = short.check().unwrap_err();
+        assert_eq!(e.len(), 1);
+        assert_eq!(e[0].pointer, "/backreach_m");
+        // Out-of-range values never reach the builder, so no scene holds a non-finite number.
+        for name in ["outreach_m", "center_y_m", "rail_x_m", "backreach_m"] {
+            let mut v = serde_json::to_value(QuayCraneParams::default()).unwrap();
+            v[name] = serde_json::json!(1e308);
+            let p: QuayCraneParams = serde_json::from_value(v).unwrap();
+            let e = p.check().unwrap_err();
+            assert_eq!(e[0].pointer, format!("/{name}"), "{e:?}");
+        }
+        // Every value of every range's ends builds a scene of finite numbers only.
+        for (k, f) in QUAY_CRANE_FIELDS.iter().enumerate() {
+            for v in [f.min, f.max] {
+                let mut v_all = serde_json::to_value(QuayCraneParams::default()).unwrap();
+                v_all[f.name] = serde_json::json!(v);
+                let p: QuayCraneParams = serde_json::from_value(v_all).unwrap();
+                assert_eq!(p.values()[k], v, "{} is field {k}", f.name);
+                let scene = serde_json::to_value(p.scene()).unwrap();
+                assert!(numbers_finite(&scene), "{}={v}", f.name);
+            }
+        }
         let json = r#"{"rail_x_m": 10, "colour": "red"}"#;
         assert!(serde_json::from_str::<QuayCraneParams>(json).is_err());
         let p: QuayCraneParams = serde_json::from_str(r#"{"rail_x_m": 10}"#).unwrap();

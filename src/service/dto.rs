@@ -98,25 +98,14 @@ pub fn job_json(s: &Snapshot, kind: JobKind) -> serde_json::Value {
     r.unwrap_or(serde_json::Value::Null)
 }
 
-/// `?wait=S`: hold the request up to S seconds (0..=60) for the job to finish.
+/// `?wait=S`: hold the request up to S seconds (0..=60) for the job to finish (a long-poll).
 #[derive(Clone, Debug, Default, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
 pub struct WaitQuery {
-    /// Seconds to wait for the job to finish, at most 60. Finished in time: 200 with the job.
+    /// Seconds to hold the answer until the job is final, in [0, 60]. On a POST: finished in
+    /// time, 200 with the job, else 202 as without it. On a GET: 200 with the job as it is then.
     #[param(minimum = 0, maximum = 60)]
     pub wait: Option<f64>,
-}
-
-/// One server-sent event of a job's `events` stream. OpenAPI 3.1 reads the schema of a
-/// `text/event-stream` response as the shape of each event, so this is what it documents.
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-#[schema(example = json!({"event": "progress", "data": "{\"status\":\"running\",\"progress\":{\"stage\":\"optimize\",\"fraction\":0.2}}"}))]
-pub struct StreamEvent {
-    /// `progress` on every stage change, then one `done`.
-    #[schema(pattern = "^(progress|done)$")]
-    pub event: String,
-    /// JSON text: `{"status", "progress"}` for `progress`; the whole job for `done`.
-    pub data: String,
 }
 
 /// Liveness and readiness.

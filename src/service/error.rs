@@ -96,7 +96,10 @@ impl ApiError {
                 StatusCode::BAD_REQUEST,
                 "malformed-json",
                 "The body is not valid JSON",
-                format!("line {line}, column {column}: {message}"),
+                format!(
+                    "line {line}, column {column}: {}",
+                    without_position(message)
+                ),
             ),
             ApiError::TooLarge { limit } => Problem::new(
                 StatusCode::PAYLOAD_TOO_LARGE,
@@ -151,6 +154,25 @@ impl ApiError {
     }
 }
 
+/// serde_json's message without its own " at line L column C" (the detail states it once).
+fn without_position(message: &str) -> &str {
+    match message.rfind(" at line ") {
+        Some(i)
+            if message[i + 9..]
+                .split_once(" column ")
+                .is_some_and(|(l, c)| {
+                    !l.is_empty()
+                        && l.bytes().all(|b| b.is_ascii_digit())
+                        && !c.is_empty()
+                        && c.bytes().all(|b| b.is_ascii_digit())
+                }) =>
+        {
+            &message[..i]
+        }
+        _ => message,
+    }
+}
+
 /// Writes a problem as `application/problem+json`.
 pub fn problem_response(p: &Problem) -> Response {
     let status = StatusCode::from_u16(p.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
@@ -172,5 +194,23 @@ impl IntoResponse for ApiError {
             r.headers_mut().insert(header::RETRY_AFTER, v);
         }
         r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn malformed_json_states_the_position_once() {
+        let e = serde_json::from_str::<serde_json::Value>("{\"a\": }").unwrap_err();
+        let p = ApiError::MalformedJson {
+            line: e.line(),
+            column: e.column(),
+            message: e.to_string(),
+        }
+        .problem();
+        assert_eq!(p.detail, "line 1, column 7: expected value");
+        assert_eq!(without_position("trailing at line x"), "trailing at line x");
     }
 }

@@ -193,8 +193,25 @@ async fn observe(State(state): State<AppState>, req: Request, next: Next) -> Res
     res
 }
 
+/// The longest request target answered normally (path and query, in bytes); longer ones get a 414
+/// problem here. (hyper itself answers a bare 414 past 65,534 bytes, before any handler runs.)
+pub const MAX_URI_BYTES: usize = 16 * 1024;
+
 /// Any error answer that is not problem+json yet (axum's 405, a bad path or query) becomes one.
 async fn problemize(req: Request, next: Next) -> Response {
+    // issue12-contract: a 414 with a problem body, and no error without a detail.
+    let uri_len = req.uri().path_and_query().map_or(0, |p| p.as_str().len());
+    if uri_len > MAX_URI_BYTES {
+        let status = axum::http::StatusCode::URI_TOO_LONG;
+        return problem_response(&Problem::new(
+            status,
+            "uri-too-long",
+            "URI too long",
+            format!(
+                "the request target is {uri_len} bytes, more than the limit of {MAX_URI_BYTES}"
+            ),
+        ));
+    }
     let res = next.run(req).await;
     let status = res.status();
     if !(status.is_client_error() || status.is_server_error()) {
@@ -214,10 +231,20 @@ async fn problemize(req: Request, next: Next) -> Response {
     let detail = String::from_utf8_lossy(&text).trim().to_string();
     let title = status.canonical_reason().unwrap_or("Error");
     let kind = title.to_ascii_lowercase().replace(' ', "-");
+    let allow = parts
+        .headers
+        .get(header::ALLOW)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("")
+        .to_string();
     let detail = if status.is_server_error() {
         "the error was logged with the request id".to_string()
-    } else {
+    } else if !detail.is_empty() {
         detail
+    } else if status == axum::http::StatusCode::METHOD_NOT_ALLOWED {
+        format!("this endpoint does not answer that method; it allows: {allow}")
+    } else {
+        format!("the request was refused with status {}", status.as_u16())
     };
     let mut out = problem_response(&Problem::new(status, &kind, title, detail));
     for (k, v) in parts.headers.iter() {

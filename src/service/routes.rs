@@ -3,9 +3,7 @@
 
 use super::AppState;
 use super::body::{is_json, parse, read_limited, refine_scene};
-use super::dto::{
-    Accepted, ComparisonJob, Health, Links, PlanJob, StreamEvent, WaitQuery, job_json,
-};
+use super::dto::{Accepted, ComparisonJob, Health, Links, PlanJob, WaitQuery, job_json};
 use super::error::{ApiError, FieldProblem, Problem};
 use super::jobs::{JobKind, JobStatus, SubmitError, Work};
 use crate::pipeline::{self, PlanError};
@@ -243,33 +241,57 @@ fn find(state: &AppState, kind: JobKind, id: &str) -> Result<super::jobs::Snapsh
     }
 }
 
-/// A planning job: status, progress, and the result or the error.
-#[utoipa::path(get, path = "/v1/plans/{id}", tag = "plans", params(("id" = String, Path, description = "Job id")),
+// --- issue12-contract: GET ?wait=S long-poll (begin) ---
+/// The job's view, after waiting up to `?wait` seconds for it to finish (a long-poll: it answers
+/// at once when the job is already final, and as soon as it becomes final).
+async fn get_job(
+    state: AppState,
+    kind: JobKind,
+    id: String,
+    q: WaitQuery,
+) -> Result<Response, ApiError> {
+    let wait = wait_seconds(&q)?;
+    find(&state, kind, &id)?;
+    if let Some(secs) = wait {
+        wait_final(&state, &id, secs).await;
+    }
+    let s = find(&state, kind, &id)?;
+    Ok(Json(job_json(&s, kind)).into_response())
+}
+
+/// A planning job: status, progress, and the result or the error. With `?wait=S` the answer is
+/// held until the job is final or S seconds have passed (a long-poll instead of a polling loop).
+#[utoipa::path(get, path = "/v1/plans/{id}", tag = "plans",
+    params(("id" = String, Path, description = "Job id"), WaitQuery),
     responses(
-        (status = 200, description = "The job", body = PlanJob),
+        (status = 200, description = "The job (final, or as it is after `wait` seconds)", body = PlanJob),
         (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "`wait` out of range", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn get_plan(
     State(state): State<AppState>,
     Path(id): Path<String>,
+    Query(q): Query<WaitQuery>,
 ) -> Result<Response, ApiError> {
-    let s = find(&state, JobKind::Plan, &id)?;
-    Ok(Json(job_json(&s, JobKind::Plan)).into_response())
+    get_job(state, JobKind::Plan, id, q).await
 }
 
-/// A comparison job.
-#[utoipa::path(get, path = "/v1/comparisons/{id}", tag = "comparisons", params(("id" = String, Path, description = "Job id")),
+/// A comparison job. With `?wait=S`, a long-poll as for plans.
+#[utoipa::path(get, path = "/v1/comparisons/{id}", tag = "comparisons",
+    params(("id" = String, Path, description = "Job id"), WaitQuery),
     responses(
-        (status = 200, description = "The job", body = ComparisonJob),
+        (status = 200, description = "The job (final, or as it is after `wait` seconds)", body = ComparisonJob),
         (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "`wait` out of range", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn get_comparison(
     State(state): State<AppState>,
     Path(id): Path<String>,
+    Query(q): Query<WaitQuery>,
 ) -> Result<Response, ApiError> {
-    let s = find(&state, JobKind::Comparison, &id)?;
-    Ok(Json(job_json(&s, JobKind::Comparison)).into_response())
+    get_job(state, JobKind::Comparison, id, q).await
 }
+// --- issue12-contract: GET ?wait=S long-poll (end) ---
 
 async fn cancel(state: AppState, kind: JobKind, id: String) -> Result<Response, ApiError> {
     find(&state, kind, &id)?;
@@ -361,7 +383,9 @@ fn events(
 /// Server-sent events: `progress` on every stage change, then one `done` carrying the job.
 #[utoipa::path(get, path = "/v1/plans/{id}/events", tag = "plans", params(("id" = String, Path, description = "Job id")),
     responses(
-        (status = 200, description = "An event stream", content_type = "text/event-stream", body = StreamEvent),
+        (status = 200, description = "A `text/event-stream` body (a string to generated clients): \
+events `progress` (data: JSON `{\"status\", \"progress\": {\"stage\", \"fraction\"}}`) on every stage change, \
+then one `done` whose data is the whole job as JSON, then the stream ends", content_type = "text/event-stream", body = String),
         (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn plan_events(
@@ -374,7 +398,9 @@ pub async fn plan_events(
 /// Server-sent events of a comparison.
 #[utoipa::path(get, path = "/v1/comparisons/{id}/events", tag = "comparisons", params(("id" = String, Path, description = "Job id")),
     responses(
-        (status = 200, description = "An event stream", content_type = "text/event-stream", body = StreamEvent),
+        (status = 200, description = "A `text/event-stream` body (a string to generated clients): \
+events `progress` (data: JSON `{\"status\", \"progress\": {\"stage\", \"fraction\"}}`) on every stage change, \
+then one `done` whose data is the whole job as JSON, then the stream ends", content_type = "text/event-stream", body = String),
         (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn comparison_events(
@@ -440,19 +466,46 @@ pub async fn metrics(State(state): State<AppState>) -> Response {
     r
 }
 
-fn crane_problem(prefix: &str, msg: String) -> ApiError {
-    let field = msg
-        .split_whitespace()
-        .next()
-        .unwrap_or("")
-        .trim_matches(|c: char| !c.is_ascii_alphanumeric() && c != '_');
-    let pointer = if field.ends_with("_m") {
-        format!("{prefix}/{field}")
-    } else {
-        prefix.to_string()
-    };
-    ApiError::field(pointer, msg)
+// --- issue12-contract: crane checks name their field (begin) ---
+/// The crane's problems as a 422, each pointer under `prefix` (e.g. "/cranes/1").
+fn crane_problem(prefix: &str, issues: Vec<crate::scene::validate::FieldError>) -> ApiError {
+    ApiError::Validation(
+        issues
+            .into_iter()
+            .map(|e| FieldProblem {
+                pointer: format!("{prefix}{}", e.pointer),
+                message: e.message,
+            })
+            .collect(),
+    )
 }
+
+/// Cranes whose footprints on the deck overlap (identical ones included) cannot both stand there:
+/// each such crane after the first is named at its `center_y_m`.
+fn overlapping_cranes(cranes: &[QuayCraneParams]) -> Vec<FieldProblem> {
+    let mut out = Vec::new();
+    for (k, c) in cranes.iter().enumerate() {
+        let (lo, hi) = c.footprint();
+        if let Some(j) = cranes[..k].iter().position(|o| {
+            let (olo, ohi) = o.footprint();
+            (0..2).all(|i| lo[i] < ohi[i] && olo[i] < hi[i])
+        }) {
+            out.push(FieldProblem {
+                pointer: format!("/cranes/{k}/center_y_m"),
+                message: format!(
+                    "crane {k} overlaps crane {j} on the deck (y {:.1} .. {:.1} m against {:.1} .. {:.1} m): \
+                     give the cranes different center_y_m, at least a width apart",
+                    lo[1],
+                    hi[1],
+                    cranes[j].footprint().0[1],
+                    cranes[j].footprint().1[1]
+                ),
+            });
+        }
+    }
+    out
+}
+// --- issue12-contract: crane checks name their field (end) ---
 
 /// The parametric ship-to-shore crane: dimensions in (every field optional), a scene out.
 #[utoipa::path(post, path = "/v1/scenes/quay-crane", tag = "scenes",
@@ -479,7 +532,9 @@ pub async fn quay_crane_scene(
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({"cranes": [{}, {"center_y_m": 155.0}]}))]
 pub struct QuayRequest {
-    /// One to eight cranes; ids get a prefix per crane ("C2-L7").
+    /// One to eight cranes; ids get a prefix per crane ("C2-L7"). Their footprints on the deck
+    /// must not overlap (give each its own `center_y_m`, at least a crane's width apart).
+    #[schema(min_items = 1, max_items = 8)]
     pub cranes: Vec<QuayCraneParams>,
 }
 
@@ -505,9 +560,19 @@ pub async fn quay_scene(
             format!("give 1 to 8 cranes, got {}", req.cranes.len()),
         ));
     }
+    let mut problems = Vec::new();
     for (k, c) in req.cranes.iter().enumerate() {
-        c.check()
-            .map_err(|m| crane_problem(&format!("/cranes/{k}"), m))?;
+        if let Err(m) = c.check()
+            && let ApiError::Validation(p) = crane_problem(&format!("/cranes/{k}"), m)
+        {
+            problems.extend(p);
+        }
+    }
+    if problems.is_empty() {
+        problems = overlapping_cranes(&req.cranes);
+    }
+    if !problems.is_empty() {
+        return Err(ApiError::Validation(problems));
     }
     let scene = crate::scene::quay_crane::quay(&req.cranes);
     let issues = crate::scene::validate::validate(&scene, &Default::default());

@@ -1,0 +1,100 @@
+#!/usr/bin/env bash
+# Generated clients: build a Python client (openapi-python-client) and a TypeScript one
+# (openapi-typescript + openapi-fetch, compiled with `tsc --strict`) from the committed
+# openapi/openapi.json, start the release binary on 127.0.0.1 and run a short script through each
+# (.ci/clients/smoke.py, .ci/clients/smoke.ts): a plan held with ?wait, a 422 naming its field, the
+# event stream, a plot, a parametric crane. Versions are pinned: .ci/clients/requirements.txt (its
+# own venv, .venv-clients) and .ci/clients/package.json + package-lock.json (`npm ci`).
+#
+# usage: .ci/clients.sh [BINARY]   (default $QUAYPLAN_BIN, else target/release/quayplan)
+# env:   CLIENTS_PORT  port on 127.0.0.1 (18282)
+set -euo pipefail
+# shellcheck source=.ci/lib.sh
+. "$(dirname "$0")/lib.sh"
+cd "$CI_ROOT"
+
+bin=${1:-${QUAYPLAN_BIN:-$CI_ROOT/target/release/quayplan}}
+PORT=${CLIENTS_PORT:-18282}
+BASE="http://127.0.0.1:$PORT"
+export BASE
+dir=$CI_ROOT/.ci/clients
+gen=$dir/gen
+venv=$CI_ROOT/.venv-clients
+spec=$CI_ROOT/openapi/openapi.json
+
+[ -x "$bin" ] || die "binary not found: $bin (cargo build --release first)"
+for cmd in curl node npm python3; do
+  command -v "$cmd" >/dev/null || die "$cmd not installed"
+done
+
+# 1. Tools, pinned.
+want="$(sha256sum "$dir/requirements.txt" | cut -d' ' -f1) $(python3 --version 2>&1)"
+if [ "$(cat "$venv/.stamp" 2>/dev/null)" != "$want" ]; then
+  say "creating $venv from .ci/clients/requirements.txt"
+  python3 -m venv --clear "$venv" || die "python3 -m venv $venv"
+  "$venv/bin/python" -m pip install --disable-pip-version-check --no-input --timeout 60 -q \
+    -r "$dir/requirements.txt" || die "pip install -r .ci/clients/requirements.txt"
+  printf '%s\n' "$want" >"$venv/.stamp"
+fi
+if [ ! -x "$dir/node_modules/.bin/tsc" ] || ! cmp -s "$dir/package-lock.json" "$dir/node_modules/.package-lock.json"; then
+  say "npm ci in .ci/clients"
+  (cd "$dir" && npm ci --no-audit --no-fund --silent) || die "npm ci"
+fi
+
+# 2. Generate and compile. Any warning of the generator about the document fails the step.
+rm -rf "$gen"
+mkdir -p "$gen"
+say "openapi-python-client $("$venv/bin/openapi-python-client" --version | awk '{print $NF}')"
+PATH="$venv/bin:$PATH" "$venv/bin/openapi-python-client" generate --path "$spec" --meta none \
+  --output-path "$gen/quayplan_client" --overwrite >"$gen/python-gen.log" 2>&1 \
+  || { cat "$gen/python-gen.log" >&2; die "openapi-python-client generate"; }
+if grep -qE 'Warning|Error|Skipping|Unable|Cannot' "$gen/python-gen.log"; then
+  cat "$gen/python-gen.log" >&2
+  die "openapi-python-client warned about the document (above)"
+fi
+say "openapi-typescript, tsc --strict"
+(cd "$dir" && npx --no-install openapi-typescript "$spec" -o gen/schema.d.ts >/dev/null) \
+  || die "openapi-typescript"
+(cd "$dir" && npx --no-install tsc -p tsconfig.json) || die "tsc --strict on smoke.ts"
+printf '{"type": "module"}\n' >"$gen/out/package.json"
+
+# 3. The server.
+tmp=$(mktemp -d)
+log="$tmp/server.log"
+pid=
+cleanup() {
+  local rc=$?
+  if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then
+    kill -TERM "$pid" 2>/dev/null || true
+    for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL "$pid" 2>/dev/null || true
+  fi
+  if [ "$rc" -ne 0 ] && [ -s "$log" ]; then
+    printf '\n----- server log (last 50 lines) -----\n' >&2
+    tail -n 50 "$log" >&2
+  fi
+  rm -rf "$tmp"
+  exit "$rc"
+}
+trap cleanup EXIT
+trap 'die "interrupted"' INT TERM
+if curl -fs --max-time 2 -o /dev/null "$BASE/healthz" 2>/dev/null; then
+  die "something already answers on $BASE: stop it or set CLIENTS_PORT"
+fi
+QUAYPLAN_ADDR="127.0.0.1:$PORT" QUAYPLAN_WORKERS=2 QUAYPLAN_QUEUE=16 QUAYPLAN_LOG=text \
+  "$bin" serve >"$log" 2>&1 </dev/null &
+pid=$!
+deadline=$((SECONDS + 30))
+until curl -fs --max-time 2 -o /dev/null "$BASE/healthz" 2>/dev/null; do
+  kill -0 "$pid" 2>/dev/null || { pid=; die "server exited before answering /healthz"; }
+  [ "$SECONDS" -lt "$deadline" ] || die "no answer from $BASE/healthz within 30 s"
+  sleep 0.2
+done
+
+# 4. The scripts.
+say "python client"
+(cd "$gen" && PYTHONPATH="$gen" timeout 300 "$venv/bin/python" "$dir/smoke.py") || die "python client script"
+say "typescript client"
+(cd "$gen" && timeout 300 node "$gen/out/smoke.js") || die "typescript client script"
+! grep -n 'panicked at' "$log" >&2 || die "the server log shows a panic (above)"
+say "clients: python and typescript passed"
