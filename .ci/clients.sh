@@ -36,9 +36,11 @@ if [ "$(cat "$venv/.stamp" 2>/dev/null)" != "$want" ]; then
     -r "$dir/requirements.txt" || die "pip install -r .ci/clients/requirements.txt"
   printf '%s\n' "$want" >"$venv/.stamp"
 fi
-if [ ! -x "$dir/node_modules/.bin/tsc" ] || ! cmp -s "$dir/package-lock.json" "$dir/node_modules/.package-lock.json"; then
+lock="$(sha256sum "$dir/package-lock.json" | cut -d' ' -f1) $(node --version)"
+if [ ! -x "$dir/node_modules/.bin/tsc" ] || [ "$(cat "$dir/node_modules/.ci-stamp" 2>/dev/null)" != "$lock" ]; then
   say "npm ci in .ci/clients"
   (cd "$dir" && npm ci --no-audit --no-fund --silent) || die "npm ci"
+  printf '%s\n' "$lock" >"$dir/node_modules/.ci-stamp"
 fi
 
 # 2. Generate and compile. Any warning of the generator about the document fails the step.
@@ -46,7 +48,7 @@ rm -rf "$gen"
 mkdir -p "$gen"
 say "openapi-python-client $("$venv/bin/openapi-python-client" --version | awk '{print $NF}')"
 PATH="$venv/bin:$PATH" "$venv/bin/openapi-python-client" generate --path "$spec" --meta none \
-  --output-path "$gen/quayplan_client" --overwrite >"$gen/python-gen.log" 2>&1 \
+  --config "$dir/python-config.yaml" --output-path "$gen/quayplan_client" --overwrite >"$gen/python-gen.log" 2>&1 \
   || { cat "$gen/python-gen.log" >&2; die "openapi-python-client generate"; }
 if grep -qE 'Warning|Error|Skipping|Unable|Cannot' "$gen/python-gen.log"; then
   cat "$gen/python-gen.log" >&2

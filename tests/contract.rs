@@ -191,10 +191,12 @@ async fn get_with_wait_long_polls_plans_and_comparisons() {
 async fn protocol_errors_carry_a_useful_problem() {
     let s = Server::start(small(1, 4)).await;
     let c = client();
-    // 405: the detail says what is allowed.
-    let p = problem(c.put(s.url("/v1/plans")).send().await.unwrap(), 405).await;
+    // 405: a detail, and the Allow header says what is allowed.
+    let r = c.put(s.url("/v1/plans")).send().await.unwrap();
+    assert_eq!(r.headers()["allow"], "POST");
+    let p = problem(r, 405).await;
     let detail = p["detail"].as_str().unwrap();
-    assert!(detail.contains("POST"), "{p}");
+    assert!(detail.contains("PUT") && detail.contains("Allow"), "{p}");
     // 414: a problem body, not an empty answer.
     let long = format!("/v1/plans/{}", "a".repeat(20_000));
     let p = problem(c.get(s.url(&long)).send().await.unwrap(), 414).await;

@@ -212,6 +212,7 @@ async fn problemize(req: Request, next: Next) -> Response {
             ),
         ));
     }
+    let method = req.method().clone();
     let res = next.run(req).await;
     let status = res.status();
     if !(status.is_client_error() || status.is_server_error()) {
@@ -231,18 +232,13 @@ async fn problemize(req: Request, next: Next) -> Response {
     let detail = String::from_utf8_lossy(&text).trim().to_string();
     let title = status.canonical_reason().unwrap_or("Error");
     let kind = title.to_ascii_lowercase().replace(' ', "-");
-    let allow = parts
-        .headers
-        .get(header::ALLOW)
-        .and_then(|v| v.to_str().ok())
-        .unwrap_or("")
-        .to_string();
     let detail = if status.is_server_error() {
         "the error was logged with the request id".to_string()
     } else if !detail.is_empty() {
         detail
     } else if status == axum::http::StatusCode::METHOD_NOT_ALLOWED {
-        format!("this endpoint does not answer that method; it allows: {allow}")
+        // The router adds the `Allow` header after this layer, so name it rather than copy it.
+        format!("this endpoint does not answer {method}; the Allow header lists the methods it does")
     } else {
         format!("the request was refused with status {}", status.as_u16())
     };
