@@ -12,8 +12,9 @@
 #   FUZZ_SEED          for a local soak: random generation from this seed instead of the
 #                      deterministic generation CI uses
 #
-# It fails when: schemathesis reports a failure (checks: not_a_server_error,
-# status_code_conformance, content_type_conformance, response_schema_conformance), the server's
+# It fails when: schemathesis reports a failure (every check, in every phase: examples, coverage,
+# fuzzing, stateful; no --checks flag, since one would override the few documented exceptions in
+# .ci/schemathesis.toml), the server's
 # own metrics count any 5xx answer (but /readyz's documented 503), fewer than FUZZ_MIN_REQUESTS requests were served, the server
 # dies, logs a panic, or does not exit 0 after SIGTERM. It prints the request count by status
 # (from the server's /metrics) and the server's peak RSS (VmHWM).
@@ -104,7 +105,7 @@ say "schemathesis: max $EXAMPLES examples per operation, $mode, at most ${TIMEOU
   exec timeout --kill-after=10 "$TIMEOUT" "$st" --config-file "$CI_ROOT/.ci/schemathesis.toml" \
     run "$CI_ROOT/$spec" \
     --url "$BASE" \
-    --checks not_a_server_error,status_code_conformance,content_type_conformance,response_schema_conformance \
+    --phases examples,coverage,fuzzing,stateful \
     --max-examples "$EXAMPLES" \
     "${generation[@]}" \
     --workers 1 \

@@ -238,7 +238,9 @@ async fn problemize(req: Request, next: Next) -> Response {
         detail
     } else if status == axum::http::StatusCode::METHOD_NOT_ALLOWED {
         // The router adds the `Allow` header after this layer, so name it rather than copy it.
-        format!("this endpoint does not answer {method}; the Allow header lists the methods it does")
+        format!(
+            "this endpoint does not answer {method}; the Allow header lists the methods it does"
+        )
     } else {
         format!("the request was refused with status {}", status.as_u16())
     };

@@ -265,6 +265,7 @@ async fn get_job(
     params(("id" = String, Path, description = "Job id"), WaitQuery),
     responses(
         (status = 200, description = "The job (final, or as it is after `wait` seconds)", body = PlanJob),
+        (status = 400, description = "Malformed query string (`wait` not a number)", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "`wait` out of range", body = Problem, content_type = "application/problem+json"),
     ))]
@@ -281,6 +282,7 @@ pub async fn get_plan(
     params(("id" = String, Path, description = "Job id"), WaitQuery),
     responses(
         (status = 200, description = "The job (final, or as it is after `wait` seconds)", body = ComparisonJob),
+        (status = 400, description = "Malformed query string (`wait` not a number)", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "`wait` out of range", body = Problem, content_type = "application/problem+json"),
     ))]
