@@ -6,7 +6,7 @@
 # usage: .ci/fuzz.sh [BINARY]     (default $QUAYPLAN_BIN, else target/release/quayplan, built if missing)
 # env:
 #   FUZZ_PORT          port on 127.0.0.1 (18181)
-#   FUZZ_EXAMPLES      schemathesis --max-examples per operation (25: all checks and phases in about 4 min on 2 cores)
+#   FUZZ_EXAMPLES      schemathesis --max-examples per operation (40)
 #   FUZZ_TIMEOUT       seconds for the whole schemathesis run before it is killed (600)
 #   FUZZ_MIN_REQUESTS  fewer requests than this counts as a failure (300)
 #   FUZZ_SEED          for a local soak: random generation from this seed instead of the
@@ -25,7 +25,7 @@ cd "$CI_ROOT"
 
 bin=${1:-${QUAYPLAN_BIN:-$CI_ROOT/target/release/quayplan}}
 PORT=${FUZZ_PORT:-18181}
-EXAMPLES=${FUZZ_EXAMPLES:-25}
+EXAMPLES=${FUZZ_EXAMPLES:-40}
 TIMEOUT=${FUZZ_TIMEOUT:-600}
 MIN_REQUESTS=${FUZZ_MIN_REQUESTS:-300}
 BASE="http://127.0.0.1:$PORT"
