@@ -13,29 +13,80 @@ pub struct HistogramBin {
 }
 
 /// The figures of one plan. These names are the API contract.
+///
+/// "Dense" below means the samples of [`DenseSamples`], spaced at most [`DENSE_SPACING_M`] (5 cm)
+/// apart along the path (proven with each segment's exact speed bound): a sampled extremum is then
+/// within half that spacing of the true one.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Metrics {
-    /// The paper's "Number of Collisions Detected": hits found and repaired by the collision loop.
+    /// The paper's "Number of Collisions Detected": the segments the collision loop found too close to
+    /// an obstacle or outside the flight volume, summed over its rounds (each was repaired by
+    /// inserting its leg's midpoint). Includes `volume_exits`.
     pub collisions_detected: u32,
-    /// The paper's delta_dF: point-to-point mean distance after resampling both by arc length.
+    /// The paper's delta_dF: mean distance between paired points. Between consecutive joints of the
+    /// trajectory that lie on the route, trajectory and route are each resampled by arc length with
+    /// as many points as the trajectory has samples at `sample_dt_s` there (see `deviation_pairs`).
     pub mean_deviation_m: f64,
-    /// Mean distance from trajectory samples to the nearest point of the route.
+    /// Mean distance from the trajectory to the nearest point of the route, weighted by arc length
+    /// (trapezoidal rule over the dense samples).
     pub mean_perpendicular_deviation_m: f64,
-    /// Largest distance from the trajectory to the nearest point of the route (dense).
+    /// Largest distance from the dense samples to the nearest point of the route (the true maximum is
+    /// at most 2.5 cm more).
     pub max_deviation_m: f64,
+    /// Length of the trajectory (adaptive quadrature of the speed), metres.
     pub length_m: f64,
+    /// Length of the straight route (inspection points and A* detours), metres.
     pub route_length_m: f64,
     pub duration_s: f64,
-    /// Smallest distance from the trajectory to any obstacle; `null` when the scene has none.
+    /// Smallest distance from the dense samples to any obstacle (the true minimum is at least this
+    /// minus 2.5 cm; the collision loop keeps it at or above the margin); `null` when the scene has
+    /// no obstacle.
     #[schema(required = true)]
     pub min_clearance_m: Option<f64>,
+    /// Smallest signed distance from the trajectory to the flight volume's six faces over every
+    /// instant, proven by Bernstein branch and bound on each axis polynomial (not sampled): negative
+    /// means outside (then minus the largest excess over a face). Within 1e-9 m of the true value.
+    #[serde(default)]
+    pub min_volume_clearance_m: f64,
+    /// Segments the collision loop found leaving the flight volume, summed over its rounds (each
+    /// repaired like an obstacle hit; also counted in `collisions_detected`).
+    #[serde(default)]
+    pub volume_exits: u32,
+    /// Vulnerable points on the route that the trajectory passes within `params.inspection_tolerance_m`
+    /// of (see `PlanResult.inspections`).
+    #[serde(default)]
+    pub points_inspected: u32,
+    /// Vulnerable points on the route that it does not.
+    #[serde(default)]
+    pub points_missed: u32,
+    /// Proven upper bound on the speed (Bernstein bound of |v|^2 per segment).
     pub max_speed_mps: f64,
+    /// Proven upper bound on |acceleration|.
     pub max_accel_mps2: f64,
+    /// Polynomial pieces of the trajectory.
     pub segments: usize,
+    /// Shares of the delta_dF pairs per bin of `params.histogram_edges_m`.
     pub deviation_histogram: Vec<HistogramBin>,
 }
 
+/// How close the trajectory comes to one vulnerable point's inspection position.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Inspection {
+    /// The vulnerable point's id.
+    pub id: String,
+    /// Where the vehicle should inspect it from (the route waypoint labelled with `id`), [x, y, z] m.
+    pub position: [f64; 3],
+    /// Smallest distance from the trajectory to `position` over the whole flight, metres (dense
+    /// samples refined on the polynomial; accurate to well under 1 mm).
+    pub closest_approach_m: f64,
+    /// When that closest approach happens, seconds from take-off.
+    pub time_s: f64,
+    /// `closest_approach_m <= params.inspection_tolerance_m`.
+    pub inspected: bool,
+}
+
 use crate::math::{Vec3, point_segment_distance};
+use crate::scene::FlightVolume;
 use crate::scene::collision::CollisionWorld;
 use crate::traj::Trajectory;
 
@@ -375,10 +426,181 @@ pub fn deviation_pairs(
     out
 }
 
+/// The arc-length weighted mean of `values` taken at the points `pos` of a path (trapezoidal rule on
+/// the chords between consecutive points); the plain mean when the path has no length.
+pub fn arc_length_mean(pos: &[Vec3], values: &[f64]) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for k in 1..pos.len().min(values.len()) {
+        let ds = (pos[k] - pos[k - 1]).norm();
+        num += 0.5 * (values[k - 1] + values[k]) * ds;
+        den += ds;
+    }
+    if den > 0.0 {
+        num / den
+    } else {
+        values.iter().sum::<f64>() / values.len().max(1) as f64
+    }
+}
+
+/// Exits below this depth (metres) are solver round-off, not exits: an exact corridor answer meets
+/// its bounds to about 1e-9 m.
+pub const VOLUME_TOL_M: f64 = 1e-6;
+
+/// What the proven walk over the volume's faces found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VolumeReport {
+    /// Smallest signed distance to the six faces over every instant (negative outside), a proven
+    /// lower bound within 1e-9 m of the true minimum; infinite for an empty trajectory.
+    pub min_clearance_m: f64,
+    /// When it happens, seconds from the start.
+    pub at_s: f64,
+    /// Segments that go more than [`VOLUME_TOL_M`] outside, ascending.
+    pub exiting_segments: Vec<usize>,
+}
+
+/// Signed clearance of the trajectory to the flight volume, proven: for every segment and face, the
+/// minimum over the segment of `x_a(t) - min_a` (or `max_a - x_a(t)`) by Bernstein branch and bound,
+/// after a cheap control-point bound skips the faces that cannot matter.
+pub fn volume_clearance(traj: &Trajectory, volume: &FlightVolume) -> VolumeReport {
+    use crate::traj::bernstein::{max_on_interval, power_to_bernstein, to_unit_time};
+    let mut best = f64::INFINITY;
+    let mut at_s = 0.0;
+    let mut exiting = Vec::new();
+    let mut t0 = 0.0;
+    for (k, seg) in traj.segments.iter().enumerate() {
+        let mut exits = false;
+        for (a, c) in [&seg.coeffs.x, &seg.coeffs.y, &seg.coeffs.z]
+            .into_iter()
+            .enumerate()
+        {
+            for side in [1.0, -1.0] {
+                // f(t) = side * (x_a(t) - bound) >= 0 inside.
+                let bound = if side > 0.0 {
+                    volume.min[a]
+                } else {
+                    volume.max[a]
+                };
+                let mut f: Vec<f64> = c.iter().map(|v| side * v).collect();
+                f[0] -= side * bound;
+                let ctrl = power_to_bernstein(&to_unit_time(&f, seg.duration_s));
+                let hull_min = ctrl.iter().cloned().fold(f64::INFINITY, f64::min);
+                if hull_min >= best && hull_min >= -VOLUME_TOL_M {
+                    continue;
+                }
+                let neg: Vec<f64> = f.iter().map(|v| -v).collect();
+                let m = max_on_interval(&neg, seg.duration_s, 1e-12);
+                let lower = -m.upper;
+                if lower < best {
+                    best = lower;
+                    at_s = t0 + m.at;
+                }
+                if -m.lower < -VOLUME_TOL_M {
+                    exits = true;
+                }
+            }
+        }
+        if exits {
+            exiting.push(k);
+        }
+        t0 += seg.duration_s;
+    }
+    VolumeReport {
+        min_clearance_m: best,
+        at_s,
+        exiting_segments: exiting,
+    }
+}
+
+/// Closest approach of the trajectory to `p`: (distance, time). The dense samples bound it to half
+/// their spacing; every sample that could hold the minimum is then refined by golden-section search
+/// on the polynomial between its neighbours.
+pub fn closest_approach(traj: &Trajectory, dense: &DenseSamples, p: &Vec3) -> (f64, f64) {
+    if dense.is_empty() {
+        return (f64::INFINITY, 0.0);
+    }
+    let d: Vec<f64> = dense.pos.iter().map(|q| (q - p).norm()).collect();
+    let (mut best_k, mut best) = (0, f64::INFINITY);
+    for (k, &v) in d.iter().enumerate() {
+        if v < best {
+            best = v;
+            best_k = k;
+        }
+    }
+    let step = dense.step_bound_m.iter().cloned().fold(0.0, f64::max);
+    let mut out = (best, dense.t[best_k]);
+    let n = d.len();
+    let dist = |t: f64| (traj.position(t) - p).norm();
+    for k in 0..n {
+        // The true minimum is within step / 2 of some sample, so only samples this close can hold it;
+        // and only local minima of the samples (a minimum between k and k + 1 shows at one of them).
+        let local = (k == 0 || d[k] <= d[k - 1]) && (k + 1 == n || d[k] <= d[k + 1]);
+        if !local || d[k] > best + step {
+            continue;
+        }
+        let (mut lo, mut hi) = (dense.t[k.saturating_sub(1)], dense.t[(k + 1).min(n - 1)]);
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+        let (mut f1, mut f2) = (dist(x1), dist(x2));
+        for _ in 0..60 {
+            if hi - lo <= 1e-9 {
+                break;
+            }
+            if f1 <= f2 {
+                hi = x2;
+                x2 = x1;
+                f2 = f1;
+                x1 = hi - g * (hi - lo);
+                f1 = dist(x1);
+            } else {
+                lo = x1;
+                x1 = x2;
+                f1 = f2;
+                x2 = lo + g * (hi - lo);
+                f2 = dist(x2);
+            }
+        }
+        let (t, v) = if f1 <= f2 { (x1, f1) } else { (x2, f2) };
+        if v < out.0 {
+            out = (v, t);
+        }
+    }
+    out
+}
+
+/// One [`Inspection`] per route waypoint whose label `is_point` accepts (the vulnerable points), in
+/// route order, and the counts (inspected, missed).
+pub fn inspections(
+    traj: &Trajectory,
+    dense: &DenseSamples,
+    route: &[Vec3],
+    labels: &[Option<String>],
+    is_point: &dyn Fn(&str) -> bool,
+    tolerance_m: f64,
+) -> (Vec<Inspection>, u32, u32) {
+    let mut out = Vec::new();
+    for (p, l) in route.iter().zip(labels) {
+        let Some(id) = l.as_deref().filter(|id| is_point(id)) else {
+            continue;
+        };
+        let (d, t) = closest_approach(traj, dense, p);
+        out.push(Inspection {
+            id: id.to_string(),
+            position: [p.x, p.y, p.z],
+            closest_approach_m: d,
+            time_s: t,
+            inspected: d <= tolerance_m,
+        });
+    }
+    let hit = out.iter().filter(|i| i.inspected).count() as u32;
+    let missed = out.len() as u32 - hit;
+    (out, hit, missed)
+}
+
 /// Spacing of the dense samples used for max deviation and clearance, in metres.
 pub const DENSE_SPACING_M: f64 = 0.05;
 
-/// Everything in [`Metrics`] for a finished trajectory, from dense samples the caller already has
+/// Everything in [`Metrics`] but the volume and coverage figures (see [`volume_clearance`] and
+/// [`inspections`]) for a finished trajectory, from dense samples the caller already has
 /// (the collision loop makes them, spaced by [`DENSE_SPACING_M`]).
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate_with(
@@ -394,8 +616,7 @@ pub fn evaluate_with(
     let index = PolylineIndex::new(route);
     let perp: Vec<f64> = dense.pos.iter().map(|p| index.distance(p)).collect();
     let max_dev = perp.iter().cloned().fold(0.0, f64::max);
-    // Arc-length weighted mean: the dense samples are (nearly) evenly spaced along the path.
-    let mean_perp = perp.iter().sum::<f64>() / perp.len().max(1) as f64;
+    let mean_perp = arc_length_mean(&dense.pos, &perp);
     let duration = traj.duration_s();
     let dt = sample_dt_s.max(duration / 1_000_000.0);
     let pairs = deviation_pairs(traj, dense, route, dt);
@@ -414,6 +635,8 @@ pub fn evaluate_with(
         max_accel_mps2: traj.max_accel(),
         segments: traj.len(),
         deviation_histogram: histogram(&pairs, edges_m),
+        // Filled in by the pipeline, which knows the volume and the vulnerable points.
+        ..Default::default()
     }
 }
 
@@ -460,6 +683,109 @@ mod tests {
         assert!((r[0] - pts[0]).norm() < 1e-12 && (r[4] - pts[2]).norm() < 1e-12);
         assert!((r[1] - Vec3::new(10.0, 0.0, 0.0)).norm() < 1e-12);
         assert!((r[2] - Vec3::new(10.0, 10.0, 0.0)).norm() < 1e-12);
+    }
+
+    /// One segment per (power coefficients on each axis, duration).
+    fn traj(segs: &[([[f64; 8]; 3], f64)]) -> Trajectory {
+        use crate::traj::poly::{Coeffs, Segment};
+        Trajectory {
+            segments: segs
+                .iter()
+                .map(|(c, d)| Segment {
+                    duration_s: *d,
+                    coeffs: Coeffs {
+                        x: c[0],
+                        y: c[1],
+                        z: c[2],
+                        yaw: [0.0; 8],
+                    },
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn volume_clearance_is_the_exact_signed_minimum_and_names_the_exiting_segments() {
+        // Segment 0: z = 1 - 4 t + 2 t^2 on [0, 2]: minimum -1 at t = 1 (1 m underground).
+        // Segment 1: x = 5 + t^3 on [0, 1.5], up to 8.375 against a wall at x = 8.
+        // Segment 2: well inside, 3 m from the nearest face.
+        let mut a = [[0.0; 8]; 3];
+        a[0][0] = 5.0;
+        a[1][0] = 5.0;
+        a[2][..3].copy_from_slice(&[1.0, -4.0, 2.0]);
+        let mut b = [[0.0; 8]; 3];
+        b[0][0] = 5.0;
+        b[0][3] = 1.0;
+        b[1][0] = 5.0;
+        b[2][0] = 5.0;
+        let mut c = [[0.0; 8]; 3];
+        c[0][0] = 5.0;
+        c[1][0] = 5.0;
+        c[2][0] = 5.0;
+        c[0][1] = 0.1;
+        let v = FlightVolume {
+            min: [0.0, 0.0, 0.0],
+            max: [8.0, 10.0, 10.0],
+        };
+        let t = traj(&[(a, 2.0), (b, 1.5), (c, 1.0)]);
+        let r = volume_clearance(&t, &v);
+        assert!((r.min_clearance_m + 1.0).abs() < 1e-9, "{r:?}");
+        assert!((r.at_s - 1.0).abs() < 1e-3, "{r:?}");
+        assert_eq!(r.exiting_segments, vec![0, 1]);
+        // Inside only: the smallest distance to a face, 3 m (x = 5.1 .. 5 from 8: 2.9 m at the end).
+        let inside = volume_clearance(&traj(&[(c, 1.0)]), &v);
+        assert!((inside.min_clearance_m - 2.9).abs() < 1e-9, "{inside:?}");
+        assert!(inside.exiting_segments.is_empty());
+        // Against a dense scan of the three segments.
+        let mut scan = f64::INFINITY;
+        for s in &t.segments {
+            for k in 0..=20_000 {
+                let p = s.eval(s.duration_s * k as f64 / 20_000.0, 0);
+                for i in 0..3 {
+                    scan = scan.min(p[i] - v.min[i]).min(v.max[i] - p[i]);
+                }
+            }
+        }
+        assert!(r.min_clearance_m <= scan + 1e-12 && scan - r.min_clearance_m < 1e-6);
+    }
+
+    #[test]
+    fn closest_approach_is_refined_between_the_samples() {
+        // A straight line at 2 m/s along x, passing 0.3 m from p at t = 3.7 s.
+        let mut a = [[0.0; 8]; 3];
+        a[0][1] = 2.0;
+        let t = traj(&[(a, 10.0)]);
+        let p = Vec3::new(7.4, 0.3, 0.0);
+        // Coarse samples (1 m apart): the refinement still finds the exact approach.
+        let dense = DenseSamples::new(&t, 1.0);
+        let (d, at) = closest_approach(&t, &dense, &p);
+        assert!((d - 0.3).abs() < 1e-9, "{d}");
+        assert!((at - 3.7).abs() < 1e-6, "{at}");
+        let labels = vec![Some("P".to_string()), Some("Q".to_string()), None];
+        let route = vec![p, Vec3::new(20.0, 0.0, 0.0), Vec3::new(0.0, 5.0, 0.0)];
+        let (ins, hit, missed) =
+            inspections(&t, &dense, &route, &labels, &|id| id != "start", 0.25);
+        assert_eq!((hit, missed), (1, 1));
+        assert_eq!(ins.len(), 2);
+        assert!(!ins[0].inspected && ins[1].inspected);
+        assert!(ins[1].closest_approach_m < 1e-9 && (ins[1].time_s - 10.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_mean_is_weighted_by_arc_length() {
+        // 1 m at value 0, then ten samples crowded into 0.1 m at value 1: by samples the mean is
+        // near 1, along the path 0.1 / 1.1 of it (plus the ramp between).
+        let mut pos = vec![Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0)];
+        let mut vals = vec![0.0, 0.0];
+        for k in 1..=10 {
+            pos.push(Vec3::new(1.0 + 0.01 * k as f64, 0.0, 0.0));
+            vals.push(1.0);
+        }
+        let m = arc_length_mean(&pos, &vals);
+        // Trapezoid: the 0.01 m ramp from 0 to 1 counts half, then 0.09 m at 1.
+        let expect = (0.5 * 0.01 + 0.09) / 1.1;
+        assert!((m - expect).abs() < 1e-12, "{m} vs {expect}");
+        assert_eq!(arc_length_mean(&[Vec3::zeros()], &[2.0]), 2.0);
     }
 
     #[test]

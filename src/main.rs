@@ -254,6 +254,25 @@ fn print_plan_summary(r: &PlanResult) {
         None => println!("min clearance          none (no obstacles)"),
     }
     println!(
+        "volume clearance       {:.3} m (proven; {} exits repaired)",
+        m.min_volume_clearance_m, m.volume_exits
+    );
+    println!(
+        "inspected              {} of {} points within {} m",
+        m.points_inspected,
+        m.points_inspected + m.points_missed,
+        r.params.inspection_tolerance_m
+    );
+    let missed: Vec<String> = r
+        .inspections
+        .iter()
+        .filter(|i| !i.inspected)
+        .map(|i| format!("{} by {:.2} m", i.id, i.closest_approach_m))
+        .collect();
+    if !missed.is_empty() {
+        println!("missed                 {}", missed.join(", "));
+    }
+    println!(
         "max speed / accel      {:.3} m/s, {:.3} m/s^2",
         m.max_speed_mps, m.max_accel_mps2
     );

@@ -1,6 +1,6 @@
 //! The stages in order: route, preprocess, optimize, collision loop, evaluate, simulate.
 
-use crate::eval::Metrics;
+use crate::eval::{Inspection, Metrics};
 use crate::sim::Tracking;
 use crate::traj::{SolveReport, TimeAllocation, Trajectory};
 use serde::{Deserialize, Serialize};
@@ -57,9 +57,20 @@ pub struct PlanParams {
     pub time_weight: f64,
     /// Bound on collision-loop rounds.
     pub max_collision_rounds: u32,
+    /// A vulnerable point counts as inspected when the trajectory passes within this distance of
+    /// its inspection position, metres.
+    #[serde(default = "default_inspection_tolerance_m")]
+    pub inspection_tolerance_m: f64,
     /// The disturbances the simulated flight had, when it had any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub simulation: Option<crate::request::SimulationInput>,
+}
+
+/// The default of [`PlanParams::inspection_tolerance_m`], metres.
+pub const DEFAULT_INSPECTION_TOLERANCE_M: f64 = 0.5;
+
+fn default_inspection_tolerance_m() -> f64 {
+    DEFAULT_INSPECTION_TOLERANCE_M
 }
 
 /// The route the trajectory follows.
@@ -79,6 +90,10 @@ pub struct PlanResult {
     pub route: RouteOut,
     pub trajectory: Trajectory,
     pub metrics: Metrics,
+    /// One entry per vulnerable point on the route, in route order: how close the trajectory comes
+    /// to its inspection position, and whether that is within `params.inspection_tolerance_m`.
+    #[serde(default)]
+    pub inspections: Vec<Inspection>,
     pub solver: SolveReport,
     /// Wall time per stage in milliseconds.
     pub timing_ms: BTreeMap<String, f64>,
@@ -99,6 +114,12 @@ pub struct Summary {
     pub min_clearance_m: Option<f64>,
     /// Share of samples in the first histogram bin (0-5 m by default).
     pub share_first_bin: f64,
+    /// Vulnerable points passed within the inspection tolerance.
+    #[serde(default)]
+    pub points_inspected: f64,
+    /// Vulnerable points on the route missed by more than the tolerance.
+    #[serde(default)]
+    pub points_missed: f64,
 }
 
 /// One trial of one method in a comparison.
@@ -133,7 +154,9 @@ pub struct ComparisonResult {
 }
 
 use crate::cancel::{Cancel, Stop};
-use crate::eval::{DENSE_SPACING_M, DenseSamples, clearance_along, evaluate_with};
+use crate::eval::{
+    DENSE_SPACING_M, DenseSamples, clearance_along, evaluate_with, inspections, volume_clearance,
+};
 use crate::math::{Vec3, arr, v3};
 use crate::request::{
     CompareRequest, FieldIssue, PlanRequest, SceneInput, WaypointInput, resolve_params,
@@ -141,6 +164,7 @@ use crate::request::{
 use crate::route::{self, RouteOptions};
 use crate::scene::Scene;
 use crate::scene::collision::CollisionWorld;
+use crate::traj::corridor::VolumeBound;
 use crate::traj::{Corridor, CorridorMode, TrajError, TrajOptions};
 use std::time::Instant;
 
@@ -524,8 +548,9 @@ pub fn run(
     lap("preprocess", &mut timing);
 
     let mut collisions = 0u32;
+    let mut volume_exits = 0u32;
     let mut round = 0u32;
-    let (plan, dense) = loop {
+    let (plan, dense, vol) = loop {
         progress(
             Stage::Optimize,
             0.2 + 0.5 * (round as f64 / (p.params.max_collision_rounds as f64 + 1.0)),
@@ -546,11 +571,17 @@ pub fn run(
                     mode: CorridorMode::Sampled,
                     deltas_m: deltas.clone(),
                     samples_per_segment: p.params.corridor_samples,
+                    volume: None,
                 }),
                 Method::Quayplan => Some(Corridor {
                     mode: CorridorMode::Exact,
                     deltas_m: deltas.clone(),
                     samples_per_segment: p.params.corridor_samples,
+                    volume: Some(VolumeBound {
+                        min: v3(p.scene.volume.min),
+                        max: v3(p.scene.volume.max),
+                        margin_m: margin,
+                    }),
                 }),
             },
             dwell,
@@ -563,18 +594,40 @@ pub fn run(
             0.2 + 0.5 * ((round as f64 + 0.5) / (p.params.max_collision_rounds as f64 + 1.0)),
         );
         let dense = DenseSamples::new(&plan.trajectory, DENSE_SPACING_M);
-        let hits = clearance_along(&p.world, &dense, margin).colliding_segments;
+        let obstacle_hits = clearance_along(&p.world, &dense, margin).colliding_segments;
+        // The floor and the walls are obstacles too: a segment that leaves the volume (proven per
+        // axis polynomial, not sampled) is repaired like a hit.
+        let vol = volume_clearance(&plan.trajectory, &p.scene.volume);
+        let mut hits: Vec<usize> = obstacle_hits
+            .iter()
+            .chain(&vol.exiting_segments)
+            .copied()
+            .collect();
+        hits.sort_unstable();
+        hits.dedup();
         lap("collision_check", &mut timing);
         if hits.is_empty() {
-            break (plan, dense);
+            break (plan, dense, vol);
         }
         collisions += hits.len() as u32;
+        volume_exits += vol.exiting_segments.len() as u32;
         round += 1;
         if round > p.params.max_collision_rounds {
+            let what = match (obstacle_hits.is_empty(), vol.exiting_segments.is_empty()) {
+                (false, true) => "still hits the structure".to_string(),
+                (true, false) => format!(
+                    "still leaves the flight volume (by {:.3} m)",
+                    -vol.min_clearance_m
+                ),
+                _ => format!(
+                    "still hits the structure and leaves the flight volume (by {:.3} m)",
+                    -vol.min_clearance_m
+                ),
+            };
             return Err(PlanError::Infeasible {
                 pointer: Some("/params/max_collision_rounds".into()),
                 message: format!(
-                    "the trajectory still hits the structure after {} collision rounds",
+                    "the trajectory {what} after {} collision rounds",
                     p.params.max_collision_rounds
                 ),
             });
@@ -585,7 +638,9 @@ pub fn run(
             if (wps[k + 1] - wps[k]).norm() < 4e-3 {
                 return Err(PlanError::Infeasible {
                     pointer: None,
-                    message: format!("leg {k} collides but is too short to split"),
+                    message: format!(
+                        "leg {k} collides or leaves the flight volume but is too short to split"
+                    ),
                 });
             }
             wps.insert(k + 1, mid);
@@ -599,7 +654,7 @@ pub fn run(
 
     progress(Stage::Evaluate, 0.8);
     cancel.check()?;
-    let metrics = evaluate_with(
+    let mut metrics = evaluate_with(
         &plan.trajectory,
         &dense,
         &route_pts,
@@ -609,6 +664,23 @@ pub fn run(
         &p.params.histogram_edges_m,
         collisions,
     );
+    metrics.volume_exits = volume_exits;
+    metrics.min_volume_clearance_m = if vol.min_clearance_m.is_finite() {
+        vol.min_clearance_m
+    } else {
+        0.0
+    };
+    let is_point = |id: &str| p.scene.vulnerable_points.iter().any(|v| v.id == id);
+    let (inspections, inspected, missed) = inspections(
+        &plan.trajectory,
+        &dense,
+        &route_pts,
+        &route_labels,
+        &is_point,
+        p.params.inspection_tolerance_m,
+    );
+    metrics.points_inspected = inspected;
+    metrics.points_missed = missed;
     lap("evaluate", &mut timing);
 
     let tracking = if p.simulate {
@@ -647,6 +719,7 @@ pub fn run(
         },
         trajectory: plan.trajectory,
         metrics,
+        inspections,
         solver: plan.report,
         timing_ms: timing,
         tracking,
@@ -848,6 +921,8 @@ fn summarize(ms: &[&Metrics], pick: fn(f64, f64) -> f64, mean: bool) -> Summary 
             })
         },
         share_first_bin: fold(&|m| m.deviation_histogram.first().map_or(0.0, |b| b.share)),
+        points_inspected: fold(&|m| m.points_inspected as f64),
+        points_missed: fold(&|m| m.points_missed as f64),
     }
 }
 

@@ -16,6 +16,16 @@ pub const PAPER_TABLE3: [(&str, [f64; 4]); 4] = [
     ("Paper proposed, maximum", [2.0, 1.20, 22.47, 876.04]),
 ];
 
+/// The paper's Table 4 (the best trial of each method): collisions, delta_dF, max deviation, length.
+pub const PAPER_TABLE4: [(&str, [f64; 4]); 2] = [
+    ("Paper UQP", [1.0, 5.25, 24.64, 1050.10]),
+    ("Paper proposed", [0.0, 0.60, 4.27, 807.29]),
+];
+
+/// The reductions against UQP that the paper quotes for Table 4 (section 6.1), in percent:
+/// delta_dF and trajectory length.
+pub const PAPER_TABLE4_REDUCTION_PCT: [f64; 2] = [-88.59, -22.79];
+
 /// The paper's Table 5: share of deviations per 5 m bin, UQP ("previous") and proposed ("improved").
 pub const PAPER_TABLE5: [(&str, [f64; 5]); 2] = [
     ("Paper UQP", [64.91, 16.32, 10.29, 4.44, 4.04]),
@@ -28,14 +38,16 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
     let _ = writeln!(o, "Table 2: every trial (seed = {} + k)", r.seed);
     let _ = writeln!(
         o,
-        "{:<22} {:>10} {:>11} {:>12} {:>11} {:>10} {:>11}",
+        "{:<22} {:>10} {:>11} {:>12} {:>11} {:>10} {:>11} {:>10} {:>11}",
         "method / trial",
         "collisions",
         "dF (m)",
         "max dev (m)",
         "length (m)",
         "time (s)",
-        "clear (m)"
+        "clear (m)",
+        "volume (m)",
+        "inspected"
     );
     for m in &r.methods {
         for (k, t) in m.trials.iter().enumerate() {
@@ -44,7 +56,7 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
                 (Some(x), _) => {
                     let _ = writeln!(
                         o,
-                        "{:<22} {:>10} {:>11.2} {:>12.2} {:>11.2} {:>10.1} {:>11}",
+                        "{:<22} {:>10} {:>11.2} {:>12.2} {:>11.2} {:>10.1} {:>11} {:>10.2} {:>11}",
                         name,
                         x.collisions_detected,
                         x.mean_deviation_m,
@@ -52,7 +64,9 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
                         x.length_m,
                         x.duration_s,
                         x.min_clearance_m
-                            .map_or("none".to_string(), |c| format!("{c:.2}"))
+                            .map_or("none".to_string(), |c| format!("{c:.2}")),
+                        x.min_volume_clearance_m,
+                        coverage(x.points_inspected as f64, x.points_missed as f64)
                     );
                 }
                 (None, e) => {
@@ -61,22 +75,27 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
             }
         }
     }
-    let _ = writeln!(o, "\nTable 3: averages and maxima, ours beside the paper's");
     let _ = writeln!(
         o,
-        "{:<26} {:>10} {:>9} {:>12} {:>11}",
-        "", "collisions", "dF (m)", "max dev (m)", "length (m)"
+        "\nTable 3: averages and maxima, ours beside the paper's (inspected: points passed within {} m)",
+        r.params.inspection_tolerance_m
+    );
+    let _ = writeln!(
+        o,
+        "{:<26} {:>10} {:>9} {:>12} {:>11} {:>11}",
+        "", "collisions", "dF (m)", "max dev (m)", "length (m)", "inspected"
     );
     for m in &r.methods {
         for (label, s) in [("average", &m.average), ("maximum", &m.maximum)] {
             let _ = writeln!(
                 o,
-                "{:<26} {:>10.1} {:>9.2} {:>12.2} {:>11.2}",
+                "{:<26} {:>10.1} {:>9.2} {:>12.2} {:>11.2} {:>11}",
                 format!("{} {label}", m.method.as_str()),
                 s.collisions_detected,
                 s.mean_deviation_m,
                 s.max_deviation_m,
-                s.length_m
+                s.length_m,
+                coverage(s.points_inspected, s.points_missed)
             );
         }
     }
@@ -87,6 +106,7 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
             label, v[0], v[1], v[2], v[3]
         );
     }
+    table4(&mut o, r);
     let _ = writeln!(
         o,
         "\nTable 5: share of deviations per bin (%), average over trials"
@@ -126,6 +146,95 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
         }
     }
     o
+}
+
+/// "inspected/total" with up to one decimal (averages over trials are fractional).
+fn coverage(inspected: f64, missed: f64) -> String {
+    let f = |v: f64| {
+        if v.fract() == 0.0 {
+            format!("{v:.0}")
+        } else {
+            format!("{v:.1}")
+        }
+    };
+    format!("{}/{}", f(inspected), f(inspected + missed))
+}
+
+/// The best trial of a method: the smallest delta_dF among the successful trials (the paper's
+/// Table 4 shows one trial per method; it does not say how it was picked). (trial number, metrics)
+pub fn best_trial(m: &pipeline::MethodComparison) -> Option<(usize, &crate::eval::Metrics)> {
+    m.trials
+        .iter()
+        .enumerate()
+        .filter_map(|(k, t)| t.metrics.as_ref().map(|x| (k + 1, x)))
+        .min_by(|a, b| a.1.mean_deviation_m.total_cmp(&b.1.mean_deviation_m))
+}
+
+/// Table 4: the best trial of each method side by side, with its reductions against the best UQP
+/// trial, and the paper's figures and quoted reductions beside them.
+fn table4(o: &mut String, r: &ComparisonResult) {
+    let _ = writeln!(
+        o,
+        "\nTable 4: best trial per method (smallest dF), reductions against UQP's best trial"
+    );
+    let _ = writeln!(
+        o,
+        "{:<26} {:>10} {:>9} {:>12} {:>11} {:>11} {:>9} {:>10}",
+        "",
+        "collisions",
+        "dF (m)",
+        "max dev (m)",
+        "length (m)",
+        "inspected",
+        "dF vs uqp",
+        "len vs uqp"
+    );
+    let uqp = r
+        .methods
+        .iter()
+        .find(|m| m.method == Method::Uqp)
+        .and_then(best_trial)
+        .map(|(_, x)| x);
+    let pct = |v: f64, base: Option<f64>| match base {
+        Some(b) if b > 0.0 => format!("{:+.2}%", 100.0 * (v - b) / b),
+        _ => "-".to_string(),
+    };
+    for m in &r.methods {
+        match best_trial(m) {
+            Some((k, x)) => {
+                let _ = writeln!(
+                    o,
+                    "{:<26} {:>10} {:>9.2} {:>12.2} {:>11.2} {:>11} {:>9} {:>10}",
+                    format!("{} (trial {k})", m.method.as_str()),
+                    x.collisions_detected,
+                    x.mean_deviation_m,
+                    x.max_deviation_m,
+                    x.length_m,
+                    coverage(x.points_inspected as f64, x.points_missed as f64),
+                    pct(x.mean_deviation_m, uqp.map(|u| u.mean_deviation_m)),
+                    pct(x.length_m, uqp.map(|u| u.length_m)),
+                );
+            }
+            None => {
+                let _ = writeln!(o, "{:<26} no successful trial", m.method.as_str());
+            }
+        }
+    }
+    for (k, (label, v)) in PAPER_TABLE4.iter().enumerate() {
+        let (df, len) = if k == 0 {
+            ("-".to_string(), "-".to_string())
+        } else {
+            (
+                format!("{:+.2}%", PAPER_TABLE4_REDUCTION_PCT[0]),
+                format!("{:+.2}%", PAPER_TABLE4_REDUCTION_PCT[1]),
+            )
+        };
+        let _ = writeln!(
+            o,
+            "{:<26} {:>10.0} {:>9.2} {:>12.2} {:>11.2} {:>11} {:>9} {:>10}",
+            label, v[0], v[1], v[2], v[3], "n/a", df, len
+        );
+    }
 }
 
 /// `quayplan bench plan --json`.

@@ -65,6 +65,10 @@ pub struct ParamsInput {
     pub time_weight: Option<f64>,
     #[schema(maximum = 200)]
     pub max_collision_rounds: Option<u32>,
+    /// A vulnerable point counts as inspected when the trajectory passes within this many metres of
+    /// its inspection position (default 0.5).
+    #[schema(minimum = 0.0, maximum = 100.0)]
+    pub inspection_tolerance_m: Option<f64>,
 }
 
 /// `POST /v1/plans` and `quayplan plan`.
@@ -224,6 +228,7 @@ pub fn default_params(method: Method, scene: &Scene) -> PlanParams {
         corridor_samples: 4,
         time_weight: 1.0,
         max_collision_rounds: 40,
+        inspection_tolerance_m: crate::pipeline::DEFAULT_INSPECTION_TOLERANCE_M,
         simulation: None,
     }
 }
@@ -283,6 +288,7 @@ pub fn resolve_params(
     real!(sample_dt_s, 0.001, 10.0, false);
     real!(grid_resolution_m, 0.1, 20.0, false);
     real!(time_weight, 0.0, 1e6, true);
+    real!(inspection_tolerance_m, 0.0, 100.0, false);
     if let Some(s) = i.seed {
         p.seed = s;
     }

@@ -373,3 +373,222 @@ fn quayplan_cruises_down_a_long_straight_leg() {
     );
     assert!(q.metrics.max_speed_mps <= 6.0 * (1.0 + 1e-9));
 }
+
+// ---- issue 11: the flight volume as a hard constraint, and inspection coverage ----
+
+#[test]
+fn every_trial_stays_in_the_volume_and_quayplan_inspects_all_40_points() {
+    for m in &comparison().methods {
+        for t in &m.trials {
+            let x = t.metrics.as_ref().unwrap();
+            // Proven per axis polynomial; 1 um is solver round-off at the take-off pad on the floor.
+            assert!(
+                x.min_volume_clearance_m >= -1e-6,
+                "{:?} seed {}: {}",
+                m.method,
+                t.seed,
+                x.min_volume_clearance_m
+            );
+            assert_eq!(x.points_inspected + x.points_missed, 40, "{:?}", m.method);
+        }
+    }
+    for t in &method(Method::Quayplan).trials {
+        let x = t.metrics.as_ref().unwrap();
+        assert_eq!(x.points_inspected, 40, "seed {}", t.seed);
+        assert_eq!(x.volume_exits, 0, "seed {}", t.seed);
+        assert!(
+            x.max_deviation_m <= 0.5,
+            "seed {}: {}",
+            t.seed,
+            x.max_deviation_m
+        );
+    }
+    // The paper's corner cut moves the path off the vertex: it misses points that quayplan hits.
+    let c = &method(Method::Corridor).average;
+    assert!(c.points_missed > 0.0, "{c:?}");
+    assert_eq!(method(Method::Quayplan).average.points_missed, 0.0);
+}
+
+#[test]
+fn inspections_agree_with_a_fine_scan_to_1_cm() {
+    for m in [Method::Quayplan, Method::Corridor] {
+        let r = plan(m, 2);
+        assert_eq!(r.inspections.len(), 40);
+        // Every 2 ms: at most 6 m/s, so samples 12 mm apart and the scan within 6 mm of the truth.
+        let dt = 0.002;
+        let n = (r.metrics.duration_s / dt) as usize;
+        let pos: Vec<_> = (0..=n)
+            .map(|k| {
+                r.trajectory
+                    .position((k as f64 * dt).min(r.metrics.duration_s))
+            })
+            .collect();
+        for i in &r.inspections {
+            let p = quayplan::math::v3(i.position);
+            let scan = pos
+                .iter()
+                .map(|q| (q - p).norm())
+                .fold(f64::INFINITY, f64::min);
+            // Ours is attained by the trajectory (never below the truth) and at most the scan.
+            assert!(
+                i.closest_approach_m <= scan + 1e-9,
+                "{m:?} {}: {} vs {scan}",
+                i.id,
+                i.closest_approach_m
+            );
+            assert!(
+                scan - i.closest_approach_m < 0.01,
+                "{m:?} {}: {} vs {scan}",
+                i.id,
+                i.closest_approach_m
+            );
+            let at = (r.trajectory.position(i.time_s) - p).norm();
+            assert!((at - i.closest_approach_m).abs() < 1e-9, "{}", i.id);
+            assert_eq!(i.inspected, i.closest_approach_m <= 0.5);
+        }
+        let hit = r.inspections.iter().filter(|i| i.inspected).count() as u32;
+        assert_eq!(hit, r.metrics.points_inspected);
+    }
+}
+
+/// A dive from 30 m to a point 0.3 m above the ground, a run along the ground and a climb: the
+/// unconstrained optimum carries the dive's speed through the low point and goes underground.
+fn floor_scene() -> quayplan::scene::Scene {
+    use quayplan::scene::{FlightVolume, Scene, VulnerablePoint};
+    let vp = |id: &str, p: [f64; 3]| VulnerablePoint {
+        id: id.into(),
+        position: p,
+        normal: None,
+        standoff_m: None,
+    };
+    Scene {
+        name: Some("floor".into()),
+        obstacles: vec![],
+        vulnerable_points: vec![vp("A", [8.0, 0.0, 0.3]), vp("B", [60.0, 0.0, 0.3])],
+        start: [0.0, 0.0, 30.0],
+        end: [68.0, 0.0, 30.0],
+        expert_order: None,
+        volume: FlightVolume {
+            min: [-20.0, -20.0, 0.0],
+            max: [90.0, 20.0, 40.0],
+        },
+        safety_margin_m: 1.0,
+    }
+}
+
+fn floor_plan(
+    m: Method,
+    seed: u64,
+    rounds: Option<u32>,
+) -> Result<PlanResult, pipeline::PlanError> {
+    let req = PlanRequest {
+        scene: Some(SceneInput::Full(Box::new(floor_scene()))),
+        method: Some(m),
+        params: Some(ParamsInput {
+            seed: Some(seed),
+            max_collision_rounds: rounds,
+            ..Default::default()
+        }),
+        ..Default::default()
+    };
+    pipeline::plan(&req, &|_, _| {}, &Cancel::new())
+}
+
+#[test]
+fn the_floor_forces_the_repair_loop_for_uqp_and_an_unrepaired_exit_is_a_422() {
+    let mut exits = 0;
+    let mut exiting_seed = None;
+    for seed in 1..=5 {
+        let r = floor_plan(Method::Uqp, seed, None).unwrap();
+        let m = &r.metrics;
+        assert!(
+            m.min_volume_clearance_m >= -1e-6,
+            "seed {seed}: {}",
+            m.min_volume_clearance_m
+        );
+        assert!(m.collisions_detected >= m.volume_exits);
+        if m.volume_exits > 0 {
+            exits += m.volume_exits;
+            exiting_seed.get_or_insert(seed);
+            assert!(
+                m.segments > 3,
+                "seed {seed}: repaired by inserting midpoints"
+            );
+        }
+    }
+    assert!(
+        exits > 0,
+        "the unconstrained dive should go underground at least once"
+    );
+    // Without rounds to repair it, the same plan is refused, saying why.
+    match floor_plan(Method::Uqp, exiting_seed.unwrap(), Some(0)) {
+        Err(pipeline::PlanError::Infeasible { pointer, message }) => {
+            assert_eq!(pointer.as_deref(), Some("/params/max_collision_rounds"));
+            assert!(message.contains("flight volume"), "{message}");
+        }
+        other => panic!(
+            "expected a typed refusal, got {:?}",
+            other.map(|r| r.metrics)
+        ),
+    }
+    // quayplan's exact corridor bounds the volume itself: nothing to repair, and on the legs that
+    // touch the low points the floor bound relaxes to them (0.3 m), not to the 1 m margin.
+    let q = floor_plan(Method::Quayplan, 1, None).unwrap();
+    assert_eq!(q.metrics.volume_exits, 0);
+    assert!(
+        q.metrics.min_volume_clearance_m >= 0.3 - 1e-6,
+        "{}",
+        q.metrics.min_volume_clearance_m
+    );
+    assert_eq!(q.metrics.points_inspected, 2);
+}
+
+#[test]
+fn inspection_tolerance_is_a_checked_parameter() {
+    let req = |tol: f64| PlanRequest {
+        params: Some(ParamsInput {
+            inspection_tolerance_m: Some(tol),
+            ..Default::default()
+        }),
+        ..Default::default()
+    };
+    for bad in [-0.1, f64::NAN, 101.0] {
+        match pipeline::prepare(&req(bad)) {
+            Err(pipeline::PlanError::Invalid(issues)) => {
+                assert_eq!(issues[0].pointer, "/params/inspection_tolerance_m", "{bad}")
+            }
+            _ => panic!("{bad} accepted"),
+        }
+    }
+    let p = pipeline::prepare(&req(2.0)).unwrap();
+    assert_eq!(p.params.inspection_tolerance_m, 2.0);
+    let d = pipeline::prepare(&PlanRequest::default()).unwrap();
+    assert_eq!(d.params.inspection_tolerance_m, 0.5);
+}
+
+#[test]
+fn quayplan_stays_in_the_volume_with_a_wide_corridor_and_at_15_mps() {
+    // Both once landed below the ground (z = -0.044 m and -0.012 m) before the volume was bounded.
+    for params in [
+        ParamsInput {
+            corridor_width_m: Some(1.5),
+            ..Default::default()
+        },
+        ParamsInput {
+            vmax_mps: Some(15.0),
+            ..Default::default()
+        },
+    ] {
+        let req = PlanRequest {
+            params: Some(params.clone()),
+            ..Default::default()
+        };
+        let r = pipeline::plan(&req, &|_, _| {}, &Cancel::new()).unwrap();
+        assert!(
+            r.metrics.min_volume_clearance_m >= -1e-6,
+            "{params:?}: {}",
+            r.metrics.min_volume_clearance_m
+        );
+        assert_eq!(r.metrics.volume_exits, 0, "{params:?}");
+    }
+}

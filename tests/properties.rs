@@ -6,7 +6,11 @@
 //! - every route waypoint is a joint of the trajectory (`uqp`, `quayplan`; `corridor` cuts corners,
 //!   so only its end points are checked);
 //! - clearance: `min_clearance_m >= margin - 0.05` (the dense check's tolerance);
-//! - limits: `max_speed_mps <= vmax (1 + 1e-6)`, `max_accel_mps2 <= amax (1 + 1e-6)`.
+//! - limits: `max_speed_mps <= vmax (1 + 1e-6)`, `max_accel_mps2 <= amax (1 + 1e-6)`;
+//! - containment: no instant of the trajectory is outside the flight volume (checked here by
+//!   root-finding on the derivative of each axis polynomial, independently of the planner's own
+//!   Bernstein bound), and `min_volume_clearance_m` agrees with that check to 1 mm;
+//! - coverage: `points_inspected + points_missed` is the number of `inspections`.
 //!
 //! Case counts are bounded (see `CASES`) so this stays a CI test, not a soak.
 
@@ -260,9 +264,68 @@ fn hit(joints: &[Vec3], p: &Vec3) -> bool {
     joints.iter().any(|j| (j - p).norm() <= tol)
 }
 
+/// How far outside the volume counts as outside: solver round-off at a take-off point on a face.
+const VOLUME_TOL_M: f64 = 1e-6;
+
+fn horner(c: &[f64], t: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, &k| acc * t + k)
+}
+
+/// Smallest signed distance of the trajectory to the volume's faces over every instant, and when:
+/// each axis polynomial's extrema are at the ends of its segment or at roots of its derivative,
+/// found by bracketing sign changes on a fine grid and bisecting (a pair of roots closer than the
+/// grid step would be a wiggle far below a millimetre).
+fn volume_extremes(t: &quayplan::traj::Trajectory, v: &FlightVolume) -> (f64, f64) {
+    let mut best = (f64::INFINITY, 0.0);
+    let mut t0 = 0.0;
+    for s in &t.segments {
+        let d = s.duration_s;
+        for (a, c) in [&s.coeffs.x, &s.coeffs.y, &s.coeffs.z]
+            .into_iter()
+            .enumerate()
+        {
+            let dc: Vec<f64> = (1..c.len()).map(|k| k as f64 * c[k]).collect();
+            let mut cand = vec![0.0, d];
+            let n = 400;
+            let mut prev = horner(&dc, 0.0);
+            for i in 1..=n {
+                let (ta, tb) = (d * (i - 1) as f64 / n as f64, d * i as f64 / n as f64);
+                let cur = horner(&dc, tb);
+                if prev == 0.0 {
+                    cand.push(ta);
+                } else if prev * cur < 0.0 {
+                    let (mut lo, mut hi, mut flo) = (ta, tb, prev);
+                    for _ in 0..100 {
+                        let mid = 0.5 * (lo + hi);
+                        let fm = horner(&dc, mid);
+                        if (fm < 0.0) == (flo < 0.0) {
+                            lo = mid;
+                            flo = fm;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    cand.push(0.5 * (lo + hi));
+                }
+                prev = cur;
+            }
+            for tc in cand {
+                let x = horner(c, tc);
+                let c = (x - v.min[a]).min(v.max[a] - x);
+                if c < best.0 {
+                    best = (c, t0 + tc);
+                }
+            }
+        }
+        t0 += d;
+    }
+    best
+}
+
 /// The invariants of a successful plan; `Err` says which one broke.
 fn check_plan(
     r: &PlanResult,
+    volume: &FlightVolume,
     obstacles: bool,
     margin: f64,
     vmax: f64,
@@ -297,6 +360,22 @@ fn check_plan(
         (true, None) => return Err("min_clearance_m is null in a scene with obstacles".into()),
         (false, Some(c)) => return Err(format!("min_clearance_m {c} without obstacles")),
         _ => {}
+    }
+    let (lo, _) = volume_extremes(t, volume);
+    if lo < -VOLUME_TOL_M {
+        return Err(format!(
+            "the trajectory leaves the flight volume by {} m",
+            -lo
+        ));
+    }
+    if !at_most((m.min_volume_clearance_m - lo).abs(), 1e-3) {
+        return Err(format!(
+            "min_volume_clearance_m {} but root-finding gives {lo}",
+            m.min_volume_clearance_m
+        ));
+    }
+    if (m.points_inspected + m.points_missed) as usize != r.inspections.len() {
+        return Err("points_inspected + points_missed != inspections".into());
     }
     if !at_most(m.max_speed_mps, vmax * (1.0 + LIMIT_TOL)) {
         return Err(format!("max_speed_mps {} > vmax {vmax}", m.max_speed_mps));
@@ -334,9 +413,9 @@ fn request(scene: Scene, pts: &[[f64; 3]], method: Method, params: ParamsInput) 
 
 /// Plans with every method and checks the outcome; the message names input and method.
 fn check_request(req: &PlanRequest) -> Result<(), String> {
-    let obstacles = match &req.scene {
-        Some(SceneInput::Full(s)) => !s.obstacles.is_empty(),
-        _ => true,
+    let (obstacles, volume) = match &req.scene {
+        Some(SceneInput::Full(s)) => (!s.obstacles.is_empty(), s.volume.clone()),
+        _ => (true, quayplan::scene::quay_crane::default_scene().volume),
     };
     let mut req = req.clone();
     for method in Method::ALL {
@@ -355,15 +434,21 @@ fn check_request(req: &PlanRequest) -> Result<(), String> {
         match out {
             Ok(r) => {
                 let p = &r.params;
-                check_plan(&r, obstacles, p.safety_margin_m, p.vmax_mps, p.amax_mps2).map_err(
-                    |e| {
-                        format!(
-                            "INVARIANT ({}): {e}\ninput: {}",
-                            method.as_str(),
-                            serde_json::to_string(&req).unwrap()
-                        )
-                    },
-                )?;
+                check_plan(
+                    &r,
+                    &volume,
+                    obstacles,
+                    p.safety_margin_m,
+                    p.vmax_mps,
+                    p.amax_mps2,
+                )
+                .map_err(|e| {
+                    format!(
+                        "INVARIANT ({}): {e}\ninput: {}",
+                        method.as_str(),
+                        serde_json::to_string(&req).unwrap()
+                    )
+                })?;
             }
             // Typed errors are fine; a time-out is the bounded-work guarantee.
             Err(PlanError::Invalid(_))
@@ -435,6 +520,45 @@ proptest! {
         }
     }
 
+    /// Points near the floor and the walls (take-off on the ground included), obstacles standing on
+    /// the floor, vmax from 2 to 15 m/s: every successful plan of every method stays inside the
+    /// volume at every instant (`check_plan`'s root-finding), whatever the collision loop repaired.
+    #[test]
+    fn every_successful_plan_stays_inside_the_volume(
+        shapes in prop::collection::vec(shape(), 0..3),
+        pts in prop::collection::vec(
+            prop_oneof![
+                // On or near the floor.
+                [0.0..1.0f64, 0.0..1.0f64, 0.0..0.04f64],
+                // Near a wall (x or y), any height.
+                (prop_oneof![0.0..0.03f64, 0.97..1.0f64], 0.0..1.0f64, 0.0..1.0f64)
+                    .prop_map(|(x, y, z)| [x, y, z]),
+                (0.0..1.0f64, prop_oneof![0.0..0.03f64, 0.97..1.0f64], 0.0..1.0f64)
+                    .prop_map(|(x, y, z)| [x, y, z]),
+                frac3(),
+            ],
+            2..7,
+        ),
+        margin in prop_oneof![Just(0.0), 0.2..1.5f64],
+        vmax in 2.0..15.0f64,
+        seed in any::<u64>(),
+        width in prop_oneof![Just(None), (0.2..3.0f64).prop_map(Some)],
+    ) {
+        let mut pts: Vec<[f64; 3]> = pts.iter().map(|f| at(0.0, *f)).collect();
+        // Take off from the ground.
+        pts[0][2] = 0.0;
+        let p = ParamsInput {
+            vmax_mps: Some(vmax),
+            seed: Some(seed),
+            corridor_width_m: width,
+            ..Default::default()
+        };
+        let req = request(scene(0.0, &shapes, margin), &pts, Method::Uqp, p);
+        if let Err(e) = check_request(&req) {
+            prop_assert!(false, "{}", e);
+        }
+    }
+
     /// `traj::plan` directly: raw waypoints (duplicates included), any corridor, dwell, limits.
     #[test]
     fn traj_plan_never_panics_and_holds_its_contract(
@@ -475,6 +599,7 @@ proptest! {
                 mode,
                 deltas_m: vec![delta; pts.len() - 1],
                 samples_per_segment: n,
+            volume: None,
             }),
             dwell,
             ..TrajOptions::default()
@@ -530,10 +655,11 @@ fn two_thousand_waypoints() {
     let mut s = scene(0.0, &[], 0.5);
     s.volume.max = [200.0, 200.0, 100.0];
     s.end = [198.0, 198.0, 98.0];
+    let vol = s.volume.clone();
     let mut req = request(s, &pts, Method::Uqp, ParamsInput::default());
     let started = Instant::now();
     match plan_no_panic(&req).expect("uqp panicked on 2000 waypoints") {
-        Ok(r) => check_plan(&r, false, 0.5, 6.0, 3.0).unwrap(),
+        Ok(r) => check_plan(&r, &vol, false, 0.5, 6.0, 3.0).unwrap(),
         Err(PlanError::Stopped(Stop::TimedOut)) => {
             eprintln!("uqp on 2000 waypoints ran past {PLAN_BUDGET:?}")
         }
@@ -544,7 +670,7 @@ fn two_thousand_waypoints() {
         req.method = Some(method);
         let started = Instant::now();
         match plan_no_panic(&req) {
-            Ok(Ok(r)) => check_plan(&r, false, 0.5, 6.0, 3.0).unwrap(),
+            Ok(Ok(r)) => check_plan(&r, &vol, false, 0.5, 6.0, 3.0).unwrap(),
             Ok(Err(e)) => eprintln!("{}: typed error {e}", method.as_str()),
             Err(msg) => panic!("{} panicked on 2000 waypoints: {msg}", method.as_str()),
         }
@@ -607,7 +733,11 @@ fn an_almost_solved_corridor_qp_is_not_a_plan() {
     match plan_no_panic(&req).expect("no panic") {
         Ok(r) => {
             let p = &r.params;
-            check_plan(&r, true, p.safety_margin_m, p.vmax_mps, p.amax_mps2)
+            let vol = match &req.scene {
+                Some(SceneInput::Full(s)) => s.volume.clone(),
+                _ => unreachable!("the request has its scene"),
+            };
+            check_plan(&r, &vol, true, p.safety_margin_m, p.vmax_mps, p.amax_mps2)
                 .unwrap_or_else(|e| panic!("{e}; solver {:?}", r.solver));
         }
         Err(e) => eprintln!("typed error, as it should be: {e}"),

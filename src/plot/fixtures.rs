@@ -27,6 +27,7 @@ pub fn params() -> PlanParams {
         corridor_samples: 10,
         time_weight: 1.0,
         max_collision_rounds: 5,
+        inspection_tolerance_m: 0.5,
         simulation: None,
     }
 }
@@ -129,7 +130,7 @@ fn leg(a: [f64; 3], b: [f64; 3], t: f64, bump: f64, yaw0: f64) -> Segment {
 /// A plan of `legs` segments; `simulate` adds a synthetic tracking record.
 pub fn plan(legs: usize, simulate: bool) -> PlanResult {
     let waypoints: Vec<[f64; 3]> = (0..=legs).map(waypoint).collect();
-    let labels = (0..=legs)
+    let labels: Vec<Option<String>> = (0..=legs)
         .map(|i| match i {
             0 => Some("start".to_string()),
             i if i == legs => Some("end".to_string()),
@@ -149,6 +150,24 @@ pub fn plan(legs: usize, simulate: bool) -> PlanResult {
         })
         .collect();
     let trajectory = Trajectory { segments };
+    // Every labelled point is passed exactly (the legs join at the waypoints), except that every
+    // fourth is reported missed, so the plots have both kinds to draw.
+    let inspections = waypoints
+        .iter()
+        .zip(&labels)
+        .enumerate()
+        .filter_map(|(i, (w, l))| {
+            let id = l.as_deref().filter(|id| id.starts_with('L'))?;
+            let missed = i.is_multiple_of(4);
+            Some(crate::eval::Inspection {
+                id: id.to_string(),
+                position: *w,
+                closest_approach_m: if missed { 1.5 } else { 0.0 },
+                time_s: LEG_S * i as f64,
+                inspected: !missed,
+            })
+        })
+        .collect::<Vec<_>>();
     let max_dev = (0..legs).map(bump).fold(0.0, f64::max);
     let tracking = simulate.then(|| {
         let n = (trajectory.duration_s() / 0.1) as usize;
@@ -195,6 +214,10 @@ pub fn plan(legs: usize, simulate: bool) -> PlanResult {
             max_speed_mps: 5.0,
             max_accel_mps2: 2.5,
             segments: legs,
+            min_volume_clearance_m: 0.5,
+            volume_exits: 0,
+            points_inspected: inspections.iter().filter(|i| i.inspected).count() as u32,
+            points_missed: inspections.iter().filter(|i| !i.inspected).count() as u32,
             deviation_histogram: vec![
                 HistogramBin {
                     lo_m: 0.0,
@@ -214,6 +237,7 @@ pub fn plan(legs: usize, simulate: bool) -> PlanResult {
             ],
         },
         trajectory,
+        inspections,
         solver: SolveReport::default(),
         timing_ms: BTreeMap::new(),
         tracking,

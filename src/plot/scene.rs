@@ -30,6 +30,8 @@ const MAX_MARKERS: usize = 300;
 /// Above this many obstacles only their outlines are drawn, to keep the file small.
 const MAX_FILLED: usize = 400;
 const VULNERABLE: RGBColor = super::RED;
+/// Ring around an inspection position the trajectory missed by more than the tolerance.
+const MISSED: RGBColor = super::PURPLE;
 const OBSTACLE_FILL: RGBColor = RGBColor(150, 150, 150);
 
 /// One orthographic view: which world axes go right and up.
@@ -345,6 +347,20 @@ fn draw_view(
                 .map(|p| Cross::new(p, 4, VULNERABLE.stroke_width(2))),
         )?;
     }
+    let missed: Vec<(f64, f64)> = result
+        .inspections
+        .iter()
+        .filter(|i| !i.inspected)
+        .map(|i| view.project(&v3(i.position)))
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
+    if missed.len() <= MAX_MARKERS {
+        chart.draw_series(
+            missed
+                .into_iter()
+                .map(|p| Circle::new(p, 8, MISSED.stroke_width(2))),
+        )?;
+    }
     chart.draw_series(std::iter::once(Circle::new(ends[0], 6, BLUE.filled())))?;
     chart.draw_series(std::iter::once(Circle::new(ends[1], 6, GREEN.filled())))?;
     Ok(())
@@ -408,6 +424,19 @@ fn draw_legend(
         (x0 + 42, y),
         text(16),
     ))?;
+    y += row;
+    let m = &result.metrics;
+    area.draw(&Circle::new((x0 + 15, y), 8, MISSED.stroke_width(2)))?;
+    area.draw(&Text::new(
+        format!(
+            "missed: not passed within {} m ({} of {} missed)",
+            fmt_num(result.params.inspection_tolerance_m),
+            m.points_missed,
+            m.points_inspected + m.points_missed
+        ),
+        (x0 + 42, y),
+        text(16),
+    ))?;
     y += row + 12;
 
     area.draw(&Text::new(
@@ -444,7 +473,6 @@ fn draw_legend(
         ))?;
     }
     y += 70;
-    let m = &result.metrics;
     let lines = [
         format!(
             "sampled deviation: mean {} m, max {} m over {} samples",
@@ -466,6 +494,11 @@ fn draw_legend(
                     "{} m",
                     fmt_num(c)
                 ))
+        ),
+        format!(
+            "flight volume clearance {} m (proven), {} exits repaired",
+            fmt_num(m.min_volume_clearance_m),
+            m.volume_exits
         ),
     ];
     for l in lines {

@@ -367,6 +367,8 @@ fn summary(scale: f64) -> Summary {
         duration_s: 90.0,
         min_clearance_m: Some(1.5),
         share_first_bin: 0.9,
+        points_inspected: 38.0,
+        points_missed: 2.0,
     }
 }
 

@@ -25,16 +25,26 @@
 //!   delta). The pipeline relies on this: a leg whose 2 delta_i tube is free is collision-free by
 //!   construction.
 //!
-//! How narrow a corridor can be. Snap is continuous at every joint (C4), and the bound is on the
+//! The flight volume. In `Exact` mode, when [`Corridor::volume`] is set, every inner control point of
+//! every segment is also bounded by the volume's six axis-aligned half-spaces, so (convex hull again)
+//! the whole trajectory stays inside for every t by construction. The box is shrunk by
+//! [`VolumeBound::margin_m`] (the floor and the walls are obstacles like any other), except on the legs
+//! that start or end closer to a face than the margin (take-off and landing pads on the ground, points
+//! near a wall): there the bound on that face relaxes to the nearer endpoint of the leg, never beyond
+//! the volume itself (see [`leg_bounds`]). The straight leg always satisfies its own bounds, so the
+//! bound never makes the route itself infeasible. `Sampled` mode (the paper's) ignores the volume;
+//! the pipeline's collision loop repairs its exits.
+//!
+//! How narrow a corridor can be. Snap is continuous (C4) at gentle joints; at dwell joints and, in
+//! `Exact` mode, at sharp corners only jerk is (C3, see [`continuity_orders`]). The bound is on the
 //! control polygon, so each problem has a smallest feasible delta. That delta grows with the turn
 //! angle and the leg length, and it depends on the ratios of the durations (not on their overall
-//! scale, since J is homogeneous). Measured with `Exact` on three equal legs, heuristic (trapezoidal)
-//! times and equal deltas, it is 0.08 / 0.17 / 0.32 m for turns of 15 / 45 / 90 degrees with 20 m
-//! legs, and 0.02 / 0.04 / 0.08 m with 5 m legs. The descended times optimise the UQP, not the
-//! corridor, and can make it harder. On a 5-leg route with turns up to ~105 degrees the smallest
-//! feasible delta was 0.27 m with heuristic times and 0.96 m with descended times (which shorten a
-//! middle leg to 8% of the total). Below that delta the QP is infeasible, and the result is
-//! [`TrajError::CorridorInfeasible`], never a panic.
+//! scale, since J is homogeneous). Measured with `Exact` on three equal legs with C4 at every joint,
+//! heuristic (trapezoidal) times and equal deltas, it was 0.08 / 0.17 / 0.32 m for turns of 15 / 45 /
+//! 90 degrees with 20 m legs, and 0.02 / 0.04 / 0.08 m with 5 m legs; dropping snap continuity at
+//! sharp corners is what makes narrower tubes feasible there. The descended times optimise the UQP,
+//! not the corridor, and can make it harder. Below the smallest feasible delta the QP is infeasible,
+//! and the result is [`TrajError::CorridorInfeasible`], never a panic.
 
 #![allow(clippy::needless_range_loop)] // index-heavy assembly reads best with indices
 
@@ -54,6 +64,38 @@ use clarabel::solver::{
 pub const ALMOST_SOLVED_MAX_RESIDUAL: f64 = 1e-5;
 /// Largest relative continuity jump (orders 0..3, see `Trajectory::continuity_jump`) of any answer.
 pub const MAX_RELATIVE_JUMP: f64 = 1e-4;
+
+/// The flight volume as the exact corridor bounds it: an axis-aligned box and the margin kept from
+/// its faces (module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct VolumeBound {
+    pub min: Vec3,
+    pub max: Vec3,
+    /// Distance kept from each face where the leg's endpoints allow it, metres.
+    pub margin_m: f64,
+}
+
+/// Per segment and axis, the interval [lo, hi] every control point of that segment must lie in: the
+/// volume shrunk by the margin, widened on each face to the leg's nearer endpoint where that endpoint
+/// is closer to the face than the margin, and never beyond the volume (unless an endpoint itself is
+/// outside it: then to that endpoint, so that the straight leg is always feasible).
+pub fn leg_bounds(waypoints: &[Vec3], v: &VolumeBound) -> Vec<[(f64, f64); 3]> {
+    let margin = v.margin_m.max(0.0);
+    waypoints
+        .windows(2)
+        .map(|w| {
+            [0, 1, 2].map(|a| {
+                let (e_lo, e_hi) = (w[0][a].min(w[1][a]), w[0][a].max(w[1][a]));
+                let lo = (v.min[a] + margin).max(v.min[a]).min(e_lo);
+                let hi = (v.max[a] - margin).min(v.max[a]).max(e_hi);
+                (lo, hi)
+            })
+        })
+        .collect()
+}
+
+/// Slack below which the tube alone is not trusted to keep a segment inside the volume, metres.
+const VOLUME_SLACK_M: f64 = 1e-6;
 
 /// Inner control points per axis and segment.
 const NI: usize = NCOEF - 2;
@@ -148,6 +190,18 @@ fn check_corridor(c: &Corridor, legs: usize) -> Result<(), TrajError> {
         if d <= 0.0 {
             return Err(TrajError::CorridorInfeasible {
                 detail: format!("delta {i} is {d} m; a corridor needs a positive width"),
+            });
+        }
+    }
+    if let Some(v) = &c.volume {
+        let finite = v.min.iter().chain(v.max.iter()).all(|x| x.is_finite());
+        if !finite || !v.margin_m.is_finite() || (0..3).any(|a| v.min[a] > v.max[a]) {
+            return Err(TrajError::BadParameter {
+                name: "corridor.volume",
+                detail: format!(
+                    "the volume {:?} .. {:?} (margin {}) is not a box",
+                    v.min, v.max, v.margin_m
+                ),
             });
         }
     }
@@ -276,6 +330,10 @@ pub fn solve(
 
     // Inequalities, appended after the equalities (A x + s = b, s >= 0 means A x <= b).
     let mut all = eq;
+    let vol_bounds = match (&corridor.volume, corridor.mode) {
+        (Some(v), CorridorMode::Exact) => Some(leg_bounds(waypoints, v)),
+        _ => None,
+    };
     for i in 0..m {
         let t = dirs[i];
         let perp = nalgebra::Matrix3::identity() - t * t.transpose();
@@ -306,6 +364,33 @@ pub fn solve(
                             }
                         }
                         all.b.push(bound);
+                    }
+                }
+                // The volume, on the axes where the tube does not already keep the segment inside
+                // (its control points lie within delta (1 + |t_a|) of the leg's range on axis a).
+                if let Some(bounds) = &vol_bounds {
+                    for a in 0..3 {
+                        let (lo, hi) = bounds[i][a];
+                        let reach = delta * (1.0 + t[a].abs());
+                        let (w0, w1) = (waypoints[i][a], waypoints[i + 1][a]);
+                        let need_lo = w0.min(w1) - reach < lo + VOLUME_SLACK_M;
+                        let need_hi = w0.max(w1) + reach > hi - VOLUME_SLACK_M;
+                        for mm in 1..=NI {
+                            if need_hi {
+                                let row = all.next_row();
+                                all.i.push(row);
+                                all.j.push(var(i, a, mm));
+                                all.v.push(1.0);
+                                all.b.push(hi - w0);
+                            }
+                            if need_lo {
+                                let row = all.next_row();
+                                all.i.push(row);
+                                all.j.push(var(i, a, mm));
+                                all.v.push(-1.0);
+                                all.b.push(w0 - lo);
+                            }
+                        }
                     }
                 }
             }
@@ -506,8 +591,8 @@ pub fn continuity_orders(
 
 /// The largest constraint violation of a trajectory: waypoints, continuity of orders 0..4 (4 skipped
 /// at dwell joints), boundary and dwell derivatives, and the corridor (on the Bernstein control points
-/// in `Exact` mode, at the samples in `Sampled` mode; skipped for `None`). In metres or the
-/// derivative's unit.
+/// in `Exact` mode, at the samples in `Sampled` mode; skipped for `None`), and in `Exact` mode the
+/// volume bounds of [`leg_bounds`] on the control points. In metres or the derivative's unit.
 pub fn residual(
     traj: &Trajectory,
     waypoints: &[Vec3],
@@ -578,6 +663,15 @@ pub fn residual(
                     .collect()
             }
         };
+        if let (Some(v), CorridorMode::Exact) = (&corridor.volume, corridor.mode) {
+            let b = leg_bounds(&waypoints[i..i + 2], v)[0];
+            for p in &pts {
+                for a in 0..3 {
+                    let x = r0[a] + p[a];
+                    r = r.max(b[a].0 - x).max(x - b[a].1);
+                }
+            }
+        }
         for p in pts {
             let along = p.dot(&t);
             let d = p - t * along;
@@ -600,6 +694,7 @@ mod tests {
             mode,
             deltas_m: vec![delta; m],
             samples_per_segment: 6,
+            volume: None,
         }
     }
 
@@ -796,6 +891,87 @@ mod tests {
         );
     }
 
+    /// Smallest and largest control value of every segment on axis `a`, in world coordinates.
+    fn hull(tr: &Trajectory, a: usize) -> Vec<(f64, f64)> {
+        tr.segments
+            .iter()
+            .map(|s| {
+                let c = [&s.coeffs.x, &s.coeffs.y, &s.coeffs.z][a];
+                let b = power_to_bernstein(&unit_coeffs(c, s.duration_s));
+                let lo = b.iter().cloned().fold(f64::INFINITY, f64::min);
+                let hi = b.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+                (lo, hi)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_volume_bounds_every_control_point_with_the_margin_relaxed_at_the_pads() {
+        // Take off from the ground, dive to 0.2 m, run along a wall 0.5 m away, climb, land on the
+        // ground: with a 3 m tube the unconstrained corridor goes underground and through the wall.
+        let w = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(10.0, 0.0, 20.0),
+            Vec3::new(20.0, 0.0, 0.2),
+            Vec3::new(40.0, 9.5, 0.2),
+            Vec3::new(50.0, 9.5, 15.0),
+            Vec3::new(60.0, 0.0, 0.0),
+        ];
+        let t =
+            crate::traj::timing::allocate(&w, crate::traj::TimeAllocation::Heuristic, 0, 6.0, 3.0);
+        let vol = VolumeBound {
+            min: Vec3::new(-10.0, -10.0, 0.0),
+            max: Vec3::new(70.0, 10.0, 30.0),
+            margin_m: 1.0,
+        };
+        let free = corridor(CorridorMode::Exact, 5, 3.0);
+        let plan = solve(&w, &t, &Boundary::default(), &[], &free).unwrap();
+        let below = hull(&plan.trajectory, 2)
+            .iter()
+            .map(|h| h.0)
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            below < -0.01,
+            "the free tube should leave the volume here: {below}"
+        );
+        let c = Corridor {
+            volume: Some(vol.clone()),
+            ..free
+        };
+        let plan = solve(&w, &t, &Boundary::default(), &[], &c).unwrap();
+        assert!(plan.report.residual < 1e-6, "{:?}", plan.report);
+        let bounds = leg_bounds(&w, &vol);
+        // The pads and the low run relax the floor to them; elsewhere the 1 m margin holds.
+        assert_eq!(bounds[0][2].0, 0.0);
+        assert_eq!(bounds[1][2].0, 0.2);
+        assert_eq!(bounds[2][2].0, 0.2);
+        assert_eq!(bounds[2][1].1, 9.5);
+        assert_eq!(bounds[4][1].0, -9.0);
+        for a in 0..3 {
+            for (i, (lo, hi)) in hull(&plan.trajectory, a).into_iter().enumerate() {
+                assert!(lo >= bounds[i][a].0 - 1e-7, "segment {i} axis {a}: {lo}");
+                assert!(hi <= bounds[i][a].1 + 1e-7, "segment {i} axis {a}: {hi}");
+            }
+        }
+        // And the tube still holds.
+        for leg in 0..5 {
+            assert!(deviation(&plan.trajectory, &w, leg, 400).0 <= 3.0 + 1e-6);
+        }
+        // A volume that is not a box is a typed error.
+        let bad = Corridor {
+            volume: Some(VolumeBound {
+                min: Vec3::new(1.0, 0.0, 0.0),
+                max: Vec3::new(0.0, 1.0, 1.0),
+                margin_m: 0.0,
+            }),
+            ..corridor(CorridorMode::Exact, 5, 3.0)
+        };
+        assert!(matches!(
+            solve(&w, &t, &Boundary::default(), &[], &bad),
+            Err(TrajError::BadParameter { .. })
+        ));
+    }
+
     proptest::proptest! {
         #![proptest_config(crate::testing::proptest_config(16))]
         /// Gentle random routes (turns up to 45 degrees), per-leg deltas: Exact holds at every
@@ -816,7 +992,7 @@ mod tests {
             }
             let t = crate::traj::timing::allocate(
                 &w, crate::traj::TimeAllocation::Heuristic, 0, 6.0, 3.0);
-            let c = Corridor { mode: CorridorMode::Exact, deltas_m: deltas.clone(), samples_per_segment: 5 };
+            let c = Corridor { mode: CorridorMode::Exact, deltas_m: deltas.clone(), samples_per_segment: 5 , volume: None};
             let plan = solve(&w, &t, &Boundary::default(), &[], &c).unwrap();
             let tr = &plan.trajectory;
             for leg in 0..deltas.len() {

@@ -69,6 +69,9 @@ pub struct Corridor {
     pub deltas_m: Vec<f64>,
     /// n_c for `Sampled`.
     pub samples_per_segment: usize,
+    /// `Exact` only: also keep every control point inside this box (the flight volume); see
+    /// [`corridor::VolumeBound`]. `None`: no volume constraint.
+    pub volume: Option<corridor::VolumeBound>,
 }
 
 /// Velocity and acceleration at both ends (jerk is zero there). Default: at rest.
@@ -541,6 +544,7 @@ mod tests {
                 mode: CorridorMode::Exact,
                 deltas_m: deltas.clone(),
                 samples_per_segment: 5,
+                volume: None,
             }),
             ..Default::default()
         };
@@ -568,6 +572,7 @@ mod tests {
                 mode: CorridorMode::Sampled,
                 deltas_m: vec![1.0; 5],
                 samples_per_segment: 8,
+                volume: None,
             }),
             ..Default::default()
         };
@@ -660,6 +665,7 @@ mod tests {
                     mode: CorridorMode::Exact,
                     deltas_m: vec![1.0, -1.0, 1.0, 1.0, 1.0],
                     samples_per_segment: 3,
+                    volume: None,
                 }),
                 ..Default::default()
             },
@@ -680,6 +686,7 @@ mod tests {
                 mode: CorridorMode::Exact,
                 deltas_m: vec![1.0, 0.0, 1.0, 1.0, 1.0],
                 samples_per_segment: 3,
+                volume: None,
             }),
             ..Default::default()
         };
@@ -692,6 +699,7 @@ mod tests {
                 mode: CorridorMode::Sampled,
                 deltas_m: vec![1.0; 4],
                 samples_per_segment: 3,
+                volume: None,
             }),
             ..Default::default()
         };
