@@ -77,25 +77,27 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
     }
     let _ = writeln!(
         o,
-        "\nTable 3: averages and maxima, ours beside the paper's (inspected: points passed within {} m)",
+        "\nTable 3: averages and maxima, ours beside the paper's (missed: points not passed within {} m)",
         r.params.inspection_tolerance_m
     );
     let _ = writeln!(
         o,
-        "{:<26} {:>10} {:>9} {:>12} {:>11} {:>11}",
-        "", "collisions", "dF (m)", "max dev (m)", "length (m)", "inspected"
+        "{:<26} {:>10} {:>9} {:>12} {:>11} {:>12}",
+        "", "collisions", "dF (m)", "max dev (m)", "length (m)", "missed"
     );
     for m in &r.methods {
+        // Points per trial: the same route in every trial.
+        let total = m.average.points_inspected + m.average.points_missed;
         for (label, s) in [("average", &m.average), ("maximum", &m.maximum)] {
             let _ = writeln!(
                 o,
-                "{:<26} {:>10.1} {:>9.2} {:>12.2} {:>11.2} {:>11}",
+                "{:<26} {:>10.1} {:>9.2} {:>12.2} {:>11.2} {:>12}",
                 format!("{} {label}", m.method.as_str()),
                 s.collisions_detected,
                 s.mean_deviation_m,
                 s.max_deviation_m,
                 s.length_m,
-                coverage(s.points_inspected, s.points_missed)
+                format!("{} of {}", num(s.points_missed), num(total))
             );
         }
     }
@@ -148,16 +150,18 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
     o
 }
 
-/// "inspected/total" with up to one decimal (averages over trials are fractional).
+/// A count, or an average of counts with one decimal.
+fn num(v: f64) -> String {
+    if v.fract() == 0.0 {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.1}")
+    }
+}
+
+/// "inspected/total" for one trial.
 fn coverage(inspected: f64, missed: f64) -> String {
-    let f = |v: f64| {
-        if v.fract() == 0.0 {
-            format!("{v:.0}")
-        } else {
-            format!("{v:.1}")
-        }
-    };
-    format!("{}/{}", f(inspected), f(inspected + missed))
+    format!("{}/{}", num(inspected), num(inspected + missed))
 }
 
 /// The best trial of a method: the smallest delta_dF among the successful trials (the paper's
@@ -333,4 +337,93 @@ pub async fn http_get_status(url: &str) -> Result<u16, String> {
         .and_then(|c| c.parse().ok())
         .ok_or_else(|| "not an HTTP answer".to_string())?;
     Ok(status)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::Metrics;
+    use crate::pipeline::{MethodComparison, Summary, Trial};
+
+    fn trial(seed: u64, df: f64, len: f64, missed: u32) -> Trial {
+        Trial {
+            seed,
+            metrics: Some(Metrics {
+                mean_deviation_m: df,
+                length_m: len,
+                points_inspected: 40 - missed,
+                points_missed: missed,
+                ..Default::default()
+            }),
+            error: None,
+        }
+    }
+
+    #[test]
+    fn table_4_takes_the_best_trial_of_each_method_against_uqp() {
+        let methods = vec![
+            MethodComparison {
+                method: Method::Corridor,
+                trials: vec![trial(1, 0.9, 800.0, 20), trial(2, 0.5, 820.0, 24)],
+                average: Summary {
+                    points_inspected: 18.0,
+                    points_missed: 22.0,
+                    ..Default::default()
+                },
+                maximum: Summary {
+                    points_inspected: 20.0,
+                    points_missed: 24.0,
+                    ..Default::default()
+                },
+            },
+            MethodComparison {
+                method: Method::Uqp,
+                trials: vec![
+                    trial(1, 2.0, 1000.0, 0),
+                    Trial {
+                        seed: 2,
+                        metrics: None,
+                        error: Some("failed".into()),
+                    },
+                ],
+                average: Summary::default(),
+                maximum: Summary::default(),
+            },
+        ];
+        let r = ComparisonResult {
+            trials: 2,
+            seed: 1,
+            params: crate::plot::fixtures::params(),
+            methods,
+        };
+        assert_eq!(best_trial(&r.methods[0]).unwrap().0, 2);
+        assert_eq!(best_trial(&r.methods[1]).unwrap().0, 1);
+        let text = comparison_tables(&r);
+        let t4 = &text[text.find("Table 4").unwrap()..text.find("Table 5").unwrap()];
+        // Trial 2 of corridor: dF 0.5 against 2.0 is -75%, length 820 against 1000 is -18%.
+        let row = t4
+            .lines()
+            .find(|l| l.starts_with("corridor (trial 2)"))
+            .unwrap();
+        assert!(row.contains("-75.00%") && row.contains("-18.00%"), "{row}");
+        assert!(row.contains("16/40"), "{row}");
+        let paper = t4
+            .lines()
+            .find(|l| l.starts_with("Paper proposed"))
+            .unwrap();
+        assert!(
+            paper.contains("-88.59%") && paper.contains("-22.79%"),
+            "{paper}"
+        );
+        // Table 3's coverage column: missed points of the trial's 40, average and maximum.
+        let t3 = &text[text.find("Table 3").unwrap()..text.find("Table 4").unwrap()];
+        assert!(
+            t3.lines()
+                .any(|l| l.starts_with("corridor average") && l.ends_with("22 of 40"))
+        );
+        assert!(
+            t3.lines()
+                .any(|l| l.starts_with("corridor maximum") && l.ends_with("24 of 40"))
+        );
+    }
 }
