@@ -334,6 +334,21 @@ pub fn solve(
         (Some(v), CorridorMode::Exact) => Some(leg_bounds(waypoints, v)),
         _ => None,
     };
+    let rest_start = minsnap::boundary_at_rest(&Boundary {
+        end_vel: Vec3::zeros(),
+        end_acc: Vec3::zeros(),
+        ..boundary.clone()
+    });
+    let rest_end = minsnap::boundary_at_rest(&Boundary {
+        start_vel: Vec3::zeros(),
+        start_acc: Vec3::zeros(),
+        ..boundary.clone()
+    });
+    let pinned = |i: usize, mm: usize| {
+        let at_start = mm <= 3 && ((i == 0 && rest_start) || is_dwell(i));
+        let at_end = mm >= DEGREE - 3 && ((i + 1 == m && rest_end) || is_dwell(i + 1));
+        at_start || at_end
+    };
     for i in 0..m {
         let t = dirs[i];
         let perp = nalgebra::Matrix3::identity() - t * t.transpose();
@@ -376,6 +391,12 @@ pub fn solve(
                         let need_lo = w0.min(w1) - reach < lo + VOLUME_SLACK_M;
                         let need_hi = w0.max(w1) + reach > hi - VOLUME_SLACK_M;
                         for mm in 1..=NI {
+                            // A control point pinned to the waypoint by rest (v = a = j = 0 at the
+                            // start, the end or a dwell) is the waypoint, inside its own bounds: a
+                            // row there would only be a degenerate active constraint.
+                            if pinned(i, mm) {
+                                continue;
+                            }
                             if need_hi {
                                 let row = all.next_row();
                                 all.i.push(row);
