@@ -16,6 +16,16 @@ pub const PAPER_TABLE3: [(&str, [f64; 4]); 4] = [
     ("Paper proposed, maximum", [2.0, 1.20, 22.47, 876.04]),
 ];
 
+/// The paper's Table 4 (the best trial of each method): collisions, delta_dF, max deviation, length.
+pub const PAPER_TABLE4: [(&str, [f64; 4]); 2] = [
+    ("Paper UQP", [1.0, 5.25, 24.64, 1050.10]),
+    ("Paper proposed", [0.0, 0.60, 4.27, 807.29]),
+];
+
+/// The reductions against UQP that the paper quotes for Table 4 (section 6.1), in percent:
+/// delta_dF and trajectory length.
+pub const PAPER_TABLE4_REDUCTION_PCT: [f64; 2] = [-88.59, -22.79];
+
 /// The paper's Table 5: share of deviations per 5 m bin, UQP ("previous") and proposed ("improved").
 pub const PAPER_TABLE5: [(&str, [f64; 5]); 2] = [
     ("Paper UQP", [64.91, 16.32, 10.29, 4.44, 4.04]),
@@ -28,14 +38,16 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
     let _ = writeln!(o, "Table 2: every trial (seed = {} + k)", r.seed);
     let _ = writeln!(
         o,
-        "{:<22} {:>10} {:>11} {:>12} {:>11} {:>10} {:>11}",
+        "{:<22} {:>10} {:>11} {:>12} {:>11} {:>10} {:>11} {:>10} {:>11}",
         "method / trial",
         "collisions",
         "dF (m)",
         "max dev (m)",
         "length (m)",
         "time (s)",
-        "clear (m)"
+        "clear (m)",
+        "volume (m)",
+        "inspected"
     );
     for m in &r.methods {
         for (k, t) in m.trials.iter().enumerate() {
@@ -44,7 +56,7 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
                 (Some(x), _) => {
                     let _ = writeln!(
                         o,
-                        "{:<22} {:>10} {:>11.2} {:>12.2} {:>11.2} {:>10.1} {:>11}",
+                        "{:<22} {:>10} {:>11.2} {:>12.2} {:>11.2} {:>10.1} {:>11} {:>10.2} {:>11}",
                         name,
                         x.collisions_detected,
                         x.mean_deviation_m,
@@ -52,7 +64,9 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
                         x.length_m,
                         x.duration_s,
                         x.min_clearance_m
-                            .map_or("none".to_string(), |c| format!("{c:.2}"))
+                            .map_or("none".to_string(), |c| format!("{c:.2}")),
+                        x.min_volume_clearance_m,
+                        coverage(x.points_inspected as f64, x.points_missed as f64)
                     );
                 }
                 (None, e) => {
@@ -61,22 +75,29 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
             }
         }
     }
-    let _ = writeln!(o, "\nTable 3: averages and maxima, ours beside the paper's");
     let _ = writeln!(
         o,
-        "{:<26} {:>10} {:>9} {:>12} {:>11}",
-        "", "collisions", "dF (m)", "max dev (m)", "length (m)"
+        "\nTable 3: averages and maxima, ours beside the paper's (missed: points not passed within {} m)",
+        r.params.inspection_tolerance_m
+    );
+    let _ = writeln!(
+        o,
+        "{:<26} {:>10} {:>9} {:>12} {:>11} {:>12}",
+        "", "collisions", "dF (m)", "max dev (m)", "length (m)", "missed"
     );
     for m in &r.methods {
+        // Points per trial: the same route in every trial.
+        let total = m.average.points_inspected + m.average.points_missed;
         for (label, s) in [("average", &m.average), ("maximum", &m.maximum)] {
             let _ = writeln!(
                 o,
-                "{:<26} {:>10.1} {:>9.2} {:>12.2} {:>11.2}",
+                "{:<26} {:>10.1} {:>9.2} {:>12.2} {:>11.2} {:>12}",
                 format!("{} {label}", m.method.as_str()),
                 s.collisions_detected,
                 s.mean_deviation_m,
                 s.max_deviation_m,
-                s.length_m
+                s.length_m,
+                format!("{} of {}", num(s.points_missed), num(total))
             );
         }
     }
@@ -87,6 +108,7 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
             label, v[0], v[1], v[2], v[3]
         );
     }
+    table4(&mut o, r);
     let _ = writeln!(
         o,
         "\nTable 5: share of deviations per bin (%), average over trials"
@@ -126,6 +148,97 @@ pub fn comparison_tables(r: &ComparisonResult) -> String {
         }
     }
     o
+}
+
+/// A count, or an average of counts with one decimal.
+fn num(v: f64) -> String {
+    if v.fract() == 0.0 {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.1}")
+    }
+}
+
+/// "inspected/total" for one trial.
+fn coverage(inspected: f64, missed: f64) -> String {
+    format!("{}/{}", num(inspected), num(inspected + missed))
+}
+
+/// The best trial of a method: the smallest delta_dF among the successful trials (the paper's
+/// Table 4 shows one trial per method; it does not say how it was picked). (trial number, metrics)
+pub fn best_trial(m: &pipeline::MethodComparison) -> Option<(usize, &crate::eval::Metrics)> {
+    m.trials
+        .iter()
+        .enumerate()
+        .filter_map(|(k, t)| t.metrics.as_ref().map(|x| (k + 1, x)))
+        .min_by(|a, b| a.1.mean_deviation_m.total_cmp(&b.1.mean_deviation_m))
+}
+
+/// Table 4: the best trial of each method side by side, with its reductions against the best UQP
+/// trial, and the paper's figures and quoted reductions beside them.
+fn table4(o: &mut String, r: &ComparisonResult) {
+    let _ = writeln!(
+        o,
+        "\nTable 4: best trial per method (smallest dF), reductions against UQP's best trial"
+    );
+    let _ = writeln!(
+        o,
+        "{:<26} {:>10} {:>9} {:>12} {:>11} {:>11} {:>9} {:>10}",
+        "",
+        "collisions",
+        "dF (m)",
+        "max dev (m)",
+        "length (m)",
+        "inspected",
+        "dF vs uqp",
+        "len vs uqp"
+    );
+    let uqp = r
+        .methods
+        .iter()
+        .find(|m| m.method == Method::Uqp)
+        .and_then(best_trial)
+        .map(|(_, x)| x);
+    let pct = |v: f64, base: Option<f64>| match base {
+        Some(b) if b > 0.0 => format!("{:+.2}%", 100.0 * (v - b) / b),
+        _ => "-".to_string(),
+    };
+    for m in &r.methods {
+        match best_trial(m) {
+            Some((k, x)) => {
+                let _ = writeln!(
+                    o,
+                    "{:<26} {:>10} {:>9.2} {:>12.2} {:>11.2} {:>11} {:>9} {:>10}",
+                    format!("{} (trial {k})", m.method.as_str()),
+                    x.collisions_detected,
+                    x.mean_deviation_m,
+                    x.max_deviation_m,
+                    x.length_m,
+                    coverage(x.points_inspected as f64, x.points_missed as f64),
+                    pct(x.mean_deviation_m, uqp.map(|u| u.mean_deviation_m)),
+                    pct(x.length_m, uqp.map(|u| u.length_m)),
+                );
+            }
+            None => {
+                let _ = writeln!(o, "{:<26} no successful trial", m.method.as_str());
+            }
+        }
+    }
+    for (k, (label, v)) in PAPER_TABLE4.iter().enumerate() {
+        let (df, len) = if k == 0 {
+            ("-".to_string(), "-".to_string())
+        } else {
+            (
+                format!("{:+.2}%", PAPER_TABLE4_REDUCTION_PCT[0]),
+                format!("{:+.2}%", PAPER_TABLE4_REDUCTION_PCT[1]),
+            )
+        };
+        let _ = writeln!(
+            o,
+            "{:<26} {:>10.0} {:>9.2} {:>12.2} {:>11.2} {:>11} {:>9} {:>10}",
+            label, v[0], v[1], v[2], v[3], "n/a", df, len
+        );
+    }
 }
 
 /// `quayplan bench plan --json`.
@@ -224,4 +337,93 @@ pub async fn http_get_status(url: &str) -> Result<u16, String> {
         .and_then(|c| c.parse().ok())
         .ok_or_else(|| "not an HTTP answer".to_string())?;
     Ok(status)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::Metrics;
+    use crate::pipeline::{MethodComparison, Summary, Trial};
+
+    fn trial(seed: u64, df: f64, len: f64, missed: u32) -> Trial {
+        Trial {
+            seed,
+            metrics: Some(Metrics {
+                mean_deviation_m: df,
+                length_m: len,
+                points_inspected: 40 - missed,
+                points_missed: missed,
+                ..Default::default()
+            }),
+            error: None,
+        }
+    }
+
+    #[test]
+    fn table_4_takes_the_best_trial_of_each_method_against_uqp() {
+        let methods = vec![
+            MethodComparison {
+                method: Method::Corridor,
+                trials: vec![trial(1, 0.9, 800.0, 20), trial(2, 0.5, 820.0, 24)],
+                average: Summary {
+                    points_inspected: 18.0,
+                    points_missed: 22.0,
+                    ..Default::default()
+                },
+                maximum: Summary {
+                    points_inspected: 20.0,
+                    points_missed: 24.0,
+                    ..Default::default()
+                },
+            },
+            MethodComparison {
+                method: Method::Uqp,
+                trials: vec![
+                    trial(1, 2.0, 1000.0, 0),
+                    Trial {
+                        seed: 2,
+                        metrics: None,
+                        error: Some("failed".into()),
+                    },
+                ],
+                average: Summary::default(),
+                maximum: Summary::default(),
+            },
+        ];
+        let r = ComparisonResult {
+            trials: 2,
+            seed: 1,
+            params: crate::plot::fixtures::params(),
+            methods,
+        };
+        assert_eq!(best_trial(&r.methods[0]).unwrap().0, 2);
+        assert_eq!(best_trial(&r.methods[1]).unwrap().0, 1);
+        let text = comparison_tables(&r);
+        let t4 = &text[text.find("Table 4").unwrap()..text.find("Table 5").unwrap()];
+        // Trial 2 of corridor: dF 0.5 against 2.0 is -75%, length 820 against 1000 is -18%.
+        let row = t4
+            .lines()
+            .find(|l| l.starts_with("corridor (trial 2)"))
+            .unwrap();
+        assert!(row.contains("-75.00%") && row.contains("-18.00%"), "{row}");
+        assert!(row.contains("16/40"), "{row}");
+        let paper = t4
+            .lines()
+            .find(|l| l.starts_with("Paper proposed"))
+            .unwrap();
+        assert!(
+            paper.contains("-88.59%") && paper.contains("-22.79%"),
+            "{paper}"
+        );
+        // Table 3's coverage column: missed points of the trial's 40, average and maximum.
+        let t3 = &text[text.find("Table 3").unwrap()..text.find("Table 4").unwrap()];
+        assert!(
+            t3.lines()
+                .any(|l| l.starts_with("corridor average") && l.ends_with("22 of 40"))
+        );
+        assert!(
+            t3.lines()
+                .any(|l| l.starts_with("corridor maximum") && l.ends_with("24 of 40"))
+        );
+    }
 }
