@@ -26,6 +26,11 @@ pub struct Metrics {
     pub length_m: f64,
     pub route_length_m: f64,
     pub duration_s: f64,
+    /// The time-optimal reference over the route at the same vmax, amax and corridor half-width
+    /// (`traj::reference`), so `duration_s / reference_duration_s` says how close to minimum time
+    /// the flight is. Set by the pipeline (0 from `evaluate_with` alone).
+    #[serde(default)]
+    pub reference_duration_s: f64,
     /// Smallest distance from the trajectory to any obstacle; `null` when the scene has none.
     #[schema(required = true)]
     pub min_clearance_m: Option<f64>,
@@ -409,6 +414,7 @@ pub fn evaluate_with(
         length_m: traj.arc_length(),
         route_length_m: polyline_length(route),
         duration_s: duration,
+        reference_duration_s: 0.0,
         min_clearance_m: Some(clearance.min_clearance_m).filter(|c| c.is_finite()),
         max_speed_mps: traj.max_speed(),
         max_accel_mps2: traj.max_accel(),

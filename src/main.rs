@@ -398,8 +398,16 @@ fn cmd_bench(what: BenchCommand) -> Result<(), String> {
                 println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
             } else {
                 println!(
-                    "{}: median {:.2} ms over {} runs (min {:.2}, max {:.2})",
-                    r.method, r.median_ms, r.runs, r.min_ms, r.max_ms
+                    "{}: median {:.2} ms over {} runs (min {:.2}, max {:.2}); flight {:.1} s, \
+                     reference {:.1} s, ratio {:.3}",
+                    r.method,
+                    r.median_ms,
+                    r.runs,
+                    r.min_ms,
+                    r.max_ms,
+                    r.flight_s,
+                    r.reference_s,
+                    r.flight_over_reference
                 );
             }
         }

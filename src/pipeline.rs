@@ -2,7 +2,7 @@
 
 use crate::eval::Metrics;
 use crate::sim::Tracking;
-use crate::traj::{SolveReport, TimeAllocation, Trajectory};
+use crate::traj::{Objective, SolveReport, TimeAllocation, Trajectory};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use utoipa::ToSchema;
@@ -45,6 +45,10 @@ pub struct PlanParams {
     pub seed: u64,
     pub sample_dt_s: f64,
     pub time_allocation: TimeAllocation,
+    /// What the time allocation aims for: `fastest` (quayplan's default) or `balanced` (the
+    /// paper's methods' default: the descent on snap plus time).
+    #[serde(default)]
+    pub objective: Objective,
     /// Vulnerable-point ids to hover at.
     pub dwell: Vec<String>,
     /// Histogram bin edges in metres, ascending; the last bin is open.
@@ -554,6 +558,7 @@ pub fn run(
                 }),
             },
             dwell,
+            objective: p.params.objective,
             ..TrajOptions::default()
         };
         let plan = crate::traj::plan(&wps, &yaws, &topts, cancel).map_err(traj_error)?;
@@ -599,7 +604,7 @@ pub fn run(
 
     progress(Stage::Evaluate, 0.8);
     cancel.check()?;
-    let metrics = evaluate_with(
+    let mut metrics = evaluate_with(
         &plan.trajectory,
         &dense,
         &route_pts,
@@ -609,6 +614,13 @@ pub fn run(
         &p.params.histogram_edges_m,
         collisions,
     );
+    metrics.reference_duration_s = crate::traj::reference::reference(
+        &route_pts,
+        p.params.corridor_width_m,
+        p.params.vmax_mps,
+        p.params.amax_mps2,
+    )
+    .duration_s;
     lap("evaluate", &mut timing);
 
     let tracking = if p.simulate {

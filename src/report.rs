@@ -138,6 +138,10 @@ pub struct PlanBench {
     pub max_ms: f64,
     /// Median per stage, from the plan's own timing.
     pub stage_median_ms: std::collections::BTreeMap<String, f64>,
+    /// The planned flight, its time-optimal reference and their ratio (issue 16).
+    pub flight_s: f64,
+    pub reference_s: f64,
+    pub flight_over_reference: f64,
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -162,7 +166,8 @@ pub fn bench_plan(method: Method, repeats: usize) -> Result<PlanBench, String> {
     let prepared = pipeline::prepare(&req).map_err(|e| e.to_string())?;
     let cancel = Cancel::new();
     // One warm-up run.
-    pipeline::run(&prepared, &|_, _| {}, &cancel).map_err(|e| e.to_string())?;
+    let warm = pipeline::run(&prepared, &|_, _| {}, &cancel).map_err(|e| e.to_string())?;
+    let (flight_s, reference_s) = (warm.metrics.duration_s, warm.metrics.reference_duration_s);
     let mut times = Vec::with_capacity(repeats);
     let mut stages: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
     for _ in 0..repeats {
@@ -185,6 +190,9 @@ pub fn bench_plan(method: Method, repeats: usize) -> Result<PlanBench, String> {
             .into_iter()
             .map(|(k, mut v)| (k, median(&mut v)))
             .collect(),
+        flight_s,
+        reference_s,
+        flight_over_reference: flight_s / reference_s,
     })
 }
 

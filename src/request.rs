@@ -3,7 +3,7 @@
 
 use crate::pipeline::{Method, PlanParams};
 use crate::scene::Scene;
-use crate::traj::TimeAllocation;
+use crate::traj::{Objective, TimeAllocation};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -52,6 +52,9 @@ pub struct ParamsInput {
     #[schema(minimum = 0.001, maximum = 10.0)]
     pub sample_dt_s: Option<f64>,
     pub time_allocation: Option<TimeAllocation>,
+    /// `fastest` (quayplan's default: minimum time within the corridor and the limits) or
+    /// `balanced` (the paper's methods' default: minimum snap balanced against time).
+    pub objective: Option<Objective>,
     /// Vulnerable-point ids to hover at (v = a = j = 0).
     #[schema(max_items = 2000)]
     pub dwell: Option<Vec<String>>,
@@ -218,6 +221,12 @@ pub fn default_params(method: Method, scene: &Scene) -> PlanParams {
             Method::Quayplan => TimeAllocation::Heuristic,
             Method::Corridor | Method::Uqp => TimeAllocation::Random,
         },
+        // Ours flies as fast as the corridor and the limits allow (issue 16); the paper's methods
+        // keep their descended times.
+        objective: match method {
+            Method::Quayplan => Objective::Fastest,
+            Method::Corridor | Method::Uqp => Objective::Balanced,
+        },
         dwell: Vec::new(),
         histogram_edges_m: vec![0.0, 5.0, 10.0, 15.0, 20.0],
         grid_resolution_m: 1.0,
@@ -288,6 +297,9 @@ pub fn resolve_params(
     }
     if let Some(t) = i.time_allocation {
         p.time_allocation = t;
+    }
+    if let Some(o) = i.objective {
+        p.objective = o;
     }
     if let Some(n) = i.corridor_samples {
         if (1..=64).contains(&n) {

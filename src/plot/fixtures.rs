@@ -6,7 +6,7 @@ use crate::pipeline::{Method, PlanParams, PlanResult, RouteOut};
 use crate::scene::{FlightVolume, Obstacle, Scene, VulnerablePoint};
 use crate::sim::{Tracking, TrackingSample};
 use crate::traj::poly::Segment;
-use crate::traj::{Coeffs, SolveReport, TimeAllocation, Trajectory};
+use crate::traj::{Coeffs, Objective, SolveReport, TimeAllocation, Trajectory};
 use std::collections::BTreeMap;
 
 pub const LEG_S: f64 = 2.0;
@@ -21,6 +21,7 @@ pub fn params() -> PlanParams {
         seed: 7,
         sample_dt_s: 0.1,
         time_allocation: TimeAllocation::Heuristic,
+        objective: Objective::Fastest,
         dwell: Vec::new(),
         histogram_edges_m: vec![0.0, 5.0, 10.0],
         grid_resolution_m: 1.0,
@@ -191,6 +192,7 @@ pub fn plan(legs: usize, simulate: bool) -> PlanResult {
             length_m: 10.0 * legs as f64 * 1.3,
             route_length_m: 10.0 * legs as f64 * 1.28,
             duration_s: trajectory.duration_s(),
+            reference_duration_s: 0.9 * trajectory.duration_s(),
             min_clearance_m: Some(2.0),
             max_speed_mps: 5.0,
             max_accel_mps2: 2.5,

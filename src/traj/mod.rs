@@ -18,6 +18,7 @@ pub mod bernstein;
 pub mod corridor;
 pub mod minsnap;
 pub mod poly;
+pub mod reference;
 pub mod timing;
 pub mod yaw;
 
@@ -37,6 +38,20 @@ pub enum TimeAllocation {
     /// Trapezoidal velocity profile per leg from vmax and amax.
     #[default]
     Heuristic,
+}
+
+/// What the time allocation aims for.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Objective {
+    /// Snap balanced against time: the descent on J(T) + rho sum(T), then (exact corridor) two
+    /// damped re-timing rounds and a uniform rescale to the limits. Smoother, slower.
+    #[default]
+    Balanced,
+    /// Minimum time: durations from the time-optimal reference profile, then per-segment re-timing
+    /// against the proven vmax / amax bounds until the flight stops getting shorter
+    /// ([`timing::fastest`]), then the uniform rescale.
+    Fastest,
 }
 
 /// Where the corridor bound is enforced.
@@ -97,6 +112,8 @@ pub struct TrajOptions {
     pub boundary: Boundary,
     /// Interior waypoint indices where the vehicle stops (v = a = j = 0).
     pub dwell: Vec<usize>,
+    /// Balanced (the library default, the paper's descent) or fastest.
+    pub objective: Objective,
 }
 
 impl Default for TrajOptions {
@@ -111,6 +128,7 @@ impl Default for TrajOptions {
             corridor: None,
             boundary: Boundary::default(),
             dwell: Vec::new(),
+            objective: Objective::Balanced,
         }
     }
 }
@@ -136,6 +154,9 @@ pub struct SolveReport {
     pub descent_objective_end: f64,
     /// The final uniform time stretch applied for vmax / amax (1 = none).
     pub time_scale: f64,
+    /// Per-segment re-timing solves after the first (each one more QP).
+    #[serde(default)]
+    pub retime_rounds: usize,
 }
 
 /// A trajectory and how it was found.
@@ -343,11 +364,21 @@ fn finish_report(plan: &mut TrajPlan, waypoints: &[Vec3], opts: &TrajOptions, dw
     );
 }
 
+/// Rounds of per-segment re-timing for `Balanced` corridor plans, and how far each round moves
+/// towards equal limit use (1 = all the way; less damps the interaction between neighbouring
+/// segments). Each round is one more exact-corridor QP. On the default crane (84 pieces), 2 rounds
+/// at 0.8 fly 227 s in a 57 ms plan; 3 rounds at 0.6 flew 225 s in 76 ms.
+const RETIME_ROUNDS: usize = 2;
+const RETIME_GAIN: f64 = 0.8;
+
 /// Waypoints (and a yaw per waypoint, radians) -> a flyable minimum-snap trajectory.
 ///
-/// Steps: validate; allocate times (`random` or `heuristic`); refine them by gradient descent on the
-/// UQP's J(T) + rho * sum(T); solve the UQP or the corridor QP at those times; add yaw; rescale time
-/// uniformly so that the proven maxima meet vmax and amax with the tighter one active.
+/// Steps (`Objective::Balanced`): validate; allocate times (`random` or `heuristic`); refine them by
+/// gradient descent on the UQP's J(T) + rho * sum(T); solve the UQP or the corridor QP at those
+/// times (exact corridor: two damped re-timing rounds); add yaw; rescale time uniformly so that the
+/// proven maxima meet vmax and amax with the tighter one active. `Objective::Fastest` replaces the
+/// allocation and descent by the reference profile ([`timing::allocate_fastest`]) and the re-timing
+/// by [`timing::fastest`], in every corridor mode.
 ///
 /// The rescale both stretches (limits violated) and compresses (needlessly slow) so the plan uses the
 /// vehicle's limits. Uniform scaling keeps the geometric path, so waypoints and the corridor still
@@ -355,13 +386,6 @@ fn finish_report(plan: &mut TrajPlan, waypoints: &[Vec3], opts: &TrajOptions, dw
 /// velocity or acceleration, scaling would change those, so instead the problem is re-solved at the
 /// scaled durations until the limits hold with the tighter one within 1e-3 of active (at most 30
 /// rounds; the path then changes slightly between rounds).
-/// Rounds of per-segment re-timing for corridor plans, and how far each round moves towards equal
-/// limit use (1 = all the way; less damps the interaction between neighbouring segments).
-/// Each round is one more exact-corridor QP. On the default crane (84 pieces), 2 rounds at 0.8 fly
-/// 227 s in a 57 ms plan; 3 rounds at 0.6 flew 225 s in 76 ms.
-const RETIME_ROUNDS: usize = 2;
-const RETIME_GAIN: f64 = 0.8;
-
 pub fn plan(
     waypoints: &[Vec3],
     yaws: &[f64],
@@ -370,60 +394,83 @@ pub fn plan(
 ) -> Result<TrajPlan, TrajError> {
     let dwell = validate(waypoints, yaws, opts)?;
     cancel.check()?;
-    let t0 = timing::allocate(
-        waypoints,
-        opts.time_allocation,
-        opts.seed,
-        opts.vmax_mps,
-        opts.amax_mps2,
-    );
-    let descent = timing::descend(
-        waypoints,
-        &t0,
-        &opts.boundary,
-        &dwell,
-        opts.rho,
-        opts.descent_max_iters,
-        cancel,
-    )?;
+    let mut descent = None;
+    let mut durations = match opts.objective {
+        Objective::Balanced => {
+            let t0 = timing::allocate(
+                waypoints,
+                opts.time_allocation,
+                opts.seed,
+                opts.vmax_mps,
+                opts.amax_mps2,
+            );
+            let d = timing::descend(
+                waypoints,
+                &t0,
+                &opts.boundary,
+                &dwell,
+                opts.rho,
+                opts.descent_max_iters,
+                cancel,
+            )?;
+            let t = d.durations.clone();
+            descent = Some(d);
+            t
+        }
+        Objective::Fastest => timing::allocate_fastest(waypoints, opts, &dwell),
+    };
     cancel.check()?;
-    let mut durations = descent.durations.clone();
     let mut plan = solve_at(waypoints, yaws, &durations, opts)?;
-    if opts
-        .corridor
-        .as_ref()
-        .is_some_and(|c| c.mode == CorridorMode::Exact)
-    {
-        // Ours, not the paper's (its methods keep their descended times). The descent balances the unconstrained cost, but a tight corridor makes the vehicle slow
-        // down at sharp corners, so a few segments would set the pace of the whole flight under a
-        // uniform rescale. Re-time each segment by how hard it pushes its own limits, and re-solve.
-        for _ in 0..RETIME_ROUNDS {
-            cancel.check()?;
-            let ratios: Vec<f64> = plan
-                .trajectory
-                .segments
-                .iter()
-                .map(|s| timing::segment_limit_ratio(s, opts.vmax_mps, opts.amax_mps2))
-                .collect();
-            let worst = ratios.iter().cloned().fold(0.0, f64::max);
-            if worst <= 0.0 {
-                break;
-            }
-            let retimed: Vec<f64> = durations
-                .iter()
-                .zip(&ratios)
-                .map(|(t, r)| t * (r / worst).max(1e-3).powf(RETIME_GAIN) * worst)
-                .collect();
-            // Re-timing is an improvement, not a requirement: if the QP cannot solve the new
-            // durations accurately, keep the last good plan.
-            match solve_at(waypoints, yaws, &retimed, opts) {
-                Ok(p) => {
-                    plan = p;
-                    durations = retimed;
+    let mut rounds = 0;
+    match opts.objective {
+        Objective::Balanced
+            if opts
+                .corridor
+                .as_ref()
+                .is_some_and(|c| c.mode == CorridorMode::Exact) =>
+        {
+            // Ours, not the paper's (its methods keep their descended times). The descent
+            // balances the unconstrained cost, but a tight corridor makes the vehicle slow down at
+            // sharp corners, so a few segments would set the pace of the whole flight under a
+            // uniform rescale. Re-time each segment by how hard it pushes its own limits, and
+            // re-solve.
+            for _ in 0..RETIME_ROUNDS {
+                cancel.check()?;
+                let ratios = timing::limit_ratios(&plan.trajectory, opts.vmax_mps, opts.amax_mps2);
+                let worst = ratios.iter().cloned().fold(0.0, f64::max);
+                if worst <= 0.0 {
+                    break;
                 }
-                Err(TrajError::Solver { .. } | TrajError::CorridorInfeasible { .. }) => break,
-                Err(e) => return Err(e),
+                let retimed: Vec<f64> = durations
+                    .iter()
+                    .zip(&ratios)
+                    .map(|(t, r)| t * (r / worst).max(1e-3).powf(RETIME_GAIN) * worst)
+                    .collect();
+                // Re-timing is an improvement, not a requirement: if the QP cannot solve the new
+                // durations accurately, keep the last good plan.
+                rounds += 1;
+                match solve_at(waypoints, yaws, &retimed, opts) {
+                    Ok(p) => {
+                        plan = p;
+                        durations = retimed;
+                    }
+                    Err(TrajError::Solver { .. } | TrajError::CorridorInfeasible { .. }) => break,
+                    Err(e) => return Err(e),
+                }
             }
+        }
+        Objective::Balanced => {}
+        Objective::Fastest => {
+            let f = timing::fastest(
+                plan,
+                durations,
+                opts,
+                |d| solve_at(waypoints, yaws, d, opts),
+                cancel,
+            )?;
+            plan = f.plan;
+            durations = f.durations;
+            rounds = f.rounds;
         }
     }
     let mut scale = 1.0;
@@ -456,9 +503,12 @@ pub fn plan(
     }
     finish_report(&mut plan, waypoints, opts, &dwell);
     plan.report.time_scale = scale;
-    plan.report.descent_iterations = descent.iterations;
-    plan.report.descent_objective_start = descent.objective_start;
-    plan.report.descent_objective_end = descent.objective_end;
+    plan.report.retime_rounds = rounds;
+    if let Some(d) = descent {
+        plan.report.descent_iterations = d.iterations;
+        plan.report.descent_objective_start = d.objective_start;
+        plan.report.descent_objective_end = d.objective_end;
+    }
     Ok(plan)
 }
 

@@ -1,5 +1,6 @@
 //! Time allocation: the initial durations, the gradient descent on J(T) + rho * sum(T), and the final
-//! uniform rescaling to the vehicle's limits.
+//! uniform rescaling to the vehicle's limits, and the `fastest` objective's allocation from the
+//! time-optimal reference profile with its per-segment re-timing.
 //!
 //! The descent works on the UQP's optimal cost J*(T). In the free-derivative form the gradient is
 //! explicit: by the envelope theorem dJ*/dT_i is the partial derivative of segment i's cost at the
@@ -9,7 +10,7 @@
 //! rho only fixes the overall time scale; the final rescale sets it to the vehicle's limits anyway.
 
 use super::minsnap::{self, Banded, Ends};
-use super::{Boundary, TimeAllocation, TrajError, Trajectory};
+use super::{Boundary, TimeAllocation, TrajError, TrajOptions, TrajPlan, Trajectory};
 use crate::cancel::Cancel;
 use crate::math::Vec3;
 use crate::rng::SplitMix64;
@@ -173,6 +174,147 @@ pub fn segment_limit_ratio(seg: &crate::traj::Segment, vmax: f64, amax: f64) -> 
     let a = seg.max_norm(2).upper;
     let k = (v / vmax).max((a / amax).sqrt());
     if k.is_finite() && k > 0.0 { k } else { 1.0 }
+}
+
+/// Every segment's [`segment_limit_ratio`].
+pub fn limit_ratios(traj: &Trajectory, vmax: f64, amax: f64) -> Vec<f64> {
+    traj.segments
+        .iter()
+        .map(|s| segment_limit_ratio(s, vmax, amax))
+        .collect()
+}
+
+/// The share of amax the `fastest` allocation plans with. A degree-7 piece cannot jump its
+/// acceleration the way the point mass does. On the default crane the re-timing ends at the same
+/// flight from 0.4 to 1.0 (217.8 / 216.2 / 216.7 / 217.5 s at 0.4 / 0.6 / 0.8 / 1.0), so the start
+/// matters little; 0.6 needed the fewest rounds.
+pub const FASTEST_ACCEL_SHARE: f64 = 0.6;
+/// At most this many re-timing solves for `fastest` (each one more QP). On the default crane the
+/// flight after 2 / 3 / 6 rounds is 217.0 / 216.2 / 216.2 s, so 3 keeps the plan as cheap as
+/// `balanced` (whose descent it skips).
+pub const FASTEST_MAX_ROUNDS: usize = 3;
+/// Stop when a round shortens the flight by less than this fraction.
+pub const FASTEST_REL_TOL: f64 = 2e-3;
+
+/// Initial durations for `Objective::Fastest`: the time-optimal reference profile over the
+/// waypoints themselves ([`super::reference::profile`]) at `FASTEST_ACCEL_SHARE` of amax, with the
+/// corner caps from each vertex's narrower corridor half-width (no corridor: only the legs limit the
+/// radius), a stop at dwell points, and the boundary speeds at the ends.
+pub fn allocate_fastest(waypoints: &[Vec3], opts: &TrajOptions, dwell: &[usize]) -> Vec<f64> {
+    use super::reference::{corner_radius, profile};
+    let n = waypoints.len();
+    let (vmax, amax) = (opts.vmax_mps, FASTEST_ACCEL_SHARE * opts.amax_mps2);
+    let lengths: Vec<f64> = waypoints.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
+    let delta_at = |k: usize| -> f64 {
+        match &opts.corridor {
+            Some(c) => c.deltas_m[k - 1].min(c.deltas_m[k]),
+            None => f64::INFINITY,
+        }
+    };
+    let caps: Vec<f64> = (0..n)
+        .map(|k| {
+            if k == 0 {
+                opts.boundary.start_vel.norm()
+            } else if k + 1 == n {
+                opts.boundary.end_vel.norm()
+            } else if dwell.binary_search(&k).is_ok() {
+                0.0
+            } else {
+                let r = corner_radius(
+                    waypoints[k - 1],
+                    waypoints[k],
+                    waypoints[k + 1],
+                    delta_at(k),
+                );
+                (amax * r).sqrt().min(vmax)
+            }
+        })
+        .collect();
+    let (_, times) = profile(&lengths, &caps, vmax, amax);
+    times
+        .iter()
+        .zip(&lengths)
+        .map(|(&t, &l)| {
+            if t.is_finite() && t > T_MIN {
+                t
+            } else {
+                trapezoid(l, vmax, amax).max(T_MIN)
+            }
+        })
+        .collect()
+}
+
+/// What [`fastest`] found.
+pub struct Fastest {
+    pub plan: TrajPlan,
+    pub durations: Vec<f64>,
+    /// Re-timing solves made (accepted or not).
+    pub rounds: usize,
+}
+
+/// The flight time after the uniform rescale to the limits, sum(T) * max_i k_i, with the ratios.
+fn flight_after_rescale(p: &TrajPlan, durations: &[f64], vmax: f64, amax: f64) -> (f64, Vec<f64>) {
+    let r = limit_ratios(&p.trajectory, vmax, amax);
+    let worst = r.iter().cloned().fold(0.0, f64::max);
+    (durations.iter().sum::<f64>() * worst, r)
+}
+
+/// Per-segment re-timing towards minimum time. Each round gives every segment the duration that
+/// would make its own proven limit ratio k_i = max(max|v| / vmax, sqrt(max|a| / amax)) equal to the
+/// worst one (T_i <- T_i (k_i / k_max)^g k_max) and re-solves with `solve`. A round is kept only
+/// if the flight after the uniform rescale, sum(T) k_max, got shorter; otherwise the gain g halves
+/// and the next round starts again from the best plan. Stops after `FASTEST_MAX_ROUNDS` solves or
+/// when a kept round gains less than `FASTEST_REL_TOL`. A QP that cannot solve a trial counts as a
+/// rejected round (the best plan stays).
+pub fn fastest(
+    plan: TrajPlan,
+    durations: Vec<f64>,
+    opts: &TrajOptions,
+    mut solve: impl FnMut(&[f64]) -> Result<TrajPlan, TrajError>,
+    cancel: &Cancel,
+) -> Result<Fastest, TrajError> {
+    let (vmax, amax) = (opts.vmax_mps, opts.amax_mps2);
+    let (mut best_f, mut ratios) = flight_after_rescale(&plan, &durations, vmax, amax);
+    let mut best = (plan, durations);
+    let mut gain = 1.0;
+    let mut rounds = 0;
+    while rounds < FASTEST_MAX_ROUNDS && gain > 0.1 {
+        cancel.check()?;
+        let worst = ratios.iter().cloned().fold(0.0, f64::max);
+        if !(worst.is_finite() && worst > 0.0 && best_f.is_finite()) {
+            break;
+        }
+        let trial: Vec<f64> = best
+            .1
+            .iter()
+            .zip(&ratios)
+            .map(|(t, r)| t * (r / worst).clamp(1e-3, 1.0).powf(gain) * worst)
+            .collect();
+        rounds += 1;
+        match solve(&trial) {
+            Ok(p) => {
+                let (f, r) = flight_after_rescale(&p, &trial, vmax, amax);
+                if f.is_finite() && f < best_f {
+                    let gained = (best_f - f) / best_f;
+                    best = (p, trial);
+                    best_f = f;
+                    ratios = r;
+                    if gained < FASTEST_REL_TOL {
+                        break;
+                    }
+                } else {
+                    gain *= 0.5;
+                }
+            }
+            Err(TrajError::Solver { .. } | TrajError::CorridorInfeasible { .. }) => gain *= 0.5,
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(Fastest {
+        plan: best.0,
+        durations: best.1,
+        rounds,
+    })
 }
 
 #[cfg(test)]
