@@ -609,6 +609,56 @@ mod tests {
     }
 
     #[test]
+    fn fastest_is_no_slower_than_balanced_and_keeps_every_bound() {
+        let w = gentle_route();
+        let deltas = vec![0.4; 5];
+        let base = TrajOptions {
+            corridor: Some(Corridor {
+                mode: CorridorMode::Exact,
+                deltas_m: deltas.clone(),
+                samples_per_segment: 5,
+            }),
+            ..Default::default()
+        };
+        let fast = TrajOptions {
+            objective: Objective::Fastest,
+            ..base.clone()
+        };
+        let b = plan(&w, &yaws(w.len()), &base, &Cancel::new()).unwrap();
+        let f = plan(&w, &yaws(w.len()), &fast, &Cancel::new()).unwrap();
+        check_limits(&f, &fast);
+        assert!(f.report.residual < 1e-6, "{:?}", f.report);
+        assert!(f.report.retime_rounds > 0 && f.report.descent_iterations == 0);
+        let (tb, tf) = (b.trajectory.duration_s(), f.trajectory.duration_s());
+        assert!(tf <= tb, "fastest {tf} s, balanced {tb} s");
+        // Slower than the point mass on the same legs and tolerance (not a theorem: the reference's
+        // corner cap is a model, but smooth pieces through the vertices stay well above it).
+        let r = reference::reference(&w, 0.4, fast.vmax_mps, fast.amax_mps2);
+        assert!(tf >= r.duration_s, "{tf} vs reference {}", r.duration_s);
+        for (i, s) in f.trajectory.segments.iter().enumerate() {
+            let t = (w[i + 1] - w[i]).normalize();
+            for k in 0..=400 {
+                let rel = s.eval(s.duration_s * k as f64 / 400.0, 0) - w[i];
+                assert!(
+                    (rel - t * rel.dot(&t)).amax() <= deltas[i] + 1e-6,
+                    "leg {i}"
+                );
+            }
+        }
+        for (q, x) in f.trajectory.joints().iter().zip(&w) {
+            assert!((q - x).norm() < 1e-9);
+        }
+        // The UQP takes the objective too: the limits hold.
+        let uqp = TrajOptions {
+            objective: Objective::Fastest,
+            ..Default::default()
+        };
+        let u = plan(&w, &yaws(w.len()), &uqp, &Cancel::new()).unwrap();
+        check_limits(&u, &uqp);
+        assert_eq!(u.report.mode, "uqp");
+    }
+
+    #[test]
     fn sampled_corridor_plan_with_random_times() {
         let w = gentle_route();
         let o = TrajOptions {
