@@ -185,9 +185,9 @@ pub fn limit_ratios(traj: &Trajectory, vmax: f64, amax: f64) -> Vec<f64> {
 }
 
 /// The share of amax the `fastest` allocation plans with. A degree-7 piece cannot jump its
-/// acceleration the way the point mass does. On the default crane the re-timing ends at the same
-/// flight from 0.4 to 1.0 (217.8 / 216.2 / 216.7 / 217.5 s at 0.4 / 0.6 / 0.8 / 1.0), so the start
-/// matters little; 0.6 needed the fewest rounds.
+/// acceleration the way the point mass does. On the default crane (up to 6 rounds) the re-timing
+/// ends at nearly the same flight from 0.4 to 1.0 (217.8 / 216.2 / 216.7 / 217.5 s at 0.4 / 0.6 /
+/// 0.8 / 1.0), so the start matters little; 0.6 gave the shortest.
 pub const FASTEST_ACCEL_SHARE: f64 = 0.6;
 /// At most this many re-timing solves for `fastest` (each one more QP). On the default crane the
 /// flight after 2 / 3 / 6 rounds is 217.0 / 216.2 / 216.2 s, so 3 keeps the plan as cheap as
