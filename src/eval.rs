@@ -38,6 +38,11 @@ pub struct Metrics {
     /// Length of the straight route (inspection points and A* detours), metres.
     pub route_length_m: f64,
     pub duration_s: f64,
+    /// The time-optimal reference over the route at the same vmax, amax and corridor half-width
+    /// (`traj::reference`), so `duration_s / reference_duration_s` says how close to minimum time
+    /// the flight is. Set by the pipeline (0 from `evaluate_with` alone).
+    #[serde(default)]
+    pub reference_duration_s: f64,
     /// Smallest distance from the dense samples to any obstacle (the true minimum is at least this
     /// minus 2.5 cm; the collision loop keeps it at or above the margin); `null` when the scene has
     /// no obstacle.
@@ -630,6 +635,7 @@ pub fn evaluate_with(
         length_m: traj.arc_length(),
         route_length_m: polyline_length(route),
         duration_s: duration,
+        reference_duration_s: 0.0,
         min_clearance_m: Some(clearance.min_clearance_m).filter(|c| c.is_finite()),
         max_speed_mps: traj.max_speed(),
         max_accel_mps2: traj.max_accel(),
