@@ -79,8 +79,13 @@ struct ServeArgs {
     #[arg(long, env = "QUAYPLAN_MAX_RESULTS", default_value_t = 1000)]
     max_results: usize,
     /// Estimated bytes of finished results kept at most (oldest evicted first; the newest is kept).
-    #[arg(long, env = "QUAYPLAN_MAX_RETAINED_BYTES", default_value_t = 256 * 1024 * 1024)]
-    max_retained_bytes: usize,
+    /// Default: a quarter of --memory-limit-bytes.
+    #[arg(long, env = "QUAYPLAN_MAX_RETAINED_BYTES")]
+    max_retained_bytes: Option<usize>,
+    /// The memory bound (bytes of VmHWM) the service keeps: the in-flight memory budget for bodies,
+    /// parses, job inputs and heavy responses is derived from it (see README, "Memory bound").
+    #[arg(long, env = "QUAYPLAN_MEMORY_LIMIT_BYTES", default_value_t = quayplan::service::budget::DEFAULT_MEMORY_LIMIT_BYTES)]
+    memory_limit_bytes: usize,
     /// Largest request body in bytes.
     #[arg(long, env = "QUAYPLAN_MAX_BODY_BYTES", default_value_t = 8 * 1024 * 1024)]
     max_body_bytes: usize,
@@ -451,7 +456,14 @@ fn cmd_serve(a: ServeArgs) -> Result<(), String> {
         job_timeout: secs(a.job_timeout_s, "--job-timeout-s")?,
         result_ttl: secs(a.result_ttl_s, "--result-ttl-s")?,
         max_finished: a.max_results.max(1),
-        max_retained_bytes: a.max_retained_bytes.max(1),
+        max_retained_bytes: a
+            .max_retained_bytes
+            .unwrap_or(
+                quayplan::service::budget::Limits::derive(a.memory_limit_bytes, 1)
+                    .max_retained_bytes,
+            )
+            .max(1),
+        memory_limit_bytes: a.memory_limit_bytes.max(1 << 20),
         max_body_bytes: a.max_body_bytes.max(1024),
         shutdown_grace: secs(a.shutdown_grace_s, "--shutdown-grace-s")?,
         ..ServiceConfig::default()

@@ -508,3 +508,240 @@ async fn expensive_requests_are_refused_or_time_limited() {
     wait_idle_and_ready(&c, &s).await;
     s.shutdown().await.unwrap();
 }
+
+// ---- the memory budget (issue 12): admission control, streaming, bounded labels ----
+
+/// A problem+json answer with a Retry-After of at least 1 s.
+async fn assert_budget_problem(r: reqwest::Response, status: u16) {
+    assert_eq!(r.status().as_u16(), status);
+    let retry = r
+        .headers()
+        .get("retry-after")
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok())
+        .expect("a Retry-After header in seconds");
+    assert!(retry >= 1);
+    let ct = r.headers()["content-type"].to_str().unwrap().to_string();
+    assert!(ct.starts_with("application/problem+json"), "{ct}");
+    let p: Value = r.json().await.unwrap();
+    assert_eq!(p["status"], status);
+    assert_eq!(p["type"], "https://quayplan.dev/problems/memory-budget");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_slow_upload_that_holds_the_budget_gets_others_503_until_it_goes() {
+    let _g = SERIAL.lock().await;
+    let s = Server::start(ServiceConfig {
+        budget_bytes: Some(4 << 20),
+        ..small(1, 4)
+    })
+    .await;
+    let c = client();
+    // A client announces 3.5 MiB, sends a little and stalls: the announced bytes are borrowed.
+    let addr = s.base.trim_start_matches("http://").to_string();
+    let mut slow = tokio::net::TcpStream::connect(&addr).await.unwrap();
+    let head = format!(
+        "POST /v1/plans HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{{\"method\":",
+        7 << 19
+    );
+    slow.write_all(head.as_bytes()).await.unwrap();
+    let mut held = false;
+    for _ in 0..200 {
+        if s.state.budget.used() >= 7 << 19 {
+            held = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    assert!(held, "the slow upload did not borrow its announced bytes");
+    // Another client's body does not fit in what is left: 503, Retry-After, problem+json.
+    let big = json!({"method": "uqp", "waypoints": vec![[10.0, 10.0, 20.0]; 40_000]});
+    let r = post_json(&c, &s.url("/v1/plans"), &big).await;
+    assert_budget_problem(r, 503).await;
+    // Probes and small requests still answer.
+    assert_eq!(c.get(s.url("/healthz")).send().await.unwrap().status(), 200);
+    // The slow client goes away: its bytes come back and the same request is accepted.
+    drop(slow);
+    let mut freed = false;
+    for _ in 0..200 {
+        if s.state.budget.used() == 0 {
+            freed = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    assert!(freed, "budget still lent out: {}", s.state.budget.used());
+    let r = post_json(&c, &s.url("/v1/plans"), &json!({"method": "uqp"})).await;
+    assert_eq!(r.status(), 202);
+    let v: Value = r.json().await.unwrap();
+    let done = poll_final(&c, &s.url(v["links"]["self"].as_str().unwrap())).await;
+    assert_eq!(done["status"], "succeeded");
+    s.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn queued_job_inputs_that_fill_the_budget_get_429_and_give_it_back() {
+    let _g = SERIAL.lock().await;
+    // Room for two job inputs (2 MiB each), a queue with room for eight jobs.
+    let s = Server::start(ServiceConfig {
+        budget_bytes: Some(5 << 20),
+        ..small(1, 8)
+    })
+    .await;
+    let c = client();
+    let mut accepted = Vec::new();
+    let mut refused = 0;
+    for _ in 0..6 {
+        let r = post_json(&c, &s.url("/v1/plans"), &busy_plan()).await;
+        match r.status().as_u16() {
+            202 => {
+                let v: Value = r.json().await.unwrap();
+                accepted.push(v["links"]["self"].as_str().unwrap().to_string());
+            }
+            429 => {
+                refused += 1;
+                assert_budget_problem(r, 429).await;
+            }
+            other => panic!("POST answered {other}"),
+        }
+    }
+    assert!(
+        refused >= 1 && accepted.len() >= 2,
+        "{refused} refused, {} accepted",
+        accepted.len()
+    );
+    for url in &accepted {
+        assert_eq!(poll_final(&c, &s.url(url)).await["status"], "succeeded");
+    }
+    // Every finished job gave its input's bytes back.
+    for _ in 0..100 {
+        if s.state.budget.used() == 0 {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    assert_eq!(s.state.budget.used(), 0);
+    assert!(s.state.budget.peak() <= 5 << 20);
+    let r = post_json(&c, &s.url("/v1/plans"), &busy_plan()).await;
+    assert_eq!(r.status(), 202);
+    s.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn samples_csv_streams_and_concurrent_downloads_are_bounded() {
+    let _g = SERIAL.lock().await;
+    // Room for one job input or one download at a time.
+    let s = Server::start(ServiceConfig {
+        budget_bytes: Some(3 << 20),
+        ..small(1, 4)
+    })
+    .await;
+    let c = client();
+    let r = post_json(
+        &c,
+        &s.url("/v1/plans"),
+        &json!({"method": "uqp", "params": {"sample_dt_s": 0.001}}),
+    )
+    .await;
+    assert_eq!(r.status(), 202);
+    let v: Value = r.json().await.unwrap();
+    let job = s.url(v["links"]["self"].as_str().unwrap());
+    let done = poll_final(&c, &job).await;
+    assert_eq!(done["status"], "succeeded");
+    let duration = done["result"]["metrics"]["duration_s"]
+        .as_f64()
+        .or_else(|| done["result"]["trajectory"]["duration_s"].as_f64());
+    let csv_url = format!("{job}/samples.csv");
+    // One reader that does not read: the body is streamed, so it is still in flight.
+    let stalled = c.get(&csv_url).send().await.unwrap();
+    assert_eq!(stalled.status(), 200);
+    assert!(
+        stalled.headers().get("content-length").is_none(),
+        "a streamed body has no length up front"
+    );
+    // A second concurrent download does not fit in the budget.
+    assert_budget_problem(c.get(&csv_url).send().await.unwrap(), 503).await;
+    // The first reader reads it all: header, then the rows in time order.
+    let text = stalled.text().await.unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some(quayplan::export::SAMPLES_CSV_HEADER),
+        "header first"
+    );
+    let rows: Vec<&str> = lines.collect();
+    assert!(rows.len() > 10_000, "{} rows", rows.len());
+    assert!(rows.iter().all(|r| r.split(',').count() == 9));
+    let t: Vec<f64> = rows
+        .iter()
+        .map(|r| r.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert!(t.windows(2).all(|w| w[1] > w[0]));
+    // A long plan is sampled more coarsely than asked, never with more rows than the cap.
+    assert!(rows.len() <= quayplan::export::MAX_CSV_ROWS);
+    assert!(t[1] - t[0] >= 0.001 - 1e-9);
+    if let Some(d) = duration {
+        assert!(
+            (t.last().unwrap() - d).abs() < 1e-3,
+            "{} vs {d}",
+            t.last().unwrap()
+        );
+    }
+    // Its permit is back: a new download succeeds, and the budget ends empty.
+    let mut ok = false;
+    for _ in 0..100 {
+        let r = c.get(&csv_url).send().await.unwrap();
+        if r.status() == 200 {
+            assert_eq!(r.text().await.unwrap(), text, "the same bytes each time");
+            ok = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    assert!(ok);
+    for _ in 0..100 {
+        if s.state.budget.used() == 0 {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    assert_eq!(s.state.budget.used(), 0);
+    s.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn hostile_methods_never_become_metric_labels() {
+    let _g = SERIAL.lock().await;
+    let s = Server::start(small(1, 4)).await;
+    let c = client();
+    let addr = s.base.trim_start_matches("http://").to_string();
+    let token = "Q".repeat(20_000);
+    for i in 0..20 {
+        let mut t = tokio::net::TcpStream::connect(&addr).await.unwrap();
+        let path = if i % 2 == 0 { "/healthz" } else { "/no/such/x" };
+        let req = format!("{token}{i} {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+        t.write_all(req.as_bytes()).await.unwrap();
+        let mut buf = Vec::new();
+        let _ = tokio::time::timeout(Duration::from_secs(5), t.read_to_end(&mut buf)).await;
+        let head = String::from_utf8_lossy(&buf);
+        assert!(
+            head.starts_with("HTTP/1.1 4"),
+            "{}",
+            &head[..head.len().min(80)]
+        );
+    }
+    let text = c
+        .get(s.url("/metrics"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(!text.contains("QQQQ"), "a method token became a label");
+    assert!(!text.contains("/no/such"), "a raw path became a label");
+    assert!(text.contains("route=\"/healthz\",method=\"other\""));
+    assert!(text.contains("route=\"other\",method=\"other\""));
+    assert!(text.contains("quayplan_memory_budget_bytes"));
+    s.shutdown().await.unwrap();
+}

@@ -1,10 +1,12 @@
 //! Reading a JSON request body: 415 for a wrong type, 413 past the limit, 400 with line and column
 //! for broken JSON, 422 with a JSON pointer for JSON of the wrong shape (unknown fields included).
 
+use super::budget::{Budget, Permit, Spent};
 use super::error::{ApiError, FieldProblem};
 use axum::body::Body;
 use axum::http::{HeaderMap, header};
 use serde::de::DeserializeOwned;
+use std::sync::Arc;
 
 /// Whether the request declares a JSON body.
 pub fn is_json(headers: &HeaderMap) -> bool {
@@ -23,23 +25,58 @@ pub fn is_json(headers: &HeaderMap) -> bool {
     mime == "application/json" || (mime.starts_with("application/") && mime.ends_with("+json"))
 }
 
-/// Reads at most `limit` bytes of body.
-pub async fn read_limited(body: Body, limit: usize) -> Result<axum::body::Bytes, ApiError> {
-    axum::body::to_bytes(body, limit).await.map_err(|e| {
-        // to_bytes reports the length limit through the error's source chain.
-        let mut src: Option<&(dyn std::error::Error + 'static)> = Some(&e);
-        while let Some(s) = src {
-            if s.is::<http_body_util::LengthLimitError>() {
-                return ApiError::TooLarge { limit };
-            }
-            src = s.source();
-        }
-        ApiError::MalformedJson {
+/// Reads at most `limit` bytes of body, borrowing them from `budget` as they arrive: 413 at once
+/// when `Content-Length` says too much, 413 past the limit, 503 (`Budget`) when the budget is spent.
+/// The bytes come back with the permit that covers them.
+pub async fn read_limited(
+    body: Body,
+    headers: &HeaderMap,
+    limit: usize,
+    budget: &Arc<Budget>,
+) -> Result<(Vec<u8>, Permit), ApiError> {
+    use http_body_util::BodyExt;
+    let declared = headers
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.trim().parse::<u64>().ok());
+    if declared.is_some_and(|n| n > limit as u64) {
+        return Err(ApiError::TooLarge { limit });
+    }
+    // Reserve what the header announces (the buffer is allocated once), or a small start.
+    let start = declared.map_or(16 * 1024, |n| n as usize).min(limit);
+    let mut permit = budget.try_acquire(start).map_err(busy)?;
+    let mut buf: Vec<u8> = Vec::with_capacity(start);
+    let mut body = body;
+    while let Some(frame) = body.frame().await {
+        let frame = frame.map_err(|_| ApiError::MalformedJson {
             line: 0,
             column: 0,
             message: "could not read the body".into(),
+        })?;
+        let Ok(chunk) = frame.into_data() else {
+            continue; // trailers
+        };
+        if buf.len() + chunk.len() > limit {
+            return Err(ApiError::TooLarge { limit });
         }
-    })
+        if buf.len() + chunk.len() > buf.capacity() {
+            // Grow by doubling (as Vec would), accounting the new capacity first.
+            let want = (buf.len() + chunk.len()).max(buf.capacity() * 2).min(limit);
+            permit.resize(want).map_err(busy)?;
+            buf.reserve_exact(want - buf.len());
+        }
+        buf.extend_from_slice(&chunk);
+    }
+    Ok((buf, permit))
+}
+
+/// A refused body or parse: transient request memory, so 503 and retry soon.
+pub fn busy(s: Spent) -> ApiError {
+    if s.never {
+        ApiError::TooLarge { limit: s.wanted }
+    } else {
+        ApiError::MemoryBusy { retry_after_s: 1 }
+    }
 }
 
 /// serde_path_to_error's path as an RFC 6901 pointer.
@@ -74,32 +111,76 @@ pub fn from_value<T: DeserializeOwned>(value: &serde_json::Value) -> Result<T, F
     })
 }
 
-/// Parses bytes as JSON (400 on syntax) and then as T (422 naming the field).
+/// serde_json's message without the " at line L column C" it appends when reading text.
+fn bare_message(e: &serde_json::Error) -> String {
+    let m = e.to_string();
+    let suffix = format!(" at line {} column {}", e.line(), e.column());
+    m.strip_suffix(&suffix).map_or(m.clone(), str::to_string)
+}
+
+fn malformed(e: &serde_json::Error) -> ApiError {
+    ApiError::MalformedJson {
+        line: e.line(),
+        column: e.column(),
+        message: bare_message(e),
+    }
+}
+
+/// Parses bytes straight into T, with no intermediate `serde_json::Value` (which costs about 17
+/// times the text for arrays of numbers): 400 on a syntax error anywhere in the body, else 422
+/// naming the field. `refine` may re-read the bytes to name a field inside an untagged enum.
 pub fn parse<T: DeserializeOwned>(
     bytes: &[u8],
-    refine: impl Fn(&serde_json::Value, FieldProblem) -> FieldProblem,
+    refine: impl Fn(&[u8], FieldProblem) -> FieldProblem,
 ) -> Result<T, ApiError> {
-    let value: serde_json::Value =
-        serde_json::from_slice(bytes).map_err(|e| ApiError::MalformedJson {
-            line: e.line(),
-            column: e.column(),
-            message: e.to_string(),
-        })?;
-    from_value(&value).map_err(|p| ApiError::Validation(vec![refine(&value, p)]))
+    let mut de = serde_json::Deserializer::from_slice(bytes);
+    match serde_path_to_error::deserialize::<_, T>(&mut de) {
+        Ok(v) => {
+            de.end().map_err(|e| malformed(&e))?;
+            Ok(v)
+        }
+        Err(e) => {
+            // Broken JSON is a 400 even where a shape error comes first: check the syntax alone
+            // (IgnoredAny allocates nothing).
+            if let Err(syn) = serde_json::from_slice::<serde::de::IgnoredAny>(bytes) {
+                return Err(malformed(&syn));
+            }
+            if !e.inner().is_data() {
+                return Err(malformed(e.inner()));
+            }
+            let mut pointer = pointer_of(e.path());
+            let message = bare_message(e.inner());
+            if let Some(rest) = message.strip_prefix("unknown field `")
+                && let Some(name) = rest.split('`').next()
+                && !pointer.ends_with(&format!("/{name}"))
+            {
+                pointer = format!("{pointer}/{name}");
+            }
+            Err(ApiError::Validation(vec![refine(
+                bytes,
+                FieldProblem { pointer, message },
+            )]))
+        }
+    }
 }
 
 /// Untagged enums ("scene": "default" | {...}) fail with a vague message at the enum's pointer;
 /// re-parse that part as the object form to name the real field inside it.
-pub fn refine_scene(value: &serde_json::Value, p: FieldProblem) -> FieldProblem {
+pub fn refine_scene(bytes: &[u8], p: FieldProblem) -> FieldProblem {
+    /// Reads only the `scene` member, as the object form (other members are skipped unread).
+    #[derive(serde::Deserialize)]
+    struct SceneOnly {
+        #[serde(default)]
+        #[allow(dead_code)]
+        scene: Option<crate::scene::Scene>,
+    }
     if p.pointer == "/scene"
-        && let Some(scene) = value.get("scene")
-        && scene.is_object()
-        && let Err(inner) = from_value::<crate::scene::Scene>(scene)
+        && let Err(inner) = parse::<SceneOnly>(bytes, |_, p| p)
+        && let ApiError::Validation(v) = inner
+        && let Some(first) = v.into_iter().next()
+        && first.pointer.starts_with("/scene/")
     {
-        return FieldProblem {
-            pointer: format!("/scene{}", inner.pointer),
-            message: inner.message,
-        };
+        return first;
     }
     if let Some(rest) = p.pointer.strip_prefix("/waypoints/")
         && !rest.contains('/')

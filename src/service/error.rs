@@ -74,6 +74,12 @@ pub enum ApiError {
     QueueFull { retry_after_s: u64 },
     /// 503 while shutting down.
     ShuttingDown,
+    /// 503 with Retry-After: the memory budget for requests in flight is spent (see
+    /// `service::budget`).
+    MemoryBusy { retry_after_s: u64 },
+    /// 429 with Retry-After: the memory budget has no room for another job input (the queue is
+    /// full in bytes rather than in count).
+    MemoryQueueFull { retry_after_s: u64 },
     /// 500: logged with the request id, never shown.
     Internal,
 }
@@ -141,6 +147,18 @@ impl ApiError {
                 "The service is shutting down",
                 "no new work is accepted; retry against another replica",
             ),
+            ApiError::MemoryBusy { retry_after_s } => Problem::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "memory-budget",
+                "The service's memory budget is spent",
+                format!("too much is in flight right now; retry in about {retry_after_s} s"),
+            ),
+            ApiError::MemoryQueueFull { retry_after_s } => Problem::new(
+                StatusCode::TOO_MANY_REQUESTS,
+                "memory-budget",
+                "The queued jobs fill the memory budget",
+                format!("retry in about {retry_after_s} s, or send a smaller scene"),
+            ),
             ApiError::Internal => Problem::new(
                 StatusCode::INTERNAL_SERVER_ERROR,
                 "internal",
@@ -166,7 +184,9 @@ pub fn problem_response(p: &Problem) -> Response {
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let mut r = problem_response(&self.problem());
-        if let ApiError::QueueFull { retry_after_s } = self
+        if let ApiError::QueueFull { retry_after_s }
+        | ApiError::MemoryBusy { retry_after_s }
+        | ApiError::MemoryQueueFull { retry_after_s } = self
             && let Ok(v) = HeaderValue::from_str(&retry_after_s.to_string())
         {
             r.headers_mut().insert(header::RETRY_AFTER, v);

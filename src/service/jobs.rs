@@ -107,6 +107,10 @@ struct Entry {
     tx: watch::Sender<u64>,
     /// Estimated heap bytes of the finished snapshot (0 until final).
     bytes: usize,
+    /// Time the job's clock had run before it was queued (reading, parsing, validation).
+    spent_before: Duration,
+    /// The job input's share of the memory budget, given back when the job ends.
+    hold: Option<super::budget::Permit>,
 }
 
 /// Pool and table settings.
@@ -213,6 +217,19 @@ impl Jobs {
         work: Work,
         scene: Option<Arc<Scene>>,
     ) -> Result<String, SubmitError> {
+        self.submit_held(kind, work, scene, Instant::now(), None)
+    }
+
+    /// [`Jobs::submit`] with the instant the job's clock started (the time limit counts from it)
+    /// and the budget permit its input holds until the job ends.
+    pub fn submit_held(
+        &self,
+        kind: JobKind,
+        work: Work,
+        scene: Option<Arc<Scene>>,
+        started: Instant,
+        hold: Option<super::budget::Permit>,
+    ) -> Result<String, SubmitError> {
         if self.draining.load(Ordering::SeqCst) {
             return Err(SubmitError::ShuttingDown);
         }
@@ -236,6 +253,8 @@ impl Jobs {
             finished_at: None,
             tx,
             bytes: 0,
+            spent_before: started.elapsed(),
+            hold,
         };
         // Insert first so a fast worker finds the entry; remove again if the queue refuses.
         self.table.lock().unwrap().jobs.insert(id.clone(), entry);
@@ -306,6 +325,7 @@ impl Jobs {
             // The worker will skip it; mark it now so the client sees it at once.
             e.snap.status = JobStatus::Cancelled;
             e.finished_at = Some(Instant::now());
+            e.hold = None;
             e.bytes = snapshot_bytes(&e.snap);
             let (snap, bytes) = (e.snap.clone(), e.bytes);
             e.tx.send_modify(|v| *v += 1);
@@ -401,6 +421,7 @@ impl Jobs {
             f(e);
             if !was_final && e.snap.status.is_final() {
                 e.finished_at = Some(Instant::now());
+                e.hold = None;
                 e.bytes = snapshot_bytes(&e.snap);
                 finished = Some(e.bytes);
                 self.metrics.job_finished(e.snap.kind, e.snap.status);
@@ -425,7 +446,7 @@ impl Jobs {
 /// A cheap estimate of the heap a finished snapshot holds: its result (trajectory segments, route,
 /// simulated samples, comparison trials) and its scene (obstacles, meshes, points). Within a small
 /// factor of the truth, which is all the byte budget needs.
-fn snapshot_bytes(s: &Snapshot) -> usize {
+pub fn snapshot_bytes(s: &Snapshot) -> usize {
     use std::mem::size_of;
     let metrics = |m: &crate::eval::Metrics| {
         size_of::<crate::eval::Metrics>()
@@ -585,16 +606,20 @@ fn worker(jobs: Arc<Jobs>, rx: Arc<Mutex<Receiver<(String, Work)>>>) {
                 Some(e) if e.snap.status == JobStatus::Queued => {
                     e.snap.status = JobStatus::Running;
                     e.tx.send_modify(|v| *v += 1);
-                    Some(e.cancel.clone())
+                    Some((e.cancel.clone(), e.spent_before))
                 }
                 _ => None, // cancelled while queued, or evicted
             }
         };
-        let Some(token) = cancel else { continue };
+        let Some((token, spent_before)) = cancel else {
+            continue;
+        };
         jobs.running.fetch_add(1, Ordering::SeqCst);
         jobs.metrics.set_queue(jobs.queued(), jobs.running());
-        // The time limit rides on the same token as cancellation.
-        let token = token.and_deadline(Instant::now() + jobs.cfg.job_timeout);
+        // The time limit rides on the same token as cancellation; the request's reading, parsing
+        // and validation count against it (the wait in the queue does not).
+        let token =
+            token.and_deadline(Instant::now() + jobs.cfg.job_timeout.saturating_sub(spent_before));
         let result = catch_unwind(AssertUnwindSafe(|| execute(&jobs, &id, &work, &token)));
         let (status, output, error) = match result {
             Ok(Ok(o)) => (JobStatus::Succeeded, Some(o), None),

@@ -2,6 +2,7 @@
 //! Written here rather than pulled in, because the service needs six series and no push gateway.
 
 use super::jobs::{JobKind, JobStatus};
+use axum::http::Method;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::sync::Mutex;
@@ -12,6 +13,27 @@ const LATENCY_BUCKETS: [f64; 12] = [
 const STAGE_BUCKETS: [f64; 12] = [
     0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0, 5.0, 30.0,
 ];
+
+/// The label everything unknown folds into.
+pub const OTHER: &str = "other";
+/// Most distinct route labels (the API has about 25 templates).
+pub const MAX_ROUTE_LABELS: usize = 64;
+
+/// The method as a label: a standard method, or `other`.
+pub fn method_label(m: &Method) -> &'static str {
+    match *m {
+        Method::GET => "GET",
+        Method::HEAD => "HEAD",
+        Method::POST => "POST",
+        Method::PUT => "PUT",
+        Method::DELETE => "DELETE",
+        Method::PATCH => "PATCH",
+        Method::OPTIONS => "OPTIONS",
+        Method::TRACE => "TRACE",
+        Method::CONNECT => "CONNECT",
+        _ => OTHER,
+    }
+}
 
 #[derive(Clone, Default)]
 struct Histogram {
@@ -37,7 +59,7 @@ impl Histogram {
 
 #[derive(Default)]
 struct Inner {
-    requests: BTreeMap<(String, String, u16), u64>,
+    requests: BTreeMap<(String, &'static str, u16), u64>,
     latency: BTreeMap<String, Histogram>,
     jobs: BTreeMap<(&'static str, &'static str), u64>,
     stages: BTreeMap<String, Histogram>,
@@ -58,10 +80,19 @@ fn esc(s: &str) -> String {
 }
 
 impl Metrics {
-    pub fn request(&self, route: &str, method: &str, status: u16, seconds: f64) {
+    /// Counts one answered request. The labels are bounded by construction: the method is one of
+    /// the nine standard ones or `other` (any token is a valid HTTP method, and a client may send
+    /// 60 KB of one), and the route is a matched route template (`/v1/plans/{id}`, never the raw
+    /// path) or `other`; past [`MAX_ROUTE_LABELS`] templates the rest fold into `other` as well.
+    pub fn request(&self, route: Option<&str>, method: &Method, status: u16, seconds: f64) {
+        let method = method_label(method);
         let mut m = self.inner.lock().unwrap();
+        let route = match route {
+            Some(r) if m.latency.contains_key(r) || m.latency.len() < MAX_ROUTE_LABELS => r,
+            _ => OTHER,
+        };
         *m.requests
-            .entry((route.to_string(), method.to_string(), status))
+            .entry((route.to_string(), method, status))
             .or_default() += 1;
         m.latency
             .entry(route.to_string())
@@ -179,5 +210,51 @@ fn hist(
         );
         let _ = writeln!(o, "{name}_sum{{{label}=\"{key}\"}} {}", h.sum);
         let _ = writeln!(o, "{name}_count{{{label}=\"{key}\"}} {}", h.count);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hostile_methods_and_paths_fold_into_other() {
+        let m = Metrics::default();
+        for i in 0..500 {
+            let token = format!("X{}{i}", "A".repeat(1000));
+            let method = Method::from_bytes(token.as_bytes()).unwrap();
+            m.request(None, &method, 404, 0.001);
+            m.request(Some("/v1/plans/{id}"), &method, 405, 0.001);
+        }
+        m.request(Some("/v1/plans/{id}"), &Method::GET, 200, 0.001);
+        let text = m.render();
+        assert!(!text.contains("AAAA"), "a raw method became a label");
+        let series: Vec<&str> = text
+            .lines()
+            .filter(|l| l.starts_with("quayplan_http_requests_total{"))
+            .collect();
+        assert_eq!(series.len(), 3, "{series:#?}");
+        assert!(text.contains(
+            "quayplan_http_requests_total{route=\"other\",method=\"other\",status=\"404\"} 500"
+        ));
+        assert!(text.contains(
+            "quayplan_http_requests_total{route=\"/v1/plans/{id}\",method=\"other\",status=\"405\"} 500"
+        ));
+        assert!(text.len() < 16 * 1024, "{} bytes", text.len());
+    }
+
+    #[test]
+    fn route_labels_are_capped() {
+        let m = Metrics::default();
+        for i in 0..1000 {
+            m.request(Some(&format!("/r{i}")), &Method::GET, 200, 0.001);
+        }
+        let text = m.render();
+        let routes = text
+            .lines()
+            .filter(|l| l.starts_with("quayplan_http_requests_total{"))
+            .count();
+        assert_eq!(routes, MAX_ROUTE_LABELS + 1);
+        assert!(text.contains("route=\"other\""));
     }
 }

@@ -1,6 +1,7 @@
 //! HTTP only: `app(state) -> Router`, and `serve()` with graceful shutdown.
 
 pub mod body;
+pub mod budget;
 pub mod dto;
 pub mod error;
 pub mod jobs;
@@ -32,6 +33,10 @@ pub struct ServiceConfig {
     pub max_retained_bytes: usize,
     pub max_body_bytes: usize,
     pub shutdown_grace: Duration,
+    /// The memory bound the process must stay under (VmHWM); the in-flight budget derives from it
+    /// (see [`budget::Limits::derive`]). `budget_bytes` overrides the derived budget when set.
+    pub memory_limit_bytes: usize,
+    pub budget_bytes: Option<usize>,
 }
 
 impl Default for ServiceConfig {
@@ -42,9 +47,12 @@ impl Default for ServiceConfig {
             job_timeout: Duration::from_secs(60),
             result_ttl: Duration::from_secs(900),
             max_finished: 1000,
-            max_retained_bytes: 256 * 1024 * 1024,
+            max_retained_bytes: budget::Limits::derive(budget::DEFAULT_MEMORY_LIMIT_BYTES, 1)
+                .max_retained_bytes,
             max_body_bytes: 8 * 1024 * 1024,
             shutdown_grace: Duration::from_secs(20),
+            memory_limit_bytes: budget::DEFAULT_MEMORY_LIMIT_BYTES,
+            budget_bytes: None,
         }
     }
 }
@@ -56,6 +64,8 @@ pub struct AppState {
     pub metrics: Arc<metrics::Metrics>,
     pub cfg: Arc<ServiceConfig>,
     pub openapi: Arc<String>,
+    /// The memory budget request bodies, parses, job inputs and heavy responses borrow from.
+    pub budget: Arc<budget::Budget>,
 }
 
 impl AppState {
@@ -74,11 +84,16 @@ impl AppState {
             metrics.clone(),
         );
         let openapi = Arc::new(openapi().to_pretty_json().unwrap_or_default());
+        let budget =
+            budget::Budget::new(cfg.budget_bytes.unwrap_or(
+                budget::Limits::derive(cfg.memory_limit_bytes, cfg.workers).budget_bytes,
+            ));
         AppState {
             jobs,
             metrics,
             cfg: Arc::new(cfg),
             openapi,
+            budget,
         }
     }
 }
@@ -175,16 +190,21 @@ async fn request_id(mut req: Request, next: Next) -> Response {
 
 /// Counts requests by route and status, and their latency; logs each request.
 async fn observe(State(state): State<AppState>, req: Request, next: Next) -> Response {
-    let route = req
-        .extensions()
-        .get::<MatchedPath>()
-        .map_or_else(|| "unmatched".to_string(), |m| m.as_str().to_string());
-    let method = req.method().to_string();
+    // Labels and log fields are bounded: a route template or "other", a known method or "other".
+    let matched = req.extensions().get::<MatchedPath>().cloned();
+    let route = matched.as_ref().map_or(metrics::OTHER, |m| m.as_str());
+    let http_method = req.method().clone();
+    let method = metrics::method_label(&http_method);
     let started = Instant::now();
     let res = next.run(req).await;
     let secs = started.elapsed().as_secs_f64();
     let status = res.status().as_u16();
-    state.metrics.request(&route, &method, status, secs);
+    state.metrics.request(
+        matched.as_ref().map(|m| m.as_str()),
+        &http_method,
+        status,
+        secs,
+    );
     if status >= 500 {
         tracing::error!(%route, %method, status, ms = secs * 1e3, "request failed");
     } else {

@@ -2,7 +2,8 @@
 //! from the same `routes!` list in `super::api_router`, so they cannot disagree.
 
 use super::AppState;
-use super::body::{is_json, parse, read_limited, refine_scene};
+use super::body::{busy, is_json, parse, read_limited, refine_scene};
+use super::budget::{self, Permit};
 use super::dto::{
     Accepted, ComparisonJob, Health, Links, PlanJob, StreamEvent, WaitQuery, job_json,
 };
@@ -72,17 +73,118 @@ fn submit_error(e: SubmitError, state: &AppState) -> ApiError {
     }
 }
 
-async fn read_json<T: serde::de::DeserializeOwned>(
+// ---- memory budget: bodies, parses, job inputs and heavy responses (issue 12, memory) ----
+
+/// Bodies up to this size are parsed on the async thread; larger ones on a blocking thread.
+const INLINE_PARSE_BYTES: usize = 64 * 1024;
+
+/// Reads and parses a JSON body under the memory budget: the bytes, then the typed parse (on a
+/// blocking thread for large bodies) are covered by the permit that comes back with the value.
+async fn read_json<T: serde::de::DeserializeOwned + Send + 'static>(
     state: &AppState,
     headers: &HeaderMap,
     body: Body,
-) -> Result<T, ApiError> {
+) -> Result<(T, Permit), ApiError> {
     if !is_json(headers) {
         return Err(ApiError::UnsupportedMediaType);
     }
-    let bytes = read_limited(body, state.cfg.max_body_bytes).await?;
-    parse::<T>(&bytes, refine_scene)
+    let (bytes, mut permit) =
+        read_limited(body, headers, state.cfg.max_body_bytes, &state.budget).await?;
+    let peak = bytes.len().saturating_mul(budget::PARSE_FACTOR);
+    permit.resize(peak.max(permit.bytes())).map_err(busy)?;
+    let value = if bytes.len() <= INLINE_PARSE_BYTES {
+        parse::<T>(&bytes, refine_scene)?
+    } else {
+        // The text is dropped on the blocking thread as soon as the value exists.
+        tokio::task::spawn_blocking(move || parse::<T>(&bytes, refine_scene))
+            .await
+            .map_err(|_| ApiError::Internal)??
+    };
+    Ok((value, permit))
 }
+
+/// A body that gives its permit back once it has been sent (or the client went away), served in
+/// pieces so that no second copy of a large answer is made on the way out.
+fn held_body(bytes: axum::body::Bytes, permit: Option<Permit>) -> Body {
+    const PIECE: usize = 256 * 1024;
+    let stream = futures_util::stream::unfold((bytes, permit), |(mut rest, permit)| async move {
+        if rest.is_empty() {
+            return None; // the permit drops with the state
+        }
+        let piece = rest.split_to(PIECE.min(rest.len()));
+        Some((Ok::<_, Infallible>(piece), (rest, permit)))
+    });
+    Body::from_stream(stream)
+}
+
+/// A job view serialized straight from the snapshot (no clone of the result and no
+/// `serde_json::Value` on the way), under the budget when it is large.
+async fn job_response(state: &AppState, s: super::jobs::Snapshot, kind: JobKind) -> Response {
+    #[derive(serde::Serialize)]
+    struct View<'a, R: serde::Serialize> {
+        id: &'a str,
+        status: JobStatus,
+        progress: &'a super::jobs::Progress,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        result: Option<&'a R>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        error: Option<&'a Problem>,
+        links: Links,
+    }
+    fn to_bytes(s: &super::jobs::Snapshot, kind: JobKind) -> Vec<u8> {
+        let (plan, comparison) = match &s.output {
+            Some(super::jobs::Output::Plan(p)) => (Some(&**p), None),
+            Some(super::jobs::Output::Comparison(c)) => (None, Some(&**c)),
+            None => (None, None),
+        };
+        let links = Links::of(kind, &s.id);
+        let r = match kind {
+            JobKind::Plan => serde_json::to_vec(&View {
+                id: &s.id,
+                status: s.status,
+                progress: &s.progress,
+                result: plan,
+                error: s.error.as_ref(),
+                links,
+            }),
+            JobKind::Comparison => serde_json::to_vec(&View {
+                id: &s.id,
+                status: s.status,
+                progress: &s.progress,
+                result: comparison,
+                error: s.error.as_ref(),
+                links,
+            }),
+        };
+        r.unwrap_or_else(|_| b"null".to_vec())
+    }
+    let estimate = super::jobs::snapshot_bytes(&s).saturating_mul(budget::RESPONSE_FACTOR);
+    let (bytes, permit) = if estimate < 256 * 1024 {
+        (to_bytes(&s, kind), None)
+    } else {
+        let permit = match state.budget.try_acquire(estimate) {
+            Ok(p) => p,
+            Err(e) => return busy(e).into_response(),
+        };
+        match tokio::task::spawn_blocking(move || to_bytes(&s, kind)).await {
+            Ok(b) => (b, Some(permit)),
+            Err(_) => return ApiError::Internal.into_response(),
+        }
+    };
+    let mut r = held_body(bytes.into(), permit).into_response();
+    r.headers_mut().insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static("application/json"),
+    );
+    r
+}
+
+/// A heavy answer's share of the budget (plots, downloads): 503 with Retry-After when spent.
+fn heavy_permit(state: &AppState, bytes: usize) -> Result<Permit, ApiError> {
+    state.budget.try_acquire(bytes).map_err(busy)
+}
+
+// ---- end of the memory budget helpers ----
 
 /// Waits for the job to finish, up to `secs`. True if it did.
 async fn wait_final(state: &AppState, id: &str, secs: f64) -> bool {
@@ -108,19 +210,23 @@ async fn submit(
     work: Work,
     scene: Option<Arc<Scene>>,
     wait: Option<f64>,
+    arrived: std::time::Instant,
+    permit: Permit,
 ) -> Result<Response, ApiError> {
     let jobs = state.jobs.clone();
-    let id = tokio::task::spawn_blocking(move || jobs.submit(kind, work, scene))
-        .await
-        .map_err(|_| ApiError::Internal)?
-        .map_err(|e| submit_error(e, &state))?;
+    let id = tokio::task::spawn_blocking(move || {
+        jobs.submit_held(kind, work, scene, arrived, Some(permit))
+    })
+    .await
+    .map_err(|_| ApiError::Internal)?
+    .map_err(|e| submit_error(e, &state))?;
     let links = Links::of(kind, &id);
     let location = links.self_.clone();
     if let Some(secs) = wait
         && wait_final(&state, &id, secs).await
         && let Some(s) = state.jobs.get(&id)
     {
-        let mut r = (StatusCode::OK, Json(job_json(&s, kind))).into_response();
+        let mut r = job_response(&state, s, kind).await;
         r.headers_mut().insert(
             header::LOCATION,
             HeaderValue::from_str(&location).map_err(|_| ApiError::Internal)?,
@@ -167,6 +273,7 @@ pub async fn create_plan(
         headers,
         body,
         JobKind::Plan,
+        |req: &PlanRequest| budget::job_input_bytes(inline_scene(req.scene.as_ref()), 1),
         |req: PlanRequest| {
             let p = pipeline::prepare(&req)?;
             Ok((Arc::new(p.scene.clone()), Work::Plan(Box::new(p))))
@@ -202,6 +309,13 @@ pub async fn create_comparison(
         headers,
         body,
         JobKind::Comparison,
+        |req: &CompareRequest| {
+            let runs = req
+                .methods
+                .as_ref()
+                .map_or(crate::pipeline::Method::ALL.len(), Vec::len);
+            budget::job_input_bytes(inline_scene(req.scene.as_ref()), runs)
+        },
         |req: CompareRequest| {
             let p = pipeline::prepare_compare(&req)?;
             Ok((Arc::new(p.scene.clone()), Work::Comparison(Box::new(p))))
@@ -212,25 +326,57 @@ pub async fn create_comparison(
 
 /// The shared body of the two POST handlers: read and check the request (validation runs on a
 /// blocking thread, since a large mesh takes a while to index), then queue it.
-async fn create<R, F>(
+#[allow(clippy::too_many_arguments)]
+async fn create<R, F, I>(
     state: AppState,
     q: WaitQuery,
     headers: HeaderMap,
     body: Body,
     kind: JobKind,
+    input_bytes: I,
     prepare: F,
 ) -> Result<Response, ApiError>
 where
     R: serde::de::DeserializeOwned + Send + 'static,
     F: FnOnce(R) -> Result<(Arc<Scene>, Work), PlanError> + Send + 'static,
+    I: FnOnce(&R) -> usize,
 {
+    let arrived = std::time::Instant::now();
     let wait = wait_seconds(&q)?;
-    let req: R = read_json(&state, &headers, body).await?;
+    let (req, mut permit): (R, Permit) = read_json(&state, &headers, body).await?;
+    // From here on the permit covers the job's input (scene, meshes, collision worlds) until the
+    // job ends, instead of the text and the parse.
+    let need = input_bytes(&req);
+    if let Err(e) = permit.resize(need) {
+        return Err(if e.never {
+            ApiError::field(
+                "/scene",
+                format!(
+                    "the scene needs about {} MiB of the service's {} MiB memory budget; send a \
+                     coarser mesh",
+                    need >> 20,
+                    state.budget.limit() >> 20
+                ),
+            )
+        } else {
+            let per_worker = state.jobs.queued() / state.jobs.config().workers.max(1);
+            ApiError::MemoryQueueFull {
+                retry_after_s: (per_worker as u64).clamp(1, 60),
+            }
+        });
+    }
     let (scene, work) = tokio::task::spawn_blocking(move || prepare(req))
         .await
         .map_err(|_| ApiError::Internal)?
         .map_err(plan_error)?;
-    submit(state, kind, work, Some(scene), wait).await
+    submit(state, kind, work, Some(scene), wait, arrived, permit).await
+}
+
+fn inline_scene(s: Option<&crate::request::SceneInput>) -> Option<&Scene> {
+    match s {
+        Some(crate::request::SceneInput::Full(s)) => Some(s),
+        _ => None,
+    }
 }
 
 fn find(state: &AppState, kind: JobKind, id: &str) -> Result<super::jobs::Snapshot, ApiError> {
@@ -254,7 +400,7 @@ pub async fn get_plan(
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
     let s = find(&state, JobKind::Plan, &id)?;
-    Ok(Json(job_json(&s, JobKind::Plan)).into_response())
+    Ok(job_response(&state, s, JobKind::Plan).await)
 }
 
 /// A comparison job.
@@ -268,7 +414,7 @@ pub async fn get_comparison(
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
     let s = find(&state, JobKind::Comparison, &id)?;
-    Ok(Json(job_json(&s, JobKind::Comparison)).into_response())
+    Ok(job_response(&state, s, JobKind::Comparison).await)
 }
 
 async fn cancel(state: AppState, kind: JobKind, id: String) -> Result<Response, ApiError> {
@@ -432,7 +578,9 @@ pub async fn readyz(State(state): State<AppState>) -> Response {
     responses((status = 200, description = "Prometheus text", content_type = "text/plain", body = String)))]
 pub async fn metrics(State(state): State<AppState>) -> Response {
     state.jobs.sweep();
-    let mut r = state.metrics.render().into_response();
+    let mut text = state.metrics.render();
+    state.budget.render_prometheus(&mut text);
+    let mut r = text.into_response();
     r.headers_mut().insert(
         header::CONTENT_TYPE,
         HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
@@ -469,7 +617,7 @@ pub async fn quay_crane_scene(
     headers: HeaderMap,
     body: Body,
 ) -> Result<Json<Scene>, ApiError> {
-    let params: QuayCraneParams = read_json(&state, &headers, body).await?;
+    let (params, _permit): (QuayCraneParams, _) = read_json(&state, &headers, body).await?;
     params.check().map_err(|m| crane_problem("", m))?;
     Ok(Json(params.scene()))
 }
@@ -498,7 +646,7 @@ pub async fn quay_scene(
     headers: HeaderMap,
     body: Body,
 ) -> Result<Json<Scene>, ApiError> {
-    let req: QuayRequest = read_json(&state, &headers, body).await?;
+    let (req, _permit): (QuayRequest, _) = read_json(&state, &headers, body).await?;
     if req.cranes.is_empty() || req.cranes.len() > 8 {
         return Err(ApiError::field(
             "/cranes",
@@ -540,11 +688,12 @@ fn succeeded(
 
 fn plot_answer(
     r: Result<Result<String, crate::plot::PlotError>, tokio::task::JoinError>,
+    permit: Permit,
 ) -> Result<Response, ApiError> {
     use crate::plot::PlotError;
     match r.map_err(|_| ApiError::Internal)? {
         Ok(svg) => {
-            let mut res = svg.into_response();
+            let mut res = held_body(svg.into(), Some(permit)).into_response();
             res.headers_mut().insert(
                 header::CONTENT_TYPE,
                 HeaderValue::from_static(crate::plot::SVG_CONTENT_TYPE),
@@ -583,8 +732,10 @@ pub async fn plan_plot(
         return Err(ApiError::Internal);
     };
     let scene = scene.unwrap_or_else(|| Arc::new(crate::scene::quay_crane::default_scene()));
+    let permit = heavy_permit(&state, budget::PLOT_BYTES)?;
     plot_answer(
         tokio::task::spawn_blocking(move || crate::plot::render_plan(kind, &scene, &result)).await,
+        permit,
     )
 }
 
@@ -607,8 +758,10 @@ pub async fn comparison_plot(
     let super::jobs::Output::Comparison(result) = out else {
         return Err(ApiError::Internal);
     };
+    let permit = heavy_permit(&state, budget::PLOT_BYTES)?;
     plot_answer(
         tokio::task::spawn_blocking(move || crate::plot::render_comparison(kind, &result)).await,
+        permit,
     )
 }
 
@@ -628,12 +781,30 @@ pub async fn plan_samples(
     let super::jobs::Output::Plan(result) = out else {
         return Err(ApiError::Internal);
     };
-    let csv = tokio::task::spawn_blocking(move || {
-        crate::export::samples_csv(&result, result.params.sample_dt_s)
-    })
-    .await
-    .map_err(|_| ApiError::Internal)?;
-    let mut res = csv.into_response();
+    // Streamed: a few thousand rows per piece, each made on a blocking thread, under one permit
+    // for the whole download (so concurrent downloads are bounded by the budget).
+    const ROWS_PER_PIECE: usize = 4096;
+    let permit = heavy_permit(&state, budget::CSV_STREAM_BYTES)?;
+    let dt = result.params.sample_dt_s;
+    let writer = tokio::task::spawn_blocking(move || crate::export::SamplesCsv::new(result, dt))
+        .await
+        .map_err(|_| ApiError::Internal)?;
+    let stream =
+        futures_util::stream::unfold((Some(writer), permit), |(writer, permit)| async move {
+            let mut w = writer?;
+            let (w, piece) = tokio::task::spawn_blocking(move || {
+                let piece = w.next_chunk(ROWS_PER_PIECE);
+                (w, piece)
+            })
+            .await
+            .ok()?;
+            let piece = piece?;
+            Some((
+                Ok::<_, Infallible>(axum::body::Bytes::from(piece)),
+                (Some(w), permit),
+            ))
+        });
+    let mut res = Body::from_stream(stream).into_response();
     res.headers_mut().insert(
         header::CONTENT_TYPE,
         HeaderValue::from_static(crate::export::CSV_CONTENT_TYPE),
