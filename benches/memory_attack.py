@@ -6,7 +6,7 @@ sampled at sample_dt_s 0.001, whose samples.csv is about 17 MB), then runs toget
 --duration seconds:
 
 1. methods:   requests whose method is a --method-kb KB token (at most --method-requests of them),
-              with a GET /metrics after every 250, whose size is recorded;
+              with a GET /metrics after every 25, whose size is recorded;
 2. downloads: --readers threads fetching samples.csv of the big plan back to back;
 3. meshes:    --mesh-clients threads posting a valid 200,000-triangle mesh scene (about 7.8 MB);
 4. parse:     --parse-clients threads posting 8 MiB bodies of numbers (waypoints, and a mesh
@@ -110,7 +110,7 @@ def mesh_scene(default_scene, n):
 
 def numbers_body(target_bytes):
     """8 MiB of numbers two ways: too many waypoints, and a mesh of numbers only."""
-    k = target_bytes // 26
+    k = target_bytes // 30
     wps = ",".join("[1.234567,2.345678,3.456789]" for _ in range(k))
     a = ('{"waypoints": [' + wps + "]}").encode()
     k = target_bytes // 10
@@ -118,7 +118,7 @@ def numbers_body(target_bytes):
     b = ('{"scene": {"obstacles": [{"type": "mesh", "vertices": [' + nums + '], "triangles": []}],'
          ' "vulnerable_points": [], "volume": {"min": [0,0,0], "max": [1,1,1]},'
          ' "safety_margin_m": 1.0}}').encode()
-    return [a[:target_bytes + 64], b]
+    return [a, b]
 
 
 def main():
@@ -169,7 +169,7 @@ def main():
         mesh_body = json.dumps({"method": "uqp", "scene": mesh_scene(scene, a.mesh_cells)}).encode()
         out["mesh_body_mb"] = round(len(mesh_body) / 1e6, 2)
         out["mesh_triangles"] = 2 * a.mesh_cells ** 2
-        parse_bodies = numbers_body(8 * 2**20)
+        parse_bodies = numbers_body(8 * 2**20 - 4096)
         out["warm_rss_mib"] = round(status_of(server.pid, "VmRSS") / 2**20, 1)
 
         tally = Tally()
@@ -212,7 +212,7 @@ def main():
                 except (OSError, ValueError, IndexError):
                     code = 0
                 tally.add("methods", code)
-                if n % 250 == 0:
+                if n % 25 == 0:
                     st, body = request(port, "GET", "/metrics")
                     tally.add("metrics", st)
                     if body is not None:

@@ -443,6 +443,7 @@ fn init_logs(format: LogFormat) {
 }
 
 fn cmd_serve(a: ServeArgs) -> Result<(), String> {
+    quayplan::service::budget::tune_allocator();
     init_logs(a.log);
     let secs = |v: f64, name: &str| {
         if v.is_finite() && v > 0.0 {

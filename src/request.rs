@@ -16,12 +16,39 @@ pub mod limits {
 }
 
 /// `"default"` or a full scene.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, ToSchema)]
 #[serde(untagged)]
 pub enum SceneInput {
     /// The name of a built-in scene: only "default".
     Named(String),
     Full(Box<Scene>),
+}
+
+/// By hand rather than `untagged`: an untagged enum first buffers the whole value (a mesh of
+/// 200,000 triangles is about ten times its text as serde's `Content`), and it reports a vague
+/// error at `/scene`. This reads a string as the name and an object straight as the scene, so
+/// errors name the field inside it.
+impl<'de> Deserialize<'de> for SceneInput {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visit;
+        impl<'de> serde::de::Visitor<'de> for Visit {
+            type Value = SceneInput;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("\"default\" or a scene object")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<SceneInput, E> {
+                Ok(SceneInput::Named(v.to_string()))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<SceneInput, A::Error> {
+                Scene::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+                    .map(|s| SceneInput::Full(Box::new(s)))
+            }
+        }
+        d.deserialize_any(Visit)
+    }
 }
 
 /// A point to visit: a vulnerable-point id of the scene (or "start", "end"), or coordinates.

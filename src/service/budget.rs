@@ -226,6 +226,30 @@ impl Drop for Permit {
     }
 }
 
+/// Makes freed memory go back to the kernel instead of staying resident (glibc only; a no-op
+/// elsewhere). Called once at start, before any thread. Two settings:
+/// - at most two malloc arenas: by default glibc keeps up to eight per core, one per thread that
+///   contends, and each keeps the high-water mark of the requests its thread parsed;
+/// - a fixed mmap threshold of 256 KiB: large buffers (bodies, meshes, CSV pieces, result text)
+///   are mapped and unmapped, not carved from an arena (the default threshold grows to 32 MiB
+///   after the first large free, and then they stay resident).
+pub fn tune_allocator() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        unsafe extern "C" {
+            fn mallopt(param: i32, value: i32) -> i32;
+        }
+        const M_MMAP_THRESHOLD: i32 = -3;
+        const M_ARENA_MAX: i32 = -8;
+        // SAFETY: mallopt only adjusts glibc's allocator parameters; it is called before the
+        // runtime and the workers start.
+        unsafe {
+            mallopt(M_ARENA_MAX, 2);
+            mallopt(M_MMAP_THRESHOLD, 256 * 1024);
+        }
+    }
+}
+
 /// The bytes a scene's meshes and points hold (the part that scales with the request).
 pub fn scene_bytes(scene: &crate::scene::Scene) -> usize {
     use crate::scene::Obstacle;
