@@ -3,13 +3,18 @@
 # `cargo test --release` would rebuild that crate (and everything above it) instead of reusing the
 # build of `cargo build --release` (issue 12, newcomer friction). The fix is to pin the feature in
 # Cargo.toml's [dependencies] as well.
+#
+# A package can appear more than once with different features (built for the host, as a
+# dependency of a proc macro, and for the target). The build's units are reused when each of its
+# feature sets is still there in the test build; a unit only the tests need (a dev-dependency's
+# own copy) is new work, not a rebuild, and is allowed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 features() {
-  # One line per package: "name vX.Y.Z|feat,feat", as the resolver unifies them for these edges.
+  # One line per package and feature set: "name vX.Y.Z|feat,feat".
   cargo tree --locked -e "$1" --prefix none -f '{p}|{f}' |
-    sed -e 's/ (\*)$//' -e 's/ (proc-macro)//' | grep '|' | sort -u
+    sed -e 's/ (\*)$//' -e 's/ (proc-macro)//' -e 's/ (\/[^)]*)//' | grep '|' | sort -u
 }
 
 normal=$(mktemp)
@@ -18,14 +23,22 @@ trap 'rm -f "$normal" "$dev"' EXIT
 features normal >"$normal"
 features normal,dev >"$dev"
 
-# Packages in both graphs whose feature sets differ.
-diff_lines=$(join -t '|' <(sort -t '|' -k1,1 "$normal") <(sort -t '|' -k1,1 "$dev") |
-  awk -F '|' '$2 != $3 { printf "  %s\n    build: %s\n    tests: %s\n", $1, $2, $3 }')
-shared=$(join -t '|' <(sort -t '|' -k1,1 "$normal") <(sort -t '|' -k1,1 "$dev") | wc -l)
-if [ -n "$diff_lines" ]; then
-  echo "feature-pins: dev-dependencies change the features of crates the build shares:"
-  echo "$diff_lines"
-  echo "pin the missing features in [dependencies] (see the comment there)"
-  exit 1
-fi
-echo "feature-pins: ok ($shared shared crates build with the same features for build and tests)"
+python3 - "$normal" "$dev" <<'PY'
+import sys
+def load(path):
+    out = {}
+    for line in open(path):
+        pkg, _, feats = line.rstrip("\n").partition("|")
+        out.setdefault(pkg, set()).add(feats)
+    return out
+build, tests = load(sys.argv[1]), load(sys.argv[2])
+shared = sorted(set(build) & set(tests))
+bad = [p for p in shared if not build[p] <= tests[p]]
+for p in bad:
+    print(f"  {p}\n    build: {sorted(build[p])}\n    tests: {sorted(tests[p])}")
+if bad:
+    print(f"feature-pins: {len(bad)} of {len(shared)} shared crates get other features in the test "
+          "build; pin them in [dependencies] (see the comment there)")
+    sys.exit(1)
+print(f"feature-pins: ok, the {len(shared)} crates the build and the tests share have the same features")
+PY
