@@ -35,13 +35,18 @@ pub const PER_WORKER_BYTES: usize = 24 * MIB;
 /// The smallest budget [`Limits::derive`] hands out.
 pub const MIN_BUDGET_BYTES: usize = 32 * MIB;
 
-/// Bytes the typed parse of a body may take at its peak, per body byte: the body itself, the typed
-/// values (about one byte per text byte for numbers) and the doubling of growing vectors.
-pub const PARSE_FACTOR: usize = 4;
-/// A job input's bytes per byte of its scene's meshes: the request's copy, the prepared scene, the
-/// job's shared copy, and the collision world (parry's triangle mesh with its BVH). Measured with
+/// Bytes the typed parse of a body may take at its peak, per body byte: the body itself, serde's
+/// buffered `Content` of an internally tagged obstacle (a mesh's numbers, about 5 times their
+/// text), the typed values and the doubling of growing vectors. Measured with
 /// `benches/memory_attack.py` (see BENCHMARKS.md).
-pub const MESH_INPUT_FACTOR: usize = 12;
+pub const PARSE_FACTOR: usize = 8;
+/// A job input's bytes per byte of its scene's meshes, at the peak of its validation: the request's
+/// copy, the prepared scene, the job's shared copy, the collision world (parry's triangle mesh with
+/// its BVH) and the validation's scratch. Measured: one 200,000-triangle scene (4.8 MB of mesh)
+/// peaks at about 92 MB over the idle process, so 20 (see BENCHMARKS.md).
+pub const MESH_INPUT_FACTOR: usize = 20;
+/// Each further run of a comparison (one per method) holds its own scene copy and world.
+pub const MESH_RUN_FACTOR: usize = 8;
 /// A job input's fixed part (the prepared request, the default scene's world).
 pub const JOB_INPUT_FIXED_BYTES: usize = 2 * MIB;
 /// Rendering a job view as JSON, per estimated byte of the result it holds.
@@ -275,7 +280,8 @@ pub fn scene_bytes(scene: &crate::scene::Scene) -> usize {
 pub fn job_input_bytes(scene: Option<&crate::scene::Scene>, runs: usize) -> usize {
     JOB_INPUT_FIXED_BYTES
         + scene.map_or(0, |s| {
-            scene_bytes(s).saturating_mul(MESH_INPUT_FACTOR + 2 * runs.saturating_sub(1))
+            scene_bytes(s)
+                .saturating_mul(MESH_INPUT_FACTOR + MESH_RUN_FACTOR * runs.saturating_sub(1))
         })
 }
 

@@ -78,6 +78,20 @@ fn submit_error(e: SubmitError, state: &AppState) -> ApiError {
 /// Bodies up to this size are parsed on the async thread; larger ones on a blocking thread.
 const INLINE_PARSE_BYTES: usize = 64 * 1024;
 
+/// CPU-heavy request work (large parses and validations, CSV pieces, large job views) runs on
+/// blocking threads, at most this many at once, so that however many clients send it the async
+/// threads (probes, small requests) keep their share of the cores. Memory is bounded by the
+/// budget; this bounds the CPU.
+static HEAVY_CPU: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(2);
+
+/// Runs `f` on a blocking thread under [`HEAVY_CPU`].
+async fn heavy<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> Result<T, ApiError> {
+    let _turn = HEAVY_CPU.acquire().await.map_err(|_| ApiError::Internal)?;
+    tokio::task::spawn_blocking(f)
+        .await
+        .map_err(|_| ApiError::Internal)
+}
+
 /// Reads and parses a JSON body under the memory budget: the bytes, then the typed parse (on a
 /// blocking thread for large bodies) are covered by the permit that comes back with the value.
 async fn read_json<T: serde::de::DeserializeOwned + Send + 'static>(
@@ -96,9 +110,7 @@ async fn read_json<T: serde::de::DeserializeOwned + Send + 'static>(
         parse::<T>(&bytes, refine_scene)?
     } else {
         // The text is dropped on the blocking thread as soon as the value exists.
-        tokio::task::spawn_blocking(move || parse::<T>(&bytes, refine_scene))
-            .await
-            .map_err(|_| ApiError::Internal)??
+        heavy(move || parse::<T>(&bytes, refine_scene)).await??
     };
     Ok((value, permit))
 }
@@ -166,7 +178,7 @@ async fn job_response(state: &AppState, s: super::jobs::Snapshot, kind: JobKind)
             Ok(p) => p,
             Err(e) => return busy(e).into_response(),
         };
-        match tokio::task::spawn_blocking(move || to_bytes(&s, kind)).await {
+        match heavy(move || to_bytes(&s, kind)).await {
             Ok(b) => (b, Some(permit)),
             Err(_) => return ApiError::Internal.into_response(),
         }
@@ -365,10 +377,14 @@ where
             }
         });
     }
-    let (scene, work) = tokio::task::spawn_blocking(move || prepare(req))
-        .await
-        .map_err(|_| ApiError::Internal)?
-        .map_err(plan_error)?;
+    let (scene, work) = if permit.bytes() > budget::JOB_INPUT_FIXED_BYTES {
+        heavy(move || prepare(req)).await?
+    } else {
+        tokio::task::spawn_blocking(move || prepare(req))
+            .await
+            .map_err(|_| ApiError::Internal)?
+    }
+    .map_err(plan_error)?;
     submit(state, kind, work, Some(scene), wait, arrived, permit).await
 }
 
@@ -792,7 +808,7 @@ pub async fn plan_samples(
     let stream =
         futures_util::stream::unfold((Some(writer), permit), |(writer, permit)| async move {
             let mut w = writer?;
-            let (w, piece) = tokio::task::spawn_blocking(move || {
+            let (w, piece) = heavy(move || {
                 let piece = w.next_chunk(ROWS_PER_PIECE);
                 (w, piece)
             })
