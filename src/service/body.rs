@@ -44,9 +44,15 @@ pub async fn read_limited(
     }
     // Reserve what the header announces (the buffer is allocated once), or a small start.
     let start = declared.map_or(16 * 1024, |n| n as usize).min(limit);
-    let mut permit = budget.try_acquire(start).map_err(busy)?;
-    let mut buf: Vec<u8> = Vec::with_capacity(start);
     let mut body = body;
+    let mut permit = match budget.try_acquire(start) {
+        Ok(p) => p,
+        Err(e) => {
+            drain(&mut body, limit).await;
+            return Err(busy(e));
+        }
+    };
+    let mut buf: Vec<u8> = Vec::with_capacity(start);
     while let Some(frame) = body.frame().await {
         let frame = frame.map_err(|_| ApiError::MalformedJson {
             line: 0,
@@ -62,12 +68,30 @@ pub async fn read_limited(
         if buf.len() + chunk.len() > buf.capacity() {
             // Grow by doubling (as Vec would), accounting the new capacity first.
             let want = (buf.len() + chunk.len()).max(buf.capacity() * 2).min(limit);
-            permit.resize(want).map_err(busy)?;
+            if let Err(e) = permit.resize(want) {
+                drop(buf);
+                drop(permit);
+                drain(&mut body, limit).await;
+                return Err(busy(e));
+            }
             buf.reserve_exact(want - buf.len());
         }
         buf.extend_from_slice(&chunk);
     }
     Ok((buf, permit))
+}
+
+/// Reads and discards what is left of a refused body (at most `limit` bytes, nothing kept), so the
+/// client, still sending, gets to read the 503 and its Retry-After instead of a reset connection.
+async fn drain(body: &mut Body, limit: usize) {
+    use http_body_util::BodyExt;
+    let mut seen = 0usize;
+    while seen <= limit {
+        match body.frame().await {
+            Some(Ok(f)) => seen += f.data_ref().map_or(0, |d| d.len()),
+            _ => break,
+        }
+    }
 }
 
 /// A refused body or parse: transient request memory, so 503 and retry soon.
