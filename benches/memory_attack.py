@@ -121,7 +121,22 @@ def numbers_body(target_bytes):
     return [a, b]
 
 
+def probe_only(port, seconds):
+    """`--probe PORT SECONDS`: GET /healthz every 50 ms on a fresh connection; print code,seconds."""
+    until = time.monotonic() + seconds
+    lines = []
+    while time.monotonic() < until and len(lines) < 10_000:
+        t = time.monotonic()
+        code, _ = request(port, "GET", "/healthz", timeout=5)
+        lines.append(f"{code},{time.monotonic() - t:.6f}")
+        time.sleep(0.05)
+    print("\n".join(lines))
+
+
 def main():
+    if len(sys.argv) == 4 and sys.argv[1] == "--probe":
+        probe_only(int(sys.argv[2]), float(sys.argv[3]))
+        return
     ap = argparse.ArgumentParser()
     ap.add_argument("--bin", default="target/release/quayplan")
     ap.add_argument("--port", type=int, default=18383)
@@ -177,13 +192,17 @@ def main():
         done = threading.Event()
         health, rss, metrics_sizes, plans_ok = [], [], [], [0]
 
+        # The prober is its own process: in a thread it would wait for the attackers' GIL and
+        # measure Python rather than the server.
+        prober = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--probe", str(port),
+                                   str(a.duration + 5)], stdout=subprocess.PIPE)
+
         def probe():
-            while not done.is_set():
-                t = time.monotonic()
-                s, _ = request(port, "GET", "/healthz", timeout=5)
-                health.append(time.monotonic() - t)
-                tally.add("healthz", s)
-                time.sleep(0.05)
+            out_text = prober.communicate(timeout=a.duration + 200)[0]
+            for line in out_text.decode().split():
+                code, secs = line.split(",")
+                health.append(float(secs))
+                tally.add("healthz", int(code))
 
         def sampler():
             while not done.is_set():
@@ -270,7 +289,7 @@ def main():
             t.join(timeout=max(1.0, stop_at + 90 - time.monotonic()))
         done.set()
         for t in threads[:2]:
-            t.join(timeout=10)
+            t.join(timeout=30)
         out["attack_s"] = round(time.monotonic() - started, 1)
 
         # Afterwards: the default scene still plans.

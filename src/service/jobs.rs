@@ -596,6 +596,8 @@ fn execute(jobs: &Jobs, id: &str, work: &Work, cancel: &Cancel) -> Result<Output
 }
 
 fn worker(jobs: Arc<Jobs>, rx: Arc<Mutex<Receiver<(String, Work)>>>) {
+    // Planning yields the cores to the async threads (probes, small requests) when they need them.
+    super::budget::lower_thread_priority();
     loop {
         let next = { rx.lock().unwrap().recv() };
         let Ok((id, work)) = next else { break };

@@ -87,9 +87,12 @@ static HEAVY_CPU: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(2);
 /// Runs `f` on a blocking thread under [`HEAVY_CPU`].
 async fn heavy<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> Result<T, ApiError> {
     let _turn = HEAVY_CPU.acquire().await.map_err(|_| ApiError::Internal)?;
-    tokio::task::spawn_blocking(f)
-        .await
-        .map_err(|_| ApiError::Internal)
+    tokio::task::spawn_blocking(move || {
+        budget::lower_thread_priority();
+        f()
+    })
+    .await
+    .map_err(|_| ApiError::Internal)
 }
 
 /// Reads and parses a JSON body under the memory budget: the bytes, then the typed parse (on a
