@@ -87,6 +87,14 @@ struct ServeArgs {
     /// Seconds running jobs get to finish after SIGTERM.
     #[arg(long, env = "QUAYPLAN_SHUTDOWN_GRACE_S", default_value_t = 20.0)]
     shutdown_grace_s: f64,
+    /// Keep jobs on Redis (redis://host:port/db) so that every replica answers for every job;
+    /// unset: in this process's memory.
+    #[arg(long, env = "QUAYPLAN_REDIS_URL")]
+    redis_url: Option<String>,
+    /// With Redis: seconds added to the job time limit before another replica takes over a job
+    /// whose worker went silent.
+    #[arg(long, env = "QUAYPLAN_LEASE_MARGIN_S", default_value_t = 10.0)]
+    lease_margin_s: f64,
     /// Log format.
     #[arg(long, env = "QUAYPLAN_LOG", value_enum, default_value_t = LogFormat::Text)]
     log: LogFormat,
@@ -454,6 +462,8 @@ fn cmd_serve(a: ServeArgs) -> Result<(), String> {
         max_retained_bytes: a.max_retained_bytes.max(1),
         max_body_bytes: a.max_body_bytes.max(1024),
         shutdown_grace: secs(a.shutdown_grace_s, "--shutdown-grace-s")?,
+        redis_url: a.redis_url.filter(|u| !u.trim().is_empty()),
+        lease_margin: secs(a.lease_margin_s, "--lease-margin-s")?,
         ..ServiceConfig::default()
     };
     if let Some(w) = a.workers {

@@ -74,6 +74,8 @@ pub enum ApiError {
     QueueFull { retry_after_s: u64 },
     /// 503 while shutting down.
     ShuttingDown,
+    /// 503 with Retry-After seconds: the job store (Redis) cannot be reached.
+    Unavailable { retry_after_s: u64 },
     /// 500: logged with the request id, never shown.
     Internal,
 }
@@ -141,6 +143,12 @@ impl ApiError {
                 "The service is shutting down",
                 "no new work is accepted; retry against another replica",
             ),
+            ApiError::Unavailable { retry_after_s } => Problem::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "store-unavailable",
+                "The job store is unreachable",
+                format!("the service cannot reach its job store; retry in about {retry_after_s} s"),
+            ),
             ApiError::Internal => Problem::new(
                 StatusCode::INTERNAL_SERVER_ERROR,
                 "internal",
@@ -166,7 +174,8 @@ pub fn problem_response(p: &Problem) -> Response {
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let mut r = problem_response(&self.problem());
-        if let ApiError::QueueFull { retry_after_s } = self
+        if let ApiError::QueueFull { retry_after_s } | ApiError::Unavailable { retry_after_s } =
+            self
             && let Ok(v) = HeaderValue::from_str(&retry_after_s.to_string())
         {
             r.headers_mut().insert(header::RETRY_AFTER, v);

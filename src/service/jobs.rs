@@ -153,6 +153,8 @@ pub struct Jobs {
 pub enum SubmitError {
     QueueFull,
     ShuttingDown,
+    /// The shared store (Redis) cannot be reached: retry later.
+    Unavailable,
 }
 
 impl Jobs {
@@ -549,7 +551,21 @@ pub fn plan_error_problem(e: &PlanError) -> Problem {
 pub const PANIC_SCENE: &str = "__quayplan_test_panic__";
 
 fn execute(jobs: &Jobs, id: &str, work: &Work, cancel: &Cancel) -> Result<Output, PlanError> {
-    let progress = |s: Stage, f: f64| jobs.progress(id, s, f);
+    run_work(
+        work,
+        &|s: Stage, f: f64| jobs.progress(id, s, f),
+        &jobs.metrics,
+        cancel,
+    )
+}
+
+/// Runs one job's work on this thread, reporting progress; the body every store's workers share.
+pub(crate) fn run_work(
+    work: &Work,
+    progress: &dyn Fn(Stage, f64),
+    metrics: &Metrics,
+    cancel: &Cancel,
+) -> Result<Output, PlanError> {
     let started = Instant::now();
     let out = match work {
         Work::Plan(p) => {
@@ -557,21 +573,45 @@ fn execute(jobs: &Jobs, id: &str, work: &Work, cancel: &Cancel) -> Result<Output
             if p.scene.name.as_deref() == Some(PANIC_SCENE) {
                 panic!("injected fault");
             }
-            let r = pipeline::run(p, &progress, cancel)?;
+            let r = pipeline::run(p, progress, cancel)?;
             for (stage, ms) in &r.timing_ms {
                 if stage != "total" {
-                    jobs.metrics.stage_duration(stage, ms / 1e3);
+                    metrics.stage_duration(stage, ms / 1e3);
                 }
             }
             Output::Plan(Arc::new(r))
         }
         Work::Comparison(c) => {
-            Output::Comparison(Arc::new(pipeline::run_compare(c, &progress, cancel)?))
+            Output::Comparison(Arc::new(pipeline::run_compare(c, progress, cancel)?))
         }
     };
-    jobs.metrics
-        .stage_duration("job", started.elapsed().as_secs_f64());
+    metrics.stage_duration("job", started.elapsed().as_secs_f64());
     Ok(out)
+}
+
+/// A job's final status, output and problem from what its run returned (or how it panicked).
+pub(crate) fn outcome(
+    id: &str,
+    result: std::thread::Result<Result<Output, PlanError>>,
+) -> (JobStatus, Option<Output>, Option<Problem>) {
+    match result {
+        Ok(Ok(o)) => (JobStatus::Succeeded, Some(o), None),
+        Ok(Err(PlanError::Stopped(Stop::Cancelled))) => (JobStatus::Cancelled, None, None),
+        Ok(Err(e)) => (JobStatus::Failed, None, Some(plan_error_problem(&e))),
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            tracing::error!(job = %id, panic = %msg, "job panicked; the worker carries on");
+            (
+                JobStatus::Failed,
+                None,
+                Some(super::error::ApiError::Internal.problem()),
+            )
+        }
+    }
 }
 
 fn worker(jobs: Arc<Jobs>, rx: Arc<Mutex<Receiver<(String, Work)>>>) {
@@ -596,24 +636,7 @@ fn worker(jobs: Arc<Jobs>, rx: Arc<Mutex<Receiver<(String, Work)>>>) {
         // The time limit rides on the same token as cancellation.
         let token = token.and_deadline(Instant::now() + jobs.cfg.job_timeout);
         let result = catch_unwind(AssertUnwindSafe(|| execute(&jobs, &id, &work, &token)));
-        let (status, output, error) = match result {
-            Ok(Ok(o)) => (JobStatus::Succeeded, Some(o), None),
-            Ok(Err(PlanError::Stopped(Stop::Cancelled))) => (JobStatus::Cancelled, None, None),
-            Ok(Err(e)) => (JobStatus::Failed, None, Some(plan_error_problem(&e))),
-            Err(panic) => {
-                let msg = panic
-                    .downcast_ref::<&str>()
-                    .map(|s| s.to_string())
-                    .or_else(|| panic.downcast_ref::<String>().cloned())
-                    .unwrap_or_default();
-                tracing::error!(job = %id, panic = %msg, "job panicked; the worker carries on");
-                (
-                    JobStatus::Failed,
-                    None,
-                    Some(super::error::ApiError::Internal.problem()),
-                )
-            }
-        };
+        let (status, output, error) = outcome(&id, result);
         jobs.running.fetch_sub(1, Ordering::SeqCst);
         jobs.update(&id, |e| {
             e.snap.status = status;

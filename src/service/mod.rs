@@ -6,6 +6,7 @@ pub mod error;
 pub mod jobs;
 pub mod metrics;
 pub mod routes;
+pub mod store;
 
 use axum::Router;
 use axum::extract::{MatchedPath, Request, State};
@@ -13,9 +14,10 @@ use axum::http::{HeaderValue, header};
 use axum::middleware::{self, Next};
 use axum::response::Response;
 use error::{ApiError, Problem, problem_response};
-use jobs::{JobConfig, Jobs};
+use jobs::JobConfig;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use store::JobStore;
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -32,6 +34,10 @@ pub struct ServiceConfig {
     pub max_retained_bytes: usize,
     pub max_body_bytes: usize,
     pub shutdown_grace: Duration,
+    /// `QUAYPLAN_REDIS_URL`: keep jobs on Redis (any replica answers any job); None = in memory.
+    pub redis_url: Option<String>,
+    /// Added to `job_timeout` to make the Redis lease after which another replica takes a job.
+    pub lease_margin: Duration,
 }
 
 impl Default for ServiceConfig {
@@ -45,6 +51,8 @@ impl Default for ServiceConfig {
             max_retained_bytes: 256 * 1024 * 1024,
             max_body_bytes: 8 * 1024 * 1024,
             shutdown_grace: Duration::from_secs(20),
+            redis_url: None,
+            lease_margin: Duration::from_secs(10),
         }
     }
 }
@@ -52,34 +60,54 @@ impl Default for ServiceConfig {
 /// What every handler shares.
 #[derive(Clone)]
 pub struct AppState {
-    pub jobs: Arc<Jobs>,
+    /// The job store (memory or Redis): handlers and workers go through it only.
+    pub jobs: Arc<dyn JobStore>,
     pub metrics: Arc<metrics::Metrics>,
     pub cfg: Arc<ServiceConfig>,
     pub openapi: Arc<String>,
 }
 
 impl AppState {
-    /// Starts the worker pool.
+    /// Starts the worker pool on the memory store. With `redis_url` set, use [`AppState::try_new`]
+    /// (this panics if the Redis store cannot start: a malformed URL or no tokio runtime).
     pub fn new(cfg: ServiceConfig) -> Self {
+        match Self::try_new(cfg) {
+            Ok(s) => s,
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    /// Starts the store the configuration names and its workers. A Redis that is down at start is
+    /// not an error: the store waits for it (503 on new work meanwhile).
+    pub fn try_new(cfg: ServiceConfig) -> Result<Self, String> {
         let metrics = Arc::new(metrics::Metrics::default());
-        let jobs = Jobs::start(
-            JobConfig {
-                workers: cfg.workers,
-                queue: cfg.queue,
-                job_timeout: cfg.job_timeout,
-                result_ttl: cfg.result_ttl,
-                max_finished: cfg.max_finished,
-                max_retained_bytes: cfg.max_retained_bytes,
-            },
-            metrics.clone(),
-        );
+        let job_cfg = JobConfig {
+            workers: cfg.workers,
+            queue: cfg.queue,
+            job_timeout: cfg.job_timeout,
+            result_ttl: cfg.result_ttl,
+            max_finished: cfg.max_finished,
+            max_retained_bytes: cfg.max_retained_bytes,
+        };
+        let jobs: Arc<dyn JobStore> = match &cfg.redis_url {
+            None => store::memory::MemoryStore::start(job_cfg, metrics.clone()),
+            Some(url) => store::redis::RedisStore::start(
+                job_cfg,
+                store::redis::RedisConfig {
+                    url: url.clone(),
+                    prefix: "quayplan".into(),
+                    lease_margin: cfg.lease_margin,
+                },
+                metrics.clone(),
+            )?,
+        };
         let openapi = Arc::new(openapi().to_pretty_json().unwrap_or_default());
-        AppState {
+        Ok(AppState {
             jobs,
             metrics,
             cfg: Arc::new(cfg),
             openapi,
-        }
+        })
     }
 }
 
@@ -232,8 +260,10 @@ async fn problemize(req: Request, next: Next) -> Response {
 /// jobs get `shutdown_grace` to finish, the rest is cancelled, and the function returns.
 pub async fn serve(addr: &str, cfg: ServiceConfig) -> std::io::Result<()> {
     let listener = tokio::net::TcpListener::bind(addr).await?;
-    tracing::info!(addr = %listener.local_addr()?, workers = cfg.workers, queue = cfg.queue, "quayplan listening");
-    serve_on(listener, AppState::new(cfg), shutdown_signal()).await
+    tracing::info!(addr = %listener.local_addr()?, workers = cfg.workers, queue = cfg.queue,
+        store = if cfg.redis_url.is_some() { "redis" } else { "memory" }, "quayplan listening");
+    let state = AppState::try_new(cfg).map_err(std::io::Error::other)?;
+    serve_on(listener, state, shutdown_signal()).await
 }
 
 /// [`serve`] on a bound listener with a given shutdown trigger (tests use this).

@@ -8,6 +8,7 @@ use super::dto::{
 };
 use super::error::{ApiError, FieldProblem, Problem};
 use super::jobs::{JobKind, JobStatus, SubmitError, Work};
+use super::store::NewJob;
 use crate::pipeline::{self, PlanError};
 use crate::request::{CompareRequest, PlanRequest};
 use crate::scene::Scene;
@@ -69,6 +70,7 @@ fn submit_error(e: SubmitError, state: &AppState) -> ApiError {
             }
         }
         SubmitError::ShuttingDown => ApiError::ShuttingDown,
+        SubmitError::Unavailable => ApiError::Unavailable { retry_after_s: 1 },
     }
 }
 
@@ -77,48 +79,78 @@ async fn read_json<T: serde::de::DeserializeOwned>(
     headers: &HeaderMap,
     body: Body,
 ) -> Result<T, ApiError> {
+    Ok(read_json_raw(state, headers, body).await?.0)
+}
+
+/// [`read_json`], also answering the body's bytes (what a shared job store hands to the replica
+/// that runs the job).
+async fn read_json_raw<T: serde::de::DeserializeOwned>(
+    state: &AppState,
+    headers: &HeaderMap,
+    body: Body,
+) -> Result<(T, Vec<u8>), ApiError> {
     if !is_json(headers) {
         return Err(ApiError::UnsupportedMediaType);
     }
     let bytes = read_limited(body, state.cfg.max_body_bytes).await?;
-    parse::<T>(&bytes, refine_scene)
+    let v = parse::<T>(&bytes, refine_scene)?;
+    Ok((v, bytes.to_vec()))
 }
 
-/// Waits for the job to finish, up to `secs`. True if it did.
+fn unavailable(_: super::store::Unavailable) -> ApiError {
+    ApiError::Unavailable { retry_after_s: 1 }
+}
+
+/// The `Idempotency-Key` header, if any.
+fn idempotency_key(headers: &HeaderMap) -> Result<Option<String>, ApiError> {
+    let Some(v) = headers.get("idempotency-key") else {
+        return Ok(None);
+    };
+    match v.to_str() {
+        Ok(k) if super::store::valid_idempotency_key(k) => Ok(Some(k.to_string())),
+        _ => Err(ApiError::field(
+            "",
+            "the Idempotency-Key header must be 1 to 255 visible ASCII characters",
+        )),
+    }
+}
+
+/// Waits for the job to finish, up to `secs`. True if it did (or the store cannot say).
 async fn wait_final(state: &AppState, id: &str, secs: f64) -> bool {
     let Some(mut rx) = state.jobs.subscribe(id) else {
         return true;
     };
     let until = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
     loop {
-        if state.jobs.get(id).is_none_or(|s| s.status.is_final()) {
-            return true;
+        match state.jobs.fetch(id).await {
+            Ok(s) if s.as_ref().is_none_or(|s| s.status.is_final()) => return true,
+            Ok(_) => {}
+            Err(_) => return true,
         }
-        match tokio::time::timeout_at(until, rx.changed()).await {
+        // Woken by the store; a shared store is also re-read now and then, in case a wake-up
+        // was lost while its connection was re-made.
+        let tick = (tokio::time::Instant::now() + Duration::from_millis(500)).min(until);
+        match tokio::time::timeout_at(tick, rx.changed()).await {
             Ok(Ok(())) => continue,
             Ok(Err(_)) => return true,
+            Err(_) if tick < until => continue,
             Err(_) => return false,
         }
     }
 }
 
-async fn submit(
-    state: AppState,
-    kind: JobKind,
-    work: Work,
-    scene: Option<Arc<Scene>>,
-    wait: Option<f64>,
-) -> Result<Response, ApiError> {
-    let jobs = state.jobs.clone();
-    let id = tokio::task::spawn_blocking(move || jobs.submit(kind, work, scene))
+async fn submit(state: AppState, job: NewJob, wait: Option<f64>) -> Result<Response, ApiError> {
+    let kind = job.kind;
+    let id = state
+        .jobs
+        .enqueue(job)
         .await
-        .map_err(|_| ApiError::Internal)?
         .map_err(|e| submit_error(e, &state))?;
     let links = Links::of(kind, &id);
     let location = links.self_.clone();
     if let Some(secs) = wait
         && wait_final(&state, &id, secs).await
-        && let Some(s) = state.jobs.get(&id)
+        && let Ok(Some(s)) = state.jobs.fetch(&id).await
     {
         let mut r = (StatusCode::OK, Json(job_json(&s, kind))).into_response();
         r.headers_mut().insert(
@@ -225,16 +257,28 @@ where
     F: FnOnce(R) -> Result<(Arc<Scene>, Work), PlanError> + Send + 'static,
 {
     let wait = wait_seconds(&q)?;
-    let req: R = read_json(&state, &headers, body).await?;
+    let idempotency_key = idempotency_key(&headers)?;
+    let (req, raw): (R, Vec<u8>) = read_json_raw(&state, &headers, body).await?;
     let (scene, work) = tokio::task::spawn_blocking(move || prepare(req))
         .await
         .map_err(|_| ApiError::Internal)?
         .map_err(plan_error)?;
-    submit(state, kind, work, Some(scene), wait).await
+    let job = NewJob {
+        kind,
+        work,
+        scene: Some(scene),
+        request: state.jobs.wants_request().then_some(raw),
+        idempotency_key,
+    };
+    submit(state, job, wait).await
 }
 
-fn find(state: &AppState, kind: JobKind, id: &str) -> Result<super::jobs::Snapshot, ApiError> {
-    match state.jobs.get(id) {
+async fn find(
+    state: &AppState,
+    kind: JobKind,
+    id: &str,
+) -> Result<super::jobs::Snapshot, ApiError> {
+    match state.jobs.fetch(id).await.map_err(unavailable)? {
         Some(s) if s.kind == kind || s.status == JobStatus::Expired => Ok(s),
         _ => Err(ApiError::NotFound(format!(
             "no {} job with id {id}",
@@ -253,7 +297,7 @@ pub async fn get_plan(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
-    let s = find(&state, JobKind::Plan, &id)?;
+    let s = find(&state, JobKind::Plan, &id).await?;
     Ok(Json(job_json(&s, JobKind::Plan)).into_response())
 }
 
@@ -267,13 +311,13 @@ pub async fn get_comparison(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
-    let s = find(&state, JobKind::Comparison, &id)?;
+    let s = find(&state, JobKind::Comparison, &id).await?;
     Ok(Json(job_json(&s, JobKind::Comparison)).into_response())
 }
 
 async fn cancel(state: AppState, kind: JobKind, id: String) -> Result<Response, ApiError> {
-    find(&state, kind, &id)?;
-    match state.jobs.cancel(&id) {
+    find(&state, kind, &id).await?;
+    match state.jobs.cancel_job(&id).await.map_err(unavailable)? {
         None => Err(ApiError::NotFound(format!("no job with id {id}"))),
         Some(Err(status)) => Err(ApiError::Conflict(format!(
             "the job is already {}",
@@ -311,12 +355,12 @@ pub async fn cancel_comparison(
     cancel(state, JobKind::Comparison, id).await
 }
 
-fn events(
+async fn events(
     state: AppState,
     kind: JobKind,
     id: String,
 ) -> Result<Sse<impl Stream<Item = Result<Event, Infallible>>>, ApiError> {
-    find(&state, kind, &id)?;
+    find(&state, kind, &id).await?;
     let rx = state.jobs.subscribe(&id);
     let stream = futures_util::stream::unfold(
         (rx, None::<(JobStatus, String)>, false),
@@ -328,7 +372,7 @@ fn events(
                     return None;
                 }
                 loop {
-                    let snap = state.jobs.get(&id)?;
+                    let snap = state.jobs.fetch(&id).await.ok()??;
                     let key = (snap.status, format!("{:?}", snap.progress));
                     if snap.status.is_final() {
                         let ev = Event::default()
@@ -345,7 +389,9 @@ fn events(
                     }
                     match rx.as_mut() {
                         Some(r) => {
-                            if r.changed().await.is_err() {
+                            // Re-read now and then too (a shared store may miss a wake-up).
+                            let tick = Duration::from_millis(500);
+                            if let Ok(Err(_)) = tokio::time::timeout(tick, r.changed()).await {
                                 rx = None;
                             }
                         }
@@ -368,7 +414,7 @@ pub async fn plan_events(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
-    Ok(events(state, JobKind::Plan, id)?.into_response())
+    Ok(events(state, JobKind::Plan, id).await?.into_response())
 }
 
 /// Server-sent events of a comparison.
@@ -381,7 +427,9 @@ pub async fn comparison_events(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
-    Ok(events(state, JobKind::Comparison, id)?.into_response())
+    Ok(events(state, JobKind::Comparison, id)
+        .await?
+        .into_response())
 }
 
 /// The built-in default quay crane scene.
@@ -432,7 +480,9 @@ pub async fn readyz(State(state): State<AppState>) -> Response {
     responses((status = 200, description = "Prometheus text", content_type = "text/plain", body = String)))]
 pub async fn metrics(State(state): State<AppState>) -> Response {
     state.jobs.sweep();
-    let mut r = state.metrics.render().into_response();
+    let mut text = state.metrics.render();
+    text.push_str(&state.jobs.render_metrics());
+    let mut r = text.into_response();
     r.headers_mut().insert(
         header::CONTENT_TYPE,
         HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
@@ -523,12 +573,12 @@ pub async fn quay_scene(
     Ok(Json(scene))
 }
 
-fn succeeded(
+async fn succeeded(
     state: &AppState,
     kind: JobKind,
     id: &str,
 ) -> Result<(super::jobs::Output, Option<Arc<Scene>>), ApiError> {
-    let s = find(state, kind, id)?;
+    let s = find(state, kind, id).await?;
     match (s.status, s.output) {
         (JobStatus::Succeeded, Some(o)) => Ok((o, s.scene)),
         (status, _) => Err(ApiError::Conflict(format!(
@@ -578,7 +628,7 @@ pub async fn plan_plot(
     let kind: crate::plot::PlotKind = file
         .parse()
         .map_err(|e: crate::plot::PlotError| ApiError::NotFound(e.to_string()))?;
-    let (out, scene) = succeeded(&state, JobKind::Plan, &id)?;
+    let (out, scene) = succeeded(&state, JobKind::Plan, &id).await?;
     let super::jobs::Output::Plan(result) = out else {
         return Err(ApiError::Internal);
     };
@@ -603,7 +653,7 @@ pub async fn comparison_plot(
     let kind: crate::plot::ComparisonPlotKind = file
         .parse()
         .map_err(|e: crate::plot::PlotError| ApiError::NotFound(e.to_string()))?;
-    let (out, _) = succeeded(&state, JobKind::Comparison, &id)?;
+    let (out, _) = succeeded(&state, JobKind::Comparison, &id).await?;
     let super::jobs::Output::Comparison(result) = out else {
         return Err(ApiError::Internal);
     };
@@ -624,7 +674,7 @@ pub async fn plan_samples(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
-    let (out, _) = succeeded(&state, JobKind::Plan, &id)?;
+    let (out, _) = succeeded(&state, JobKind::Plan, &id).await?;
     let super::jobs::Output::Plan(result) = out else {
         return Err(ApiError::Internal);
     };

@@ -1,0 +1,96 @@
+//! The job store: one interface, two engines, chosen by configuration.
+//!
+//! - [`memory`]: the embedded default (`quayplan serve` needs nothing else): the queue, the worker
+//!   threads and the job table of one process ([`super::jobs::Jobs`]).
+//! - [`redis`]: jobs on Redis 7 (`QUAYPLAN_REDIS_URL=redis://...`): a Stream with a consumer group
+//!   as the queue, results written once with a TTL, progress and cancellation over pub/sub, so any
+//!   replica answers for any job and a dead replica's jobs are claimed by the others.
+//!
+//! Handlers and workers talk to [`JobStore`] only. The awaitable methods are what the HTTP layer
+//! uses; `get` and `submit` are their blocking forms, kept for tests and tools that hold a store
+//! outside a request.
+
+pub mod memory;
+pub mod redis;
+
+use super::jobs::{JobConfig, JobKind, JobStatus, Snapshot, SubmitError, Work};
+use crate::scene::Scene;
+use std::future::Future;
+use std::pin::Pin;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::watch;
+
+/// A boxed future, so the trait stays object safe.
+pub type BoxFut<'a, T> = Pin<Box<dyn Future<Output = T> + Send + 'a>>;
+
+/// The store could not be reached (Redis down): the caller answers 503 with Retry-After.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Unavailable;
+
+/// One submission.
+pub struct NewJob {
+    pub kind: JobKind,
+    /// The prepared work (the memory store runs it as is).
+    pub work: Work,
+    pub scene: Option<Arc<Scene>>,
+    /// The request body exactly as received: what another replica parses and prepares again to
+    /// run the job (same bytes, same parser, so the same result). `None` when the store does not
+    /// need it ([`JobStore::wants_request`]).
+    pub request: Option<Vec<u8>>,
+    /// `Idempotency-Key`: the same key within the result TTL answers the same job.
+    pub idempotency_key: Option<String>,
+}
+
+/// Where jobs live and who runs them.
+pub trait JobStore: Send + Sync {
+    /// "memory" or "redis".
+    fn backend(&self) -> &'static str;
+    fn config(&self) -> &JobConfig;
+    /// Whether [`NewJob::request`] must be filled in.
+    fn wants_request(&self) -> bool;
+
+    /// Queues a job; answers its id (an existing one for a repeated idempotency key).
+    fn enqueue(&self, job: NewJob) -> BoxFut<'_, Result<String, SubmitError>>;
+    /// The job's snapshot, `Expired` for an evicted id, `None` for an unknown one.
+    fn fetch<'a>(&'a self, id: &'a str) -> BoxFut<'a, Result<Option<Snapshot>, Unavailable>>;
+    /// Cancels a queued or running job: Ok(snapshot) after the request, Err(status) if final.
+    #[allow(clippy::type_complexity)]
+    fn cancel_job<'a>(
+        &'a self,
+        id: &'a str,
+    ) -> BoxFut<'a, Result<Option<Result<Snapshot, JobStatus>>, Unavailable>>;
+    /// A receiver that changes whenever the job may have (a hint: re-read with `fetch`).
+    fn subscribe(&self, id: &str) -> Option<watch::Receiver<u64>>;
+
+    /// Whether this replica can take work now (store reachable, workers alive, queue not full).
+    fn ready(&self) -> bool;
+    /// Jobs waiting for a worker (cluster-wide for Redis).
+    fn queued(&self) -> usize;
+    /// Jobs on this replica's workers.
+    fn running(&self) -> usize;
+    fn is_draining(&self) -> bool;
+    /// Stops taking work, gives running jobs `grace`, then stops the workers (blocking).
+    fn drain(&self, grace: Duration);
+    /// Evicts what the TTL, count and byte budget say must go (Redis sweeps in the background).
+    fn sweep(&self);
+    /// Estimated bytes the finished jobs hold (cluster-wide for Redis).
+    fn retained_bytes(&self) -> usize;
+    /// The store's own Prometheus series, appended to `/metrics`.
+    fn render_metrics(&self) -> String;
+
+    /// Blocking form of [`JobStore::fetch`] (an unreachable store reads as `None`).
+    fn get(&self, id: &str) -> Option<Snapshot>;
+    /// Blocking form of [`JobStore::enqueue`] without a request body or key.
+    fn submit(
+        &self,
+        kind: JobKind,
+        work: Work,
+        scene: Option<Arc<Scene>>,
+    ) -> Result<String, SubmitError>;
+}
+
+/// Keys are 1..=255 visible ASCII characters.
+pub fn valid_idempotency_key(k: &str) -> bool {
+    !k.is_empty() && k.len() <= 255 && k.bytes().all(|b| b.is_ascii_graphic())
+}

@@ -1,0 +1,748 @@
+//! The Redis job store with a real `redis-server` and real `quayplan serve` processes.
+//!
+//! Each test starts its own redis-server (AOF on, `appendfsync always`) on a free port and its own
+//! replicas of the release binary. Without `redis-server` the tests skip with a loud message, unless
+//! `CI` is set: then its absence fails them (`.ci/tools.sh` installs it).
+
+mod common;
+
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The tests share 2 cores with everything else: one at a time.
+static SERIAL: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
+const FINAL: [&str; 4] = ["succeeded", "failed", "cancelled", "expired"];
+
+fn redis_available() -> bool {
+    let ok = Command::new("redis-server")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        let ci = std::env::var("CI").unwrap_or_default();
+        if !ci.is_empty() && ci != "0" && ci != "false" {
+            panic!(
+                "redis-server is not installed and CI={ci}: .ci/tools.sh must install it (apt-get install redis-server)"
+            );
+        }
+        eprintln!(
+            "\n############################################################\n\
+             ## SKIPPED: redis-server is not installed, so the Redis   ##\n\
+             ## job store tests did NOT run. apt-get install redis-server\n\
+             ############################################################\n"
+        );
+    }
+    ok
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("quayplan-redis-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+struct RedisServer {
+    port: u16,
+    dir: PathBuf,
+    child: Option<Child>,
+}
+
+impl RedisServer {
+    fn start(dir: &Path) -> RedisServer {
+        let mut r = RedisServer {
+            port: free_port(),
+            dir: dir.to_path_buf(),
+            child: None,
+        };
+        r.restart();
+        r
+    }
+
+    fn url(&self) -> String {
+        format!("redis://127.0.0.1:{}/", self.port)
+    }
+
+    fn restart(&mut self) {
+        let log = std::fs::File::create(self.dir.join("redis.log")).unwrap();
+        let child = Command::new("redis-server")
+            .args(["--port", &self.port.to_string(), "--bind", "127.0.0.1"])
+            .args(["--dir", self.dir.to_str().unwrap()])
+            .args([
+                "--appendonly",
+                "yes",
+                "--appendfsync",
+                "always",
+                "--save",
+                "",
+            ])
+            .args(["--protected-mode", "no"])
+            .stdout(log)
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start redis-server");
+        self.child = Some(child);
+        let client = redis::Client::open(self.url()).unwrap();
+        let until = Instant::now() + Duration::from_secs(20);
+        loop {
+            if let Ok(mut c) = client.get_connection()
+                && redis::cmd("PING").query::<String>(&mut c).is_ok()
+            {
+                return;
+            }
+            assert!(Instant::now() < until, "redis-server did not come up");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    fn kill(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+
+    fn conn(&self) -> redis::Connection {
+        redis::Client::open(self.url())
+            .unwrap()
+            .get_connection()
+            .unwrap()
+    }
+}
+
+impl Drop for RedisServer {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Opts {
+    job_timeout_s: f64,
+    lease_margin_s: f64,
+    queue: usize,
+}
+
+struct Replica {
+    port: u16,
+    redis_url: String,
+    log: PathBuf,
+    opts: Opts,
+    child: Option<Child>,
+}
+
+impl Replica {
+    fn start(redis_url: &str, dir: &Path, n: usize, opts: Opts) -> Replica {
+        let mut r = Replica {
+            port: free_port(),
+            redis_url: redis_url.to_string(),
+            log: dir.join(format!("replica-{n}.log")),
+            opts,
+            child: None,
+        };
+        r.spawn();
+        r
+    }
+
+    fn spawn(&mut self) {
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.log)
+            .unwrap();
+        let child = Command::new(env!("CARGO_BIN_EXE_quayplan"))
+            .args(["serve", "--addr", &format!("127.0.0.1:{}", self.port)])
+            .env("QUAYPLAN_REDIS_URL", &self.redis_url)
+            .env("QUAYPLAN_WORKERS", "1")
+            .env("QUAYPLAN_QUEUE", self.opts.queue.to_string())
+            .env(
+                "QUAYPLAN_JOB_TIMEOUT_S",
+                self.opts.job_timeout_s.to_string(),
+            )
+            .env(
+                "QUAYPLAN_LEASE_MARGIN_S",
+                self.opts.lease_margin_s.to_string(),
+            )
+            .env("QUAYPLAN_SHUTDOWN_GRACE_S", "2")
+            .env("RUST_LOG", "info")
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .expect("start quayplan serve");
+        self.child = Some(child);
+    }
+
+    fn url(&self, path: &str) -> String {
+        format!("http://127.0.0.1:{}{path}", self.port)
+    }
+
+    fn kill9(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill(); // SIGKILL
+            let _ = c.wait();
+        }
+    }
+
+    fn alive(&self) -> bool {
+        self.child.is_some()
+    }
+}
+
+impl Drop for Replica {
+    fn drop(&mut self) {
+        self.kill9();
+    }
+}
+
+async fn wait_ready(c: &reqwest::Client, r: &Replica) {
+    let until = Instant::now() + Duration::from_secs(30);
+    loop {
+        if let Ok(res) = c.get(r.url("/readyz")).send().await
+            && res.status() == 200
+        {
+            return;
+        }
+        assert!(
+            Instant::now() < until,
+            "replica on {} not ready; log: {}",
+            r.port,
+            std::fs::read_to_string(&r.log).unwrap_or_default()
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+fn opts() -> Opts {
+    Opts {
+        job_timeout_s: 20.0,
+        lease_margin_s: 1.0,
+        queue: 64,
+    }
+}
+
+/// A job of about a second or more on one worker: a comparison over several trials.
+fn slow_job() -> Value {
+    json!({"trials": 12})
+}
+
+/// Polls a job at `urls` in turn (any replica) until it is final; 503s and dead replicas retried.
+async fn poll_any(c: &reqwest::Client, urls: &[String], within: Duration) -> Value {
+    let until = Instant::now() + within;
+    let mut k = 0;
+    loop {
+        let url = &urls[k % urls.len()];
+        k += 1;
+        if let Ok(res) = c.get(url).send().await
+            && res.status() == 200
+            && let Ok(v) = res.json::<Value>().await
+            && FINAL.contains(&v["status"].as_str().unwrap_or(""))
+        {
+            return v;
+        }
+        assert!(
+            Instant::now() < until,
+            "job at {url} did not finish in {within:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+async fn post(c: &reqwest::Client, url: &str, body: &Value) -> (u16, Value) {
+    let res = c.post(url).json(body).send().await.unwrap();
+    let s = res.status().as_u16();
+    (s, res.json().await.unwrap_or(Value::Null))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn three_replicas_answer_for_each_others_jobs() {
+    let _g = SERIAL.lock().await;
+    if !redis_available() {
+        return;
+    }
+    let dir = scratch("three");
+    let redis = RedisServer::start(&dir);
+    let r: Vec<Replica> = (0..3)
+        .map(|i| Replica::start(&redis.url(), &dir, i, opts()))
+        .collect();
+    let c = common::client();
+    for x in &r {
+        wait_ready(&c, x).await;
+    }
+    let plan = json!({"method": "uqp"});
+
+    // POST to A; events through C; GET through B and C.
+    let (s, acc) = post(&c, &r[0].url("/v1/plans"), &plan).await;
+    assert_eq!(s, 202, "{acc}");
+    let id = acc["id"].as_str().unwrap().to_string();
+    let sse = c
+        .get(r[2].url(&format!("/v1/plans/{id}/events")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(sse.status(), 200);
+    let text = tokio::time::timeout(Duration::from_secs(60), sse.text())
+        .await
+        .expect("the event stream ends after done")
+        .unwrap();
+    assert!(text.contains("event: done"), "{text}");
+    assert!(text.contains("succeeded"), "{text}");
+    let via_b: Value = c
+        .get(r[1].url(&format!("/v1/plans/{id}")))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(via_b["status"], "succeeded", "{via_b}");
+    let via_c: Value = c
+        .get(r[2].url(&format!("/v1/plans/{id}")))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(via_b, via_c, "two replicas, one result");
+    let plot = c
+        .get(r[1].url(&format!("/v1/plans/{id}/plots/scene.svg")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        plot.status(),
+        200,
+        "the stored scene draws on another replica"
+    );
+
+    // ?wait through B: 200 with the finished job, the same trajectory as the memory store's.
+    let (s, waited) = post(&c, &r[1].url("/v1/plans?wait=60"), &plan).await;
+    assert_eq!(s, 200, "{waited}");
+    assert_eq!(waited["status"], "succeeded");
+    assert_eq!(
+        waited["result"]["trajectory"],
+        via_b["result"]["trajectory"]
+    );
+    let mem = common::Server::start(common::small(1, 4)).await;
+    let (s, local) = post(&c, &mem.url("/v1/plans?wait=60"), &plan).await;
+    assert_eq!(s, 200);
+    assert_eq!(
+        local["result"]["trajectory"], via_b["result"]["trajectory"],
+        "same request, same trajectory on either store"
+    );
+    mem.shutdown().await.unwrap();
+
+    // Idempotency-Key: one job for one key, across replicas.
+    let keyed = |url: String, key: &'static str| {
+        let c = c.clone();
+        let plan = plan.clone();
+        async move {
+            let res = c
+                .post(url)
+                .header("Idempotency-Key", key)
+                .json(&plan)
+                .send()
+                .await
+                .unwrap();
+            assert_eq!(res.status(), 202);
+            res.json::<Value>().await.unwrap()["id"]
+                .as_str()
+                .unwrap()
+                .to_string()
+        }
+    };
+    let k1 = keyed(r[0].url("/v1/plans"), "fleet-42").await;
+    let k2 = keyed(r[2].url("/v1/plans"), "fleet-42").await;
+    let k3 = keyed(r[1].url("/v1/plans"), "fleet-43").await;
+    assert_eq!(k1, k2);
+    assert_ne!(k1, k3);
+
+    // DELETE through C of a job POSTed to A, seen as cancelled through B.
+    let (s, acc) = post(&c, &r[0].url("/v1/comparisons"), &slow_job()).await;
+    assert_eq!(s, 202);
+    let cid = acc["id"].as_str().unwrap().to_string();
+    let del = c
+        .delete(r[2].url(&format!("/v1/comparisons/{cid}")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(del.status(), 202);
+    let end = poll_any(
+        &c,
+        &[r[1].url(&format!("/v1/comparisons/{cid}"))],
+        Duration::from_secs(60),
+    )
+    .await;
+    assert_eq!(end["status"], "cancelled", "{end}");
+    let again = c
+        .delete(r[1].url(&format!("/v1/comparisons/{cid}")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(again.status(), 409);
+
+    // Unknown ids are 404 everywhere; the store reports itself in /metrics.
+    let res = c
+        .get(r[1].url("/v1/plans/0123456789abcdef0123456789abcdef"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 404);
+    let m = c
+        .get(r[0].url("/metrics"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        m.contains("quayplan_store_info{backend=\"redis\"} 1"),
+        "{m}"
+    );
+    assert!(m.contains("quayplan_store_stream_length"));
+    drop(r);
+    drop(redis);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn kill_9_of_the_running_replica_finishes_the_job_elsewhere_once() {
+    let _g = SERIAL.lock().await;
+    if !redis_available() {
+        return;
+    }
+    let dir = scratch("kill9");
+    let redis = RedisServer::start(&dir);
+    let o = Opts {
+        job_timeout_s: 15.0,
+        lease_margin_s: 1.0,
+        queue: 8,
+    };
+    let mut r: Vec<Replica> = (0..2)
+        .map(|i| Replica::start(&redis.url(), &dir, i, o))
+        .collect();
+    let c = common::client();
+    for x in &r {
+        wait_ready(&c, x).await;
+    }
+    let (s, acc) = post(&c, &r[0].url("/v1/comparisons"), &slow_job()).await;
+    assert_eq!(s, 202);
+    let id = acc["id"].as_str().unwrap().to_string();
+    // Which replica runs it? The one whose /healthz counts a running job.
+    let until = Instant::now() + Duration::from_secs(30);
+    let runner = loop {
+        let mut found = None;
+        for (k, x) in r.iter().enumerate() {
+            let h: Value = c
+                .get(x.url("/healthz"))
+                .send()
+                .await
+                .unwrap()
+                .json()
+                .await
+                .unwrap();
+            if h["running"].as_u64() == Some(1) {
+                found = Some(k);
+            }
+        }
+        if let Some(k) = found {
+            break k;
+        }
+        assert!(Instant::now() < until, "the job never started");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    r[runner].kill9();
+    let killed = Instant::now();
+    let other = &r[1 - runner];
+    let lease = Duration::from_secs_f64(o.job_timeout_s + o.lease_margin_s);
+    let end = poll_any(
+        &c,
+        &[other.url(&format!("/v1/comparisons/{id}"))],
+        lease + Duration::from_secs(60),
+    )
+    .await;
+    assert_eq!(end["status"], "succeeded", "{end}");
+    assert!(
+        killed.elapsed() >= Duration::from_secs_f64(o.job_timeout_s),
+        "taken over only after the lease"
+    );
+    // One result: the stored record is the one every read returns, and nothing is left pending.
+    let again: Value = c
+        .get(other.url(&format!("/v1/comparisons/{id}")))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(end, again);
+    let mut rc = redis.conn();
+    let n_pending: i64 = redis::cmd("XPENDING")
+        .arg("quayplan:queue")
+        .arg("workers")
+        .query::<(i64, redis::Value, redis::Value, redis::Value)>(&mut rc)
+        .unwrap()
+        .0;
+    assert_eq!(n_pending, 0, "the entry was acknowledged");
+    let attempts: i64 = redis::cmd("HGET")
+        .arg(format!("quayplan:job:{id}"))
+        .arg("attempts")
+        .query(&mut rc)
+        .unwrap();
+    assert_eq!(attempts, 2, "run twice: once killed, once to the end");
+    let m = c
+        .get(other.url("/metrics"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(m.contains("quayplan_store_claims_total 1"), "{m}");
+    drop(r);
+    drop(redis);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn redis_restarted_with_aof_while_jobs_wait_loses_none() {
+    let _g = SERIAL.lock().await;
+    if !redis_available() {
+        return;
+    }
+    let dir = scratch("aof");
+    let mut redis = RedisServer::start(&dir);
+    let r: Vec<Replica> = (0..2)
+        .map(|i| Replica::start(&redis.url(), &dir, i, opts()))
+        .collect();
+    let c = common::client();
+    for x in &r {
+        wait_ready(&c, x).await;
+    }
+    let mut urls = Vec::new();
+    for k in 0..12 {
+        let (s, acc) = post(&c, &r[k % 2].url("/v1/plans"), &json!({"method": "uqp"})).await;
+        assert_eq!(s, 202, "{acc}");
+        urls.push(acc["id"].as_str().unwrap().to_string());
+    }
+    redis.kill();
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    redis.restart();
+    for id in &urls {
+        let end = poll_any(
+            &c,
+            &[
+                r[0].url(&format!("/v1/plans/{id}")),
+                r[1].url(&format!("/v1/plans/{id}")),
+            ],
+            Duration::from_secs(90),
+        )
+        .await;
+        assert_eq!(end["status"], "succeeded", "{id}: {end}");
+    }
+    drop(r);
+    drop(redis);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn redis_stopped_means_503_and_not_ready_then_recovery() {
+    let _g = SERIAL.lock().await;
+    if !redis_available() {
+        return;
+    }
+    let dir = scratch("down");
+    let mut redis = RedisServer::start(&dir);
+    let r = Replica::start(&redis.url(), &dir, 0, opts());
+    let c = common::client();
+    wait_ready(&c, &r).await;
+    let plan = json!({"method": "uqp"});
+    redis.kill();
+    // One second after Redis went away:
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let res = c.post(r.url("/v1/plans")).json(&plan).send().await.unwrap();
+    assert_eq!(res.status(), 503);
+    assert!(res.headers().get("retry-after").is_some());
+    assert_eq!(
+        res.headers()["content-type"].to_str().unwrap(),
+        "application/problem+json"
+    );
+    let p: Value = res.json().await.unwrap();
+    assert!(p["type"].as_str().unwrap().ends_with("store-unavailable"));
+    assert_eq!(c.get(r.url("/readyz")).send().await.unwrap().status(), 503);
+    assert_eq!(c.get(r.url("/healthz")).send().await.unwrap().status(), 200);
+    let res = c
+        .get(r.url("/v1/plans/0123456789abcdef0123456789abcdef"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 503, "reads cannot answer either");
+    // Redis back: the replica reconnects on its own.
+    redis.restart();
+    wait_ready(&c, &r).await;
+    let (s, acc) = post(&c, &r.url("/v1/plans?wait=60"), &plan).await;
+    assert_eq!(s, 200, "{acc}");
+    assert_eq!(acc["status"], "succeeded");
+    let m = c
+        .get(r.url("/metrics"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(!m.contains("quayplan_store_reconnects_total 0"), "{m}");
+    drop(r);
+    drop(redis);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A small xorshift: the chaos schedule is random but reproducible.
+struct Rng(u64);
+impl Rng {
+    fn below(&mut self, n: usize) -> usize {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 % n as u64) as usize
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn chaos_replicas_killed_and_restarted_lose_no_job() {
+    let _g = SERIAL.lock().await;
+    if !redis_available() {
+        return;
+    }
+    let dir = scratch("chaos");
+    let redis = RedisServer::start(&dir);
+    let o = Opts {
+        job_timeout_s: 3.0,
+        lease_margin_s: 1.0,
+        queue: 32,
+    };
+    let mut r: Vec<Replica> = (0..3)
+        .map(|i| Replica::start(&redis.url(), &dir, i, o))
+        .collect();
+    let c = common::client();
+    for x in &r {
+        wait_ready(&c, x).await;
+    }
+    let ports: Vec<u16> = r.iter().map(|x| x.port).collect();
+    let jobs = 160usize;
+    // Clients: post to a random replica; a dead one (connection refused) is tried next door.
+    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<(u16, Option<String>)>();
+    let mut posters = Vec::new();
+    for w in 0..4usize {
+        let (c, tx, ports) = (c.clone(), tx.clone(), ports.clone());
+        posters.push(tokio::spawn(async move {
+            let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ (w as u64 + 1));
+            for _ in 0..jobs / 4 {
+                // A patient client: 429/503 and dead replicas are retried, elsewhere.
+                let mut k = rng.below(ports.len());
+                for _ in 0..100 {
+                    let url = format!("http://127.0.0.1:{}/v1/plans", ports[k]);
+                    k = (k + 1) % ports.len();
+                    match c.post(url).json(&json!({"method": "uqp"})).send().await {
+                        Ok(res) => {
+                            let s = res.status().as_u16();
+                            let v: Value = res.json().await.unwrap_or(Value::Null);
+                            let id = v["id"].as_str().map(str::to_string);
+                            let ok = s == 202 || s == 200;
+                            let _ = tx.send((s, if ok { id } else { None }));
+                            if ok {
+                                break;
+                            }
+                            tokio::time::sleep(Duration::from_millis(150)).await;
+                        }
+                        Err(_) => tokio::time::sleep(Duration::from_millis(20)).await,
+                    }
+                }
+            }
+        }));
+    }
+    drop(tx);
+    // Chaos: kill -9 a random replica, restart it a moment later, until the clients are done.
+    let mut rng = Rng(42);
+    let mut kills = 0;
+    let started = Instant::now();
+    while posters.iter().any(|p| !p.is_finished()) || started.elapsed() < Duration::from_secs(8) {
+        let k = rng.below(r.len());
+        r[k].kill9();
+        kills += 1;
+        tokio::time::sleep(Duration::from_millis(300 + rng.below(400) as u64)).await;
+        r[k].spawn();
+        tokio::time::sleep(Duration::from_millis(400 + rng.below(600) as u64)).await;
+    }
+    for p in posters {
+        p.await.unwrap();
+    }
+    for x in &r {
+        assert!(x.alive());
+        wait_ready(&c, x).await;
+    }
+    let mut accepted = Vec::new();
+    let mut answers = std::collections::BTreeMap::new();
+    while let Some((s, id)) = rx.recv().await {
+        *answers.entry(s).or_insert(0) += 1;
+        assert!(
+            [200, 202, 429, 503].contains(&s),
+            "only 200/202/429/503, got {s}"
+        );
+        if let Some(id) = id {
+            accepted.push(id);
+        }
+    }
+    eprintln!("chaos: {kills} kills, answers {answers:?}");
+    assert!(kills >= 4);
+    assert!(
+        accepted.len() >= jobs * 9 / 10,
+        "patient clients get in: {answers:?}"
+    );
+    let mut finished = 0;
+    for id in &accepted {
+        let urls: Vec<String> = r
+            .iter()
+            .map(|x| x.url(&format!("/v1/plans/{id}")))
+            .collect();
+        let end = poll_any(&c, &urls, Duration::from_secs(120)).await;
+        let status = end["status"].as_str().unwrap();
+        assert!(
+            status == "succeeded"
+                || (status == "failed"
+                    && end["error"]["type"]
+                        .as_str()
+                        .unwrap()
+                        .ends_with("worker-lost")),
+            "{id}: {end}"
+        );
+        // The same record from every replica.
+        for u in &urls {
+            let v: Value = c.get(u).send().await.unwrap().json().await.unwrap();
+            assert_eq!(v, end, "{id} has one result");
+        }
+        finished += 1;
+    }
+    assert_eq!(finished, accepted.len());
+    let mut rc = redis.conn();
+    let stored: usize = redis::cmd("ZCARD")
+        .arg("quayplan:results")
+        .query(&mut rc)
+        .unwrap();
+    assert_eq!(stored, accepted.len(), "one stored record per accepted job");
+    drop(r);
+    drop(redis);
+    let _ = std::fs::remove_dir_all(&dir);
+}
