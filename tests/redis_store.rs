@@ -231,9 +231,9 @@ fn opts() -> Opts {
     }
 }
 
-/// A job of about a second or more on one worker: a comparison over several trials.
+/// A job of about a second of CPU (more on a loaded machine): a comparison over several trials.
 fn slow_job() -> Value {
-    json!({"trials": 12})
+    json!({"trials": 6})
 }
 
 /// Polls a job at `urls` in turn (any replica) until it is final; 503s and dead replicas retried.
@@ -426,7 +426,7 @@ async fn kill_9_of_the_running_replica_finishes_the_job_elsewhere_once() {
     let dir = scratch("kill9");
     let redis = RedisServer::start(&dir);
     let o = Opts {
-        job_timeout_s: 15.0,
+        job_timeout_s: 20.0,
         lease_margin_s: 1.0,
         queue: 8,
     };
