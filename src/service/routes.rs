@@ -173,7 +173,7 @@ async fn submit(state: AppState, job: NewJob, wait: Option<f64>) -> Result<Respo
 }
 
 /// Queue a planning job.
-#[utoipa::path(post, path = "/v1/plans", tag = "plans", params(WaitQuery),
+#[utoipa::path(post, path = "/v1/plans", tag = "plans", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = "Repeating a POST with the same key (1 to 255 visible ASCII characters) within the result TTL answers the same job instead of queueing another")),
     request_body(content = PlanRequest, content_type = "application/json"),
     responses(
         (status = 202, description = "Queued; poll `Location`", body = Accepted,
@@ -185,7 +185,8 @@ async fn submit(state: AppState, job: NewJob, wait: Option<f64>) -> Result<Respo
         (status = 422, description = "Invalid: one JSON pointer per error", body = Problem, content_type = "application/problem+json"),
         (status = 429, description = "Queue full; see Retry-After", body = Problem, content_type = "application/problem+json",
             headers(("Retry-After" = u64, description = "Seconds"))),
-        (status = 503, description = "Shutting down", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "Shutting down, or the job store (Redis) is unreachable; see Retry-After", body = Problem, content_type = "application/problem+json",
+            headers(("Retry-After" = u64, description = "Seconds (when the store is unreachable)"))),
     ))]
 pub async fn create_plan(
     State(state): State<AppState>,
@@ -208,7 +209,7 @@ pub async fn create_plan(
 }
 
 /// Queue a comparison of the methods over N trials (`quayplan compare` as a service).
-#[utoipa::path(post, path = "/v1/comparisons", tag = "comparisons", params(WaitQuery),
+#[utoipa::path(post, path = "/v1/comparisons", tag = "comparisons", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = "Repeating a POST with the same key (1 to 255 visible ASCII characters) within the result TTL answers the same job instead of queueing another")),
     request_body(content = CompareRequest, content_type = "application/json"),
     responses(
         (status = 202, description = "Queued; poll `Location`", body = Accepted,
@@ -220,7 +221,8 @@ pub async fn create_plan(
         (status = 422, description = "Invalid", body = Problem, content_type = "application/problem+json"),
         (status = 429, description = "Queue full", body = Problem, content_type = "application/problem+json",
             headers(("Retry-After" = u64, description = "Seconds"))),
-        (status = 503, description = "Shutting down", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "Shutting down, or the job store (Redis) is unreachable; see Retry-After", body = Problem, content_type = "application/problem+json",
+            headers(("Retry-After" = u64, description = "Seconds (when the store is unreachable)"))),
     ))]
 pub async fn create_comparison(
     State(state): State<AppState>,

@@ -168,6 +168,22 @@ end
 return b
 "#;
 
+/// Writes a final record once, and in the same step counts it against the budget and marks the
+/// job hash final (a replica killed in between must not leave a record the sweep cannot see).
+/// KEYS: result, results, sizes, bytes, job hash. ARGV: record, ttl, now ms, id, status.
+/// Answers 1 if this call wrote the record, 0 if one was there.
+const FINISH_LUA: &str = r#"
+if not redis.call('SET', KEYS[1], ARGV[1], 'NX', 'EX', tonumber(ARGV[2])) then return 0 end
+local n = string.len(ARGV[1])
+redis.call('ZADD', KEYS[2], tonumber(ARGV[3]), ARGV[4])
+redis.call('HSET', KEYS[3], ARGV[4], n)
+redis.call('INCRBY', KEYS[4], n)
+redis.call('HSET', KEYS[5], 'status', ARGV[5])
+redis.call('HDEL', KEYS[5], 'request')
+redis.call('EXPIRE', KEYS[5], tonumber(ARGV[2]))
+return 1
+"#;
+
 /// One stream entry: (entry id, job id).
 type Entry = (String, String);
 
@@ -702,47 +718,23 @@ impl RedisStore {
         let bytes = serde_json::to_vec(&rec).map_err(|e| {
             redis::RedisError::from((redis::ErrorKind::Client, "serialize", e.to_string()))
         })?;
-        let len = bytes.len();
-        let written: Option<String> = redis::cmd("SET")
+        let written: i64 = redis::cmd("EVAL")
+            .arg(FINISH_LUA)
+            .arg(5)
             .arg(self.keys.result(id))
+            .arg(&self.keys.results)
+            .arg(&self.keys.sizes)
+            .arg(&self.keys.bytes)
+            .arg(self.keys.job(id))
             .arg(bytes)
-            .arg("NX")
-            .arg("EX")
             .arg(self.result_ttl_s())
+            .arg(now_ms())
+            .arg(id)
+            .arg(status.as_str())
             .query_async(conn)
             .await?;
-        let written = written.is_some();
+        let written = written == 1;
         if written {
-            let _: Value = redis::pipe()
-                .cmd("ZADD")
-                .arg(&self.keys.results)
-                .arg(now_ms())
-                .arg(id)
-                .ignore()
-                .cmd("HSET")
-                .arg(&self.keys.sizes)
-                .arg(id)
-                .arg(len)
-                .ignore()
-                .cmd("INCRBY")
-                .arg(&self.keys.bytes)
-                .arg(len)
-                .ignore()
-                .cmd("HSET")
-                .arg(self.keys.job(id))
-                .arg("status")
-                .arg(status.as_str())
-                .ignore()
-                .cmd("HDEL")
-                .arg(self.keys.job(id))
-                .arg("request")
-                .ignore()
-                .cmd("EXPIRE")
-                .arg(self.keys.job(id))
-                .arg(self.result_ttl_s())
-                .ignore()
-                .query_async(conn)
-                .await?;
             self.metrics.job_finished(kind, status);
         }
         self.publish(conn, format!("u:{id}")).await;
