@@ -13,7 +13,7 @@ import sys
 
 import yaml
 
-root = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else ".")
+root = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else ".").resolve()
 deploy = root / "deploy"
 failures = []
 
@@ -50,23 +50,37 @@ def seconds(s):
     return float(s)
 
 
-# The kustomization lists exactly the manifests in deploy/.
-kust = yaml.safe_load((deploy / "kustomization.yaml").read_text())
-check(kust.get("kind") == "Kustomization", "kustomization.yaml is a Kustomization")
-listed = list(kust.get("resources", []))
-for r in listed:
-    check((deploy / r).is_file(), f"kustomization resource {r} exists")
+# The kustomization lists exactly the manifests of the base (deploy/ and its
+# base/ folder; the overlays in deploy/overlays/ are checked further down).
+def resources(kdir):
+    """The manifest files a kustomization pulls in, following folder resources."""
+    k = yaml.safe_load((kdir / "kustomization.yaml").read_text())
+    check(k.get("kind") == "Kustomization", f"{kdir.relative_to(root)}/kustomization.yaml is a Kustomization")
+    out = []
+    for r in k.get("resources", []):
+        p = (kdir / r).resolve()
+        if p.is_dir():
+            check((p / "kustomization.yaml").is_file(), f"kustomization resource {r} of {kdir.relative_to(root)} is a kustomization")
+            out += resources(p)
+        else:
+            check(p.is_file(), f"kustomization resource {r} exists")
+            out.append(p)
+    return out
+
+
+listed = resources(deploy)
+listed_rel = [str(p.relative_to(deploy)) for p in listed]
 on_disk = sorted(
     str(p.relative_to(deploy))
     for p in list(deploy.rglob("*.yaml")) + list(deploy.rglob("*.yml"))
-    if p.name not in ("kustomization.yaml", "kustomization.yml")
+    if p.name not in ("kustomization.yaml", "kustomization.yml") and "overlays" not in p.relative_to(deploy).parts
 )
 for p in on_disk:
-    check(p in listed, f"{p} is listed in kustomization.yaml resources")
+    check(p in listed_rel, f"{p} is listed in the kustomization's resources")
 
 objs = {}
 for r in listed:
-    for d in load_all(deploy / r):
+    for d in load_all(r):
         objs[d["kind"]] = d
 for kind in ("Deployment", "Service", "HorizontalPodAutoscaler", "PodDisruptionBudget"):
     check(kind in objs, f"a {kind} is in the kustomization")
@@ -142,6 +156,44 @@ check(svc_c.get("cap_drop") == ["ALL"], "compose: cap_drop ALL")
 check(str(svc_c.get("user", "")).split(":")[0] not in ("", "0", "root"), "compose: non-root user")
 check("healthcheck" in svc_c and "healthcheck" in svc_c["healthcheck"]["test"], "compose: healthcheck runs quayplan healthcheck")
 check(svc_c.get("restart") in ("always", "unless-stopped", "on-failure"), "compose: restart policy")
+
+# The Redis overlay: jobs on Redis, so no affinity, Redis with AOF on a volume.
+ov = deploy / "overlays" / "redis"
+ok = yaml.safe_load((ov / "kustomization.yaml").read_text())
+check("../../base" in ok.get("resources", []), "overlays/redis builds on deploy/base")
+ov_files = [p for p in ov.glob("*.y*ml") if not p.name.startswith("kustomization")]
+for p in ov_files:
+    check(p.name in ok.get("resources", []), f"overlays/redis/{p.name} is listed in its kustomization")
+patches = {(p.get("target", {}).get("kind")): yaml.safe_load(p.get("patch", "[]")) for p in ok.get("patches", [])}
+svc_ops = patches.get("Service") or []
+check({"op": "replace", "path": "/spec/sessionAffinity", "value": "None"} in svc_ops
+      and {"op": "remove", "path": "/spec/sessionAffinityConfig"} in svc_ops, "overlays/redis: the Service has no session affinity")
+dep_env = [o.get("value", {}) for o in (patches.get("Deployment") or []) if o.get("path", "").endswith("/env/-")]
+redis_env = {e.get("name"): e.get("value") for e in dep_env}
+check(str(redis_env.get("QUAYPLAN_REDIS_URL", "")).startswith("redis://"), "overlays/redis: the replicas get QUAYPLAN_REDIS_URL")
+rdocs = {d["kind"]: d for d in load_all(ov / "redis.yaml")}
+sts = rdocs.get("StatefulSet", {})
+rargs = " ".join(sts.get("spec", {}).get("template", {}).get("spec", {}).get("containers", [{}])[0].get("args", []))
+check("--appendonly yes" in rargs, "overlays/redis: Redis keeps an append-only file")
+check("--maxmemory-policy noeviction" in rargs, "overlays/redis: Redis never evicts job keys")
+check(bool(sts.get("spec", {}).get("volumeClaimTemplates")), "overlays/redis: Redis data on a persistent volume")
+url_host = str(redis_env.get("QUAYPLAN_REDIS_URL", "")).split("//")[-1].split(":")[0]
+check(rdocs.get("Service", {}).get("metadata", {}).get("name") == url_host, "overlays/redis: QUAYPLAN_REDIS_URL names the Redis Service")
+keda = deploy / "overlays" / "redis-keda"
+so = {d["kind"]: d for d in load_all(keda / "scaledobject.yaml")}.get("ScaledObject", {})
+trig = (so.get("spec", {}).get("triggers") or [{}])[0]
+check(trig.get("type") == "redis-streams" and trig.get("metadata", {}).get("stream") == "quayplan:queue"
+      and trig.get("metadata", {}).get("consumerGroup") == "workers", "redis-keda: scales on the job stream's backlog")
+check(so.get("spec", {}).get("scaleTargetRef", {}).get("name") == dep["metadata"]["name"], "redis-keda: scales the Deployment")
+
+# docker-compose.redis.yml: Redis with AOF and two replicas on it.
+rc = yaml.safe_load((root / "docker-compose.redis.yml").read_text())["services"]
+reps = [v for k, v in rc.items() if k.startswith("quayplan")]
+check(len(reps) == 2, "compose (redis): two quayplan replicas")
+check(all(str(v.get("environment", {}).get("QUAYPLAN_REDIS_URL", "")).startswith("redis://redis:") for v in reps),
+      "compose (redis): both replicas use the redis service")
+check("--appendonly" in rc.get("redis", {}).get("command", []), "compose (redis): Redis keeps an append-only file")
+check(all(v.get("read_only") is True and v.get("cap_drop") == ["ALL"] for v in reps), "compose (redis): replicas hardened like the single one")
 
 if failures:
     sys.exit(f"\n{len(failures)} check(s) failed")

@@ -6,7 +6,11 @@
 #      oldest Kubernetes the manifests support (1.30: preStop sleep action) and
 #      the newest the tool knows; and on `kubectl kustomize deploy/` output
 #      when kubectl is installed;
-#   4. docker-compose.yml: YAML, then `docker-compose config` (Compose v2);
+#      The overlays (deploy/overlays/redis, .../redis-keda) are rendered too;
+#      the KEDA ScaledObject is a custom resource the schemas do not know, so
+#      it is checked by step 5 only;
+#   4. docker-compose.yml and docker-compose.redis.yml: YAML, then
+#      `docker-compose config` (Compose v2);
 #   5. .ci/check_deploy.py: the files agree with each other (grace periods,
 #      workers vs CPU, probes, affinity vs result TTL...).
 # Needs .ci/tools.sh to have run. Env: K8S_VERSIONS (default "1.30.0 1.37.0").
@@ -37,12 +41,17 @@ say "    ${#scripts[@]} scripts clean"
 say "3/5 kubernetes-validate --strict (Kubernetes ${K8S_VERSIONS// /, })"
 manifests=()
 while IFS= read -r f; do manifests+=("$f"); done < <(
-  find deploy -type f \( -name '*.yaml' -o -name '*.yml' \) ! -name 'kustomization.y*ml' | sort)
+  find deploy -type f \( -name '*.yaml' -o -name '*.yml' \) ! -name 'kustomization.y*ml' \
+    ! -path 'deploy/overlays/redis-keda/*' | sort)
 [ ${#manifests[@]} -gt 0 ] || die "no manifests found in deploy/"
 if command -v kubectl >/dev/null 2>&1; then
   say "    kubectl kustomize deploy/ > rendered.yaml"
   kubectl kustomize deploy/ >"$tmp/rendered.yaml" || die "kubectl kustomize deploy/ failed"
   manifests+=("$tmp/rendered.yaml")
+  say "    kubectl kustomize deploy/overlays/redis/ > rendered-redis.yaml"
+  kubectl kustomize deploy/overlays/redis/ >"$tmp/rendered-redis.yaml" || die "kubectl kustomize deploy/overlays/redis/ failed"
+  manifests+=("$tmp/rendered-redis.yaml")
+  kubectl kustomize deploy/overlays/redis-keda/ >/dev/null || die "kubectl kustomize deploy/overlays/redis-keda/ failed"
 else
   say "    kubectl not installed: the kustomization is checked by step 5 only"
 fi
@@ -50,11 +59,13 @@ for v in $K8S_VERSIONS; do
   "$KV" --strict -k "$v" "${manifests[@]}" || die "kubernetes-validate ($v) rejected a manifest (above)"
 done
 
-say "4/5 docker-compose.yml"
-"$PY" -c 'import sys, yaml; yaml.safe_load(open(sys.argv[1]))' docker-compose.yml \
-  || die "docker-compose.yml is not valid YAML"
-"$COMPOSE" -f docker-compose.yml config --quiet || die "docker-compose config rejected docker-compose.yml (above)"
-say "    docker-compose.yml valid (Compose $("$COMPOSE" version --short))"
+say "4/5 docker-compose.yml docker-compose.redis.yml"
+for f in docker-compose.yml docker-compose.redis.yml; do
+  "$PY" -c 'import sys, yaml; yaml.safe_load(open(sys.argv[1]))' "$f" \
+    || die "$f is not valid YAML"
+  "$COMPOSE" -f "$f" config --quiet || die "docker-compose config rejected $f (above)"
+  say "    $f valid (Compose $("$COMPOSE" version --short))"
+done
 
 say "5/5 cross-file deploy checks"
 "$PY" .ci/check_deploy.py . || die "deploy checks failed (above)"

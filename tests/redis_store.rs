@@ -609,6 +609,68 @@ async fn redis_stopped_means_503_and_not_ready_then_recovery() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_job_that_lost_its_worker_three_times_fails_as_worker_lost() {
+    let _g = SERIAL.lock().await;
+    if !redis_available() {
+        return;
+    }
+    let dir = scratch("lost");
+    let redis = RedisServer::start(&dir);
+    // The state three killed runs leave behind: the job hash with attempts = 3 and its entry
+    // back in the stream (here written before any replica exists).
+    let mut rc = redis.conn();
+    let id = "0123456789abcdef0123456789abcde0";
+    let _: () = redis::cmd("HSET")
+        .arg(format!("quayplan:job:{id}"))
+        .arg("kind")
+        .arg("plan")
+        .arg("request")
+        .arg(r#"{"method": "uqp"}"#)
+        .arg("status")
+        .arg("running")
+        .arg("attempts")
+        .arg(3)
+        .query(&mut rc)
+        .unwrap();
+    let _: String = redis::cmd("XADD")
+        .arg("quayplan:queue")
+        .arg("*")
+        .arg("id")
+        .arg(id)
+        .query(&mut rc)
+        .unwrap();
+    let r = Replica::start(&redis.url(), &dir, 0, opts());
+    let c = common::client();
+    wait_ready(&c, &r).await;
+    let end = poll_any(
+        &c,
+        &[r.url(&format!("/v1/plans/{id}"))],
+        Duration::from_secs(30),
+    )
+    .await;
+    assert_eq!(end["status"], "failed", "{end}");
+    assert!(
+        end["error"]["type"]
+            .as_str()
+            .unwrap()
+            .ends_with("worker-lost"),
+        "{end}"
+    );
+    let m = c
+        .get(r.url("/metrics"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(m.contains("quayplan_store_worker_lost_total 1"), "{m}");
+    drop(r);
+    drop(redis);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A small xorshift: the chaos schedule is random but reproducible.
 struct Rng(u64);
 impl Rng {
@@ -743,6 +805,110 @@ async fn chaos_replicas_killed_and_restarted_lose_no_job() {
         .unwrap();
     assert_eq!(stored, accepted.len(), "one stored record per accepted job");
     drop(r);
+    drop(redis);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn p50(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Sequential `POST ?wait` plans: per-request milliseconds.
+async fn wait_latencies(c: &reqwest::Client, url: &str, n: usize) -> Vec<f64> {
+    let mut out = Vec::new();
+    for _ in 0..n {
+        let t = Instant::now();
+        let (s, v) = post(c, url, &json!({"method": "uqp"})).await;
+        assert_eq!(s, 200, "{v}");
+        out.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    out
+}
+
+/// `jobs` plans posted at once, spread over `urls`, each polled to the end: jobs per second.
+async fn throughput(c: &reqwest::Client, urls: &[String], jobs: usize) -> f64 {
+    let t = Instant::now();
+    let mut tasks = Vec::new();
+    for k in 0..jobs {
+        let (c, url, all) = (c.clone(), urls[k % urls.len()].clone(), urls.to_vec());
+        tasks.push(tokio::spawn(async move {
+            let (s, v) = post(&c, &format!("{url}/v1/plans"), &json!({"method": "uqp"})).await;
+            assert_eq!(s, 202, "{v}");
+            let id = v["id"].as_str().unwrap().to_string();
+            let polls: Vec<String> = all.iter().map(|u| format!("{u}/v1/plans/{id}")).collect();
+            let end = poll_any(&c, &polls, Duration::from_secs(300)).await;
+            assert_eq!(end["status"], "succeeded");
+        }));
+    }
+    for t in tasks {
+        t.await.unwrap();
+    }
+    jobs as f64 / t.elapsed().as_secs_f64()
+}
+
+/// The figures of BENCHMARKS.md ("Job store: memory vs Redis"). Not a test: run it with
+/// `cargo test --release --test redis_store -- --ignored --nocapture store_benchmark`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore]
+async fn store_benchmark() {
+    let _g = SERIAL.lock().await;
+    if !redis_available() {
+        return;
+    }
+    let n: usize = std::env::var("BENCH_N")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(60);
+    let jobs: usize = std::env::var("BENCH_JOBS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(60);
+    let c = common::client();
+    let dir = scratch("bench");
+    let redis = RedisServer::start(&dir);
+    let o = Opts {
+        job_timeout_s: 60.0,
+        lease_margin_s: 10.0,
+        queue: 256,
+    };
+    // Latency at low load: one replica, one worker, one request at a time; interleaved rounds so
+    // both stores see the same machine load.
+    let mem = common::Server::start(common::small(1, 256)).await;
+    let red = Replica::start(&redis.url(), &dir, 0, o);
+    wait_ready(&c, &red).await;
+    let (mut lm, mut lr) = (Vec::new(), Vec::new());
+    let _ = wait_latencies(&c, &mem.url("/v1/plans?wait=60"), 3).await;
+    let _ = wait_latencies(&c, &red.url("/v1/plans?wait=60"), 3).await;
+    for _ in 0..n / 10 {
+        lm.extend(wait_latencies(&c, &mem.url("/v1/plans?wait=60"), 10).await);
+        lr.extend(wait_latencies(&c, &red.url("/v1/plans?wait=60"), 10).await);
+    }
+    let (pm, pr) = (p50(&mut lm), p50(&mut lr));
+    println!(
+        "latency ?wait plan, p50 over {} each: memory {pm:.2} ms, redis {pr:.2} ms, added {:.2} ms",
+        lm.len(),
+        pr - pm
+    );
+    mem.shutdown().await.unwrap();
+    drop(red);
+    // Throughput: 2 replicas x 1 worker on Redis against 1 replica x 2 workers in memory.
+    let mem2 = common::Server::start(common::small(2, 256)).await;
+    let t_mem = throughput(&c, &[mem2.base.clone()], jobs).await;
+    mem2.shutdown().await.unwrap();
+    let r2: Vec<Replica> = (1..3)
+        .map(|i| Replica::start(&redis.url(), &dir, i, o))
+        .collect();
+    for x in &r2 {
+        wait_ready(&c, x).await;
+    }
+    let bases: Vec<String> = r2.iter().map(|x| x.url("")).collect();
+    let t_red = throughput(&c, &bases, jobs).await;
+    println!(
+        "throughput over {jobs} plans: 1 replica x 2 workers (memory) {t_mem:.2} jobs/s, 2 replicas x 1 worker (redis) {t_red:.2} jobs/s, ratio {:.3}",
+        t_red / t_mem
+    );
+    drop(r2);
     drop(redis);
     let _ = std::fs::remove_dir_all(&dir);
 }
