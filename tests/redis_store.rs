@@ -711,13 +711,17 @@ async fn chaos_replicas_killed_and_restarted_lose_no_job() {
         let (c, tx, ports) = (c.clone(), tx.clone(), ports.clone());
         posters.push(tokio::spawn(async move {
             let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ (w as u64 + 1));
-            for _ in 0..jobs / 4 {
-                // A patient client: 429/503 and dead replicas are retried, elsewhere.
+            for n in 0..jobs / 4 {
+                // A patient client: 429/503 and dead replicas are retried, elsewhere, with one
+                // Idempotency-Key per job (a replica killed after queueing the job but before
+                // answering must not make the retry a second job).
+                let key = format!("chaos-{w}-{n}");
                 let mut k = rng.below(ports.len());
                 for _ in 0..100 {
                     let url = format!("http://127.0.0.1:{}/v1/plans", ports[k]);
                     k = (k + 1) % ports.len();
-                    match c.post(url).json(&json!({"method": "uqp"})).send().await {
+                    let req = c.post(url).header("Idempotency-Key", &key);
+                    match req.json(&json!({"method": "uqp"})).send().await {
                         Ok(res) => {
                             let s = res.status().as_u16();
                             let v: Value = res.json().await.unwrap_or(Value::Null);
