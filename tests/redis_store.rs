@@ -898,7 +898,7 @@ async fn store_benchmark() {
     drop(red);
     // Throughput: 2 replicas x 1 worker on Redis against 1 replica x 2 workers in memory.
     let mem2 = common::Server::start(common::small(2, 256)).await;
-    let t_mem = throughput(&c, &[mem2.base.clone()], jobs).await;
+    let t_mem = throughput(&c, std::slice::from_ref(&mem2.base), jobs).await;
     mem2.shutdown().await.unwrap();
     let r2: Vec<Replica> = (1..3)
         .map(|i| Replica::start(&redis.url(), &dir, i, o))

@@ -227,21 +227,22 @@ fn manager(client: &Client, response_timeout: Duration) -> redis::RedisResult<Co
     ConnectionManager::new_lazy_with_config(client.clone(), cfg)
 }
 
-/// The entries of an `XREADGROUP` or `XAUTOCLAIM` reply, whatever its nesting.
+/// The entries of an `XREADGROUP` or `XAUTOCLAIM` reply, whatever its nesting: an entry is
+/// `[id, [field, value, ...]]` with only strings in its field list (a reply's `[stream, [entry,
+/// ...]]` has the same shape one level up, but its second element holds arrays).
 fn entries(v: &Value, out: &mut Vec<Entry>) {
     let Value::Array(items) = v else { return };
-    // An entry is [id, [field, value, ...]].
-    if let [Value::BulkString(eid), Value::Array(fields)] = items.as_slice() {
-        let mut it = fields.iter();
-        while let (Some(Value::BulkString(k)), Some(Value::BulkString(val))) =
-            (it.next(), it.next())
-        {
-            if k == b"id" {
+    if let [Value::BulkString(eid), Value::Array(fields)] = items.as_slice()
+        && fields.iter().all(|f| matches!(f, Value::BulkString(_)))
+    {
+        for pair in fields.chunks(2) {
+            if let [Value::BulkString(k), Value::BulkString(val)] = pair
+                && k == b"id"
+            {
                 out.push((
                     String::from_utf8_lossy(eid).into_owned(),
                     String::from_utf8_lossy(val).into_owned(),
                 ));
-                return;
             }
         }
         return;
@@ -797,6 +798,12 @@ impl RedisStore {
             .query_async(conn)
             .await?;
         entries(&read, &mut found);
+        if found.len() > 1 {
+            tracing::error!(
+                entries = found.len(),
+                "XREADGROUP COUNT 1 answered several entries"
+            );
+        }
         Ok(found.pop().map(|e| (e, false)))
     }
 
@@ -898,8 +905,12 @@ impl RedisStore {
                 .query_async(conn),
         );
         // Unreadable now: the entry stays pending and is claimed again after the lease.
-        let Ok((fields, has_result, cancelled)) = pre else {
-            return;
+        let (fields, has_result, cancelled) = match pre {
+            Ok(p) => p,
+            Err(e) => {
+                tracing::warn!(job = %id, error = %e, "could not read the job; it is retried after the lease");
+                return;
+            }
         };
         let kind = fields
             .first()
@@ -1320,6 +1331,20 @@ mod tests {
         out.clear();
         entries(&Value::Nil, &mut out);
         assert!(out.is_empty());
+        // An XAUTOCLAIM reply: [cursor, [entries], [deleted ids]].
+        let two = Value::Array(vec![
+            b("0-0"),
+            Value::Array(vec![
+                Value::Array(vec![b("2-0"), Value::Array(vec![b("id"), b("x")])]),
+                Value::Array(vec![b("3-0"), Value::Array(vec![b("id"), b("y")])]),
+            ]),
+            Value::Array(vec![]),
+        ]);
+        entries(&two, &mut out);
+        assert_eq!(
+            out,
+            vec![("2-0".into(), "x".into()), ("3-0".into(), "y".into())]
+        );
     }
 
     #[test]
