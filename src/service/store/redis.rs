@@ -344,7 +344,12 @@ impl RedisStore {
         rcfg: RedisConfig,
         metrics: Arc<Metrics>,
     ) -> Result<Arc<RedisStore>, String> {
-        let client = Client::open(rcfg.url.as_str())
+        // TCP_NODELAY: without it Nagle's algorithm holds a pipelined command back until the
+        // previous reply's delayed ACK, tens of milliseconds per job.
+        let info = redis::IntoConnectionInfo::into_connection_info(rcfg.url.as_str())
+            .map_err(|e| format!("QUAYPLAN_REDIS_URL is not a Redis URL: {e}"))?
+            .set_tcp_settings(redis::io::tcp::TcpSettings::default().set_nodelay(true));
+        let client = Client::open(info)
             .map_err(|e| format!("QUAYPLAN_REDIS_URL is not a Redis URL: {e}"))?;
         let rt = tokio::runtime::Handle::try_current()
             .map_err(|_| "the Redis store needs a tokio runtime".to_string())?;
