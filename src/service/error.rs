@@ -80,6 +80,8 @@ pub enum ApiError {
     /// 429 with Retry-After: the memory budget has no room for another job input (the queue is
     /// full in bytes rather than in count).
     MemoryQueueFull { retry_after_s: u64 },
+    /// 503 with Retry-After seconds: the job store (Redis) cannot be reached.
+    Unavailable { retry_after_s: u64 },
     /// 500: logged with the request id, never shown.
     Internal,
 }
@@ -162,6 +164,12 @@ impl ApiError {
                 "The queued jobs fill the memory budget",
                 format!("retry in about {retry_after_s} s, or send a smaller scene"),
             ),
+            ApiError::Unavailable { retry_after_s } => Problem::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "store-unavailable",
+                "The job store is unreachable",
+                format!("the service cannot reach its job store; retry in about {retry_after_s} s"),
+            ),
             ApiError::Internal => Problem::new(
                 StatusCode::INTERNAL_SERVER_ERROR,
                 "internal",
@@ -208,7 +216,8 @@ impl IntoResponse for ApiError {
         let mut r = problem_response(&self.problem());
         if let ApiError::QueueFull { retry_after_s }
         | ApiError::MemoryBusy { retry_after_s }
-        | ApiError::MemoryQueueFull { retry_after_s } = self
+        | ApiError::MemoryQueueFull { retry_after_s }
+        | ApiError::Unavailable { retry_after_s } = self
             && let Ok(v) = HeaderValue::from_str(&retry_after_s.to_string())
         {
             r.headers_mut().insert(header::RETRY_AFTER, v);

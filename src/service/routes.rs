@@ -9,6 +9,7 @@ use super::dto::{
 };
 use super::error::{ApiError, FieldProblem, Problem};
 use super::jobs::{JobKind, JobStatus, SubmitError, Work};
+use super::store::NewJob;
 use crate::pipeline::{self, PlanError};
 use crate::request::{CompareRequest, PlanRequest};
 use crate::scene::Scene;
@@ -70,6 +71,7 @@ fn submit_error(e: SubmitError, state: &AppState) -> ApiError {
             }
         }
         SubmitError::ShuttingDown => ApiError::ShuttingDown,
+        SubmitError::Unavailable => ApiError::Unavailable { retry_after_s: 1 },
     }
 }
 
@@ -102,6 +104,18 @@ async fn read_json<T: serde::de::DeserializeOwned + Send + 'static>(
     headers: &HeaderMap,
     body: Body,
 ) -> Result<(T, Permit), ApiError> {
+    let (v, permit, _) = read_json_raw(state, headers, body, false).await?;
+    Ok((v, permit))
+}
+
+/// [`read_json`], also answering a copy of the body's bytes when `keep` (what a shared job store
+/// hands to the replica that runs the job); the copy stays under the same permit.
+async fn read_json_raw<T: serde::de::DeserializeOwned + Send + 'static>(
+    state: &AppState,
+    headers: &HeaderMap,
+    body: Body,
+    keep: bool,
+) -> Result<(T, Permit, Option<Vec<u8>>), ApiError> {
     if !is_json(headers) {
         return Err(ApiError::UnsupportedMediaType);
     }
@@ -109,13 +123,14 @@ async fn read_json<T: serde::de::DeserializeOwned + Send + 'static>(
         read_limited(body, headers, state.cfg.max_body_bytes, &state.budget).await?;
     let peak = bytes.len().saturating_mul(budget::PARSE_FACTOR);
     permit.resize(peak.max(permit.bytes())).map_err(busy)?;
-    let value = if bytes.len() <= INLINE_PARSE_BYTES {
-        parse::<T>(&bytes, refine_scene)?
+    let (value, raw) = if bytes.len() <= INLINE_PARSE_BYTES {
+        (parse::<T>(&bytes, refine_scene)?, keep.then_some(bytes))
     } else {
-        // The text is dropped on the blocking thread as soon as the value exists.
-        heavy(move || parse::<T>(&bytes, refine_scene)).await??
+        // Unless it is kept, the text is dropped on the blocking thread as soon as the value exists.
+        heavy(move || parse::<T>(&bytes, refine_scene).map(|v| (v, keep.then_some(bytes))))
+            .await??
     };
-    Ok((value, permit))
+    Ok((value, permit, raw))
 }
 
 /// A body that gives its permit back once it has been sent (or the client went away), served in
@@ -201,45 +216,60 @@ fn heavy_permit(state: &AppState, bytes: usize) -> Result<Permit, ApiError> {
 
 // ---- end of the memory budget helpers ----
 
-/// Waits for the job to finish, up to `secs`. True if it did.
+fn unavailable(_: super::store::Unavailable) -> ApiError {
+    ApiError::Unavailable { retry_after_s: 1 }
+}
+
+/// The `Idempotency-Key` header, if any.
+fn idempotency_key(headers: &HeaderMap) -> Result<Option<String>, ApiError> {
+    let Some(v) = headers.get("idempotency-key") else {
+        return Ok(None);
+    };
+    match v.to_str() {
+        Ok(k) if super::store::valid_idempotency_key(k) => Ok(Some(k.to_string())),
+        _ => Err(ApiError::field(
+            "",
+            "the Idempotency-Key header must be 1 to 255 visible ASCII characters",
+        )),
+    }
+}
+
+/// Waits for the job to finish, up to `secs`. True if it did (or the store cannot say).
 async fn wait_final(state: &AppState, id: &str, secs: f64) -> bool {
     let Some(mut rx) = state.jobs.subscribe(id) else {
         return true;
     };
     let until = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
     loop {
-        if state.jobs.get(id).is_none_or(|s| s.status.is_final()) {
-            return true;
+        match state.jobs.fetch(id).await {
+            Ok(s) if s.as_ref().is_none_or(|s| s.status.is_final()) => return true,
+            Ok(_) => {}
+            Err(_) => return true,
         }
-        match tokio::time::timeout_at(until, rx.changed()).await {
+        // Woken by the store; a shared store is also re-read now and then, in case a wake-up
+        // was lost while its connection was re-made.
+        let tick = (tokio::time::Instant::now() + Duration::from_millis(500)).min(until);
+        match tokio::time::timeout_at(tick, rx.changed()).await {
             Ok(Ok(())) => continue,
             Ok(Err(_)) => return true,
+            Err(_) if tick < until => continue,
             Err(_) => return false,
         }
     }
 }
 
-async fn submit(
-    state: AppState,
-    kind: JobKind,
-    work: Work,
-    scene: Option<Arc<Scene>>,
-    wait: Option<f64>,
-    arrived: std::time::Instant,
-    permit: Permit,
-) -> Result<Response, ApiError> {
-    let jobs = state.jobs.clone();
-    let id = tokio::task::spawn_blocking(move || {
-        jobs.submit_held(kind, work, scene, arrived, Some(permit))
-    })
-    .await
-    .map_err(|_| ApiError::Internal)?
-    .map_err(|e| submit_error(e, &state))?;
+async fn submit(state: AppState, job: NewJob, wait: Option<f64>) -> Result<Response, ApiError> {
+    let kind = job.kind;
+    let id = state
+        .jobs
+        .enqueue(job)
+        .await
+        .map_err(|e| submit_error(e, &state))?;
     let links = Links::of(kind, &id);
     let location = links.self_.clone();
     if let Some(secs) = wait
         && wait_final(&state, &id, secs).await
-        && let Some(s) = state.jobs.get(&id)
+        && let Ok(Some(s)) = state.jobs.fetch(&id).await
     {
         let mut r = job_response(&state, s, kind).await;
         r.headers_mut().insert(
@@ -262,7 +292,7 @@ async fn submit(
 }
 
 /// Queue a planning job.
-#[utoipa::path(post, path = "/v1/plans", tag = "plans", params(WaitQuery),
+#[utoipa::path(post, path = "/v1/plans", tag = "plans", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = "Repeating a POST with the same key (1 to 255 visible ASCII characters) within the result TTL answers the same job instead of queueing another")),
     request_body(content = PlanRequest, content_type = "application/json"),
     responses(
         (status = 202, description = "Queued; poll `Location`", body = Accepted,
@@ -274,7 +304,8 @@ async fn submit(
         (status = 422, description = "Invalid: one JSON pointer per error", body = Problem, content_type = "application/problem+json"),
         (status = 429, description = "Queue full; see Retry-After", body = Problem, content_type = "application/problem+json",
             headers(("Retry-After" = u64, description = "Seconds"))),
-        (status = 503, description = "Shutting down", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "Shutting down, or the job store (Redis) is unreachable; see Retry-After", body = Problem, content_type = "application/problem+json",
+            headers(("Retry-After" = u64, description = "Seconds (when the store is unreachable)"))),
     ))]
 pub async fn create_plan(
     State(state): State<AppState>,
@@ -298,7 +329,7 @@ pub async fn create_plan(
 }
 
 /// Queue a comparison of the methods over N trials (`quayplan compare` as a service).
-#[utoipa::path(post, path = "/v1/comparisons", tag = "comparisons", params(WaitQuery),
+#[utoipa::path(post, path = "/v1/comparisons", tag = "comparisons", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = "Repeating a POST with the same key (1 to 255 visible ASCII characters) within the result TTL answers the same job instead of queueing another")),
     request_body(content = CompareRequest, content_type = "application/json"),
     responses(
         (status = 202, description = "Queued; poll `Location`", body = Accepted,
@@ -310,7 +341,8 @@ pub async fn create_plan(
         (status = 422, description = "Invalid", body = Problem, content_type = "application/problem+json"),
         (status = 429, description = "Queue full", body = Problem, content_type = "application/problem+json",
             headers(("Retry-After" = u64, description = "Seconds"))),
-        (status = 503, description = "Shutting down", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "Shutting down, or the job store (Redis) is unreachable; see Retry-After", body = Problem, content_type = "application/problem+json",
+            headers(("Retry-After" = u64, description = "Seconds (when the store is unreachable)"))),
     ))]
 pub async fn create_comparison(
     State(state): State<AppState>,
@@ -358,10 +390,12 @@ where
 {
     let arrived = std::time::Instant::now();
     let wait = wait_seconds(&q)?;
-    let (req, mut permit): (R, Permit) = read_json(&state, &headers, body).await?;
-    // From here on the permit covers the job's input (scene, meshes, collision worlds) until the
-    // job ends, instead of the text and the parse.
-    let need = input_bytes(&req);
+    let idempotency_key = idempotency_key(&headers)?;
+    let (req, mut permit, raw): (R, Permit, _) =
+        read_json_raw(&state, &headers, body, state.jobs.wants_request()).await?;
+    // From here on the permit covers the job's input (scene, meshes, collision worlds, and the
+    // request text a shared store keeps) until the job ends, instead of the text and the parse.
+    let need = input_bytes(&req) + raw.as_ref().map_or(0, Vec::len);
     if let Err(e) = permit.resize(need) {
         return Err(if e.never {
             ApiError::field(
@@ -388,7 +422,16 @@ where
             .map_err(|_| ApiError::Internal)?
     }
     .map_err(plan_error)?;
-    submit(state, kind, work, Some(scene), wait, arrived, permit).await
+    let job = NewJob {
+        kind,
+        work,
+        scene: Some(scene),
+        request: raw,
+        idempotency_key,
+        started: arrived,
+        hold: Some(permit),
+    };
+    submit(state, job, wait).await
 }
 
 fn inline_scene(s: Option<&crate::request::SceneInput>) -> Option<&Scene> {
@@ -398,8 +441,12 @@ fn inline_scene(s: Option<&crate::request::SceneInput>) -> Option<&Scene> {
     }
 }
 
-fn find(state: &AppState, kind: JobKind, id: &str) -> Result<super::jobs::Snapshot, ApiError> {
-    match state.jobs.get(id) {
+async fn find(
+    state: &AppState,
+    kind: JobKind,
+    id: &str,
+) -> Result<super::jobs::Snapshot, ApiError> {
+    match state.jobs.fetch(id).await.map_err(unavailable)? {
         Some(s) if s.kind == kind || s.status == JobStatus::Expired => Ok(s),
         _ => Err(ApiError::NotFound(format!(
             "no {} job with id {id}",
@@ -418,11 +465,11 @@ async fn get_job(
     q: WaitQuery,
 ) -> Result<Response, ApiError> {
     let wait = wait_seconds(&q)?;
-    find(&state, kind, &id)?;
+    find(&state, kind, &id).await?;
     if let Some(secs) = wait {
         wait_final(&state, &id, secs).await;
     }
-    let s = find(&state, kind, &id)?;
+    let s = find(&state, kind, &id).await?;
     Ok(job_response(&state, s, kind).await)
 }
 
@@ -463,8 +510,8 @@ pub async fn get_comparison(
 // --- issue12-contract: GET ?wait=S long-poll (end) ---
 
 async fn cancel(state: AppState, kind: JobKind, id: String) -> Result<Response, ApiError> {
-    find(&state, kind, &id)?;
-    match state.jobs.cancel(&id) {
+    find(&state, kind, &id).await?;
+    match state.jobs.cancel_job(&id).await.map_err(unavailable)? {
         None => Err(ApiError::NotFound(format!("no job with id {id}"))),
         Some(Err(status)) => Err(ApiError::Conflict(format!(
             "the job is already {}",
@@ -502,12 +549,12 @@ pub async fn cancel_comparison(
     cancel(state, JobKind::Comparison, id).await
 }
 
-fn events(
+async fn events(
     state: AppState,
     kind: JobKind,
     id: String,
 ) -> Result<Sse<impl Stream<Item = Result<Event, Infallible>>>, ApiError> {
-    find(&state, kind, &id)?;
+    find(&state, kind, &id).await?;
     let rx = state.jobs.subscribe(&id);
     let stream = futures_util::stream::unfold(
         (rx, None::<(JobStatus, String)>, false),
@@ -519,7 +566,7 @@ fn events(
                     return None;
                 }
                 loop {
-                    let snap = state.jobs.get(&id)?;
+                    let snap = state.jobs.fetch(&id).await.ok()??;
                     let key = (snap.status, format!("{:?}", snap.progress));
                     if snap.status.is_final() {
                         let ev = Event::default()
@@ -536,7 +583,9 @@ fn events(
                     }
                     match rx.as_mut() {
                         Some(r) => {
-                            if r.changed().await.is_err() {
+                            // Re-read now and then too (a shared store may miss a wake-up).
+                            let tick = Duration::from_millis(500);
+                            if let Ok(Err(_)) = tokio::time::timeout(tick, r.changed()).await {
                                 rx = None;
                             }
                         }
@@ -561,7 +610,7 @@ pub async fn plan_events(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
-    Ok(events(state, JobKind::Plan, id)?.into_response())
+    Ok(events(state, JobKind::Plan, id).await?.into_response())
 }
 
 /// Server-sent events of a comparison.
@@ -576,7 +625,9 @@ pub async fn comparison_events(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
-    Ok(events(state, JobKind::Comparison, id)?.into_response())
+    Ok(events(state, JobKind::Comparison, id)
+        .await?
+        .into_response())
 }
 
 /// The built-in default quay crane scene.
@@ -629,6 +680,7 @@ pub async fn metrics(State(state): State<AppState>) -> Response {
     state.jobs.sweep();
     let mut text = state.metrics.render();
     state.budget.render_prometheus(&mut text);
+    text.push_str(&state.jobs.render_metrics());
     let mut r = text.into_response();
     r.headers_mut().insert(
         header::CONTENT_TYPE,
@@ -759,12 +811,12 @@ pub async fn quay_scene(
     Ok(Json(scene))
 }
 
-fn succeeded(
+async fn succeeded(
     state: &AppState,
     kind: JobKind,
     id: &str,
 ) -> Result<(super::jobs::Output, Option<Arc<Scene>>), ApiError> {
-    let s = find(state, kind, id)?;
+    let s = find(state, kind, id).await?;
     match (s.status, s.output) {
         (JobStatus::Succeeded, Some(o)) => Ok((o, s.scene)),
         (status, _) => Err(ApiError::Conflict(format!(
@@ -836,7 +888,7 @@ pub async fn plan_plot(
     let kind: crate::plot::PlotKind = file
         .parse()
         .map_err(|e: crate::plot::PlotError| ApiError::NotFound(e.to_string()))?;
-    let (out, scene) = succeeded(&state, JobKind::Plan, &id)?;
+    let (out, scene) = succeeded(&state, JobKind::Plan, &id).await?;
     let super::jobs::Output::Plan(result) = out else {
         return Err(ApiError::Internal);
     };
@@ -866,7 +918,7 @@ pub async fn comparison_plot(
     let kind: crate::plot::ComparisonPlotKind = file
         .parse()
         .map_err(|e: crate::plot::PlotError| ApiError::NotFound(e.to_string()))?;
-    let (out, _) = succeeded(&state, JobKind::Comparison, &id)?;
+    let (out, _) = succeeded(&state, JobKind::Comparison, &id).await?;
     let super::jobs::Output::Comparison(result) = out else {
         return Err(ApiError::Internal);
     };
@@ -889,7 +941,7 @@ pub async fn plan_samples(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
-    let (out, _) = succeeded(&state, JobKind::Plan, &id)?;
+    let (out, _) = succeeded(&state, JobKind::Plan, &id).await?;
     let super::jobs::Output::Plan(result) = out else {
         return Err(ApiError::Internal);
     };
