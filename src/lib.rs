@@ -7,6 +7,7 @@
 pub mod cancel;
 pub mod eval;
 pub mod export;
+pub mod geo;
 pub mod math;
 pub mod pipeline;
 pub mod plot;

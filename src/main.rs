@@ -150,6 +150,10 @@ struct PlanArgs {
     /// Also write every available plot as DIR/<kind>.svg.
     #[arg(long, value_name = "DIR")]
     plots: Option<PathBuf>,
+    /// Also write every geographic export (mission.plan, mission.waypoints, wayline.kmz,
+    /// route.geojson, route.kml, setpoints.csv) into DIR; the scene needs a geo_origin.
+    #[arg(long, value_name = "DIR")]
+    export: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -316,6 +320,15 @@ fn cmd_plan(a: PlanArgs) -> Result<(), String> {
             let svg = quayplan::plot::render_plan(kind, &prepared.scene, &r)
                 .map_err(|e| e.to_string())?;
             write_svg(dir, kind.as_str(), &svg)?;
+        }
+    }
+    if let Some(dir) = &a.export {
+        let files = quayplan::export::export_all(&r, &prepared.scene).map_err(|e| e.to_string())?;
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        for (name, bytes) in files {
+            let path = dir.join(name.file_name());
+            std::fs::write(&path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+            eprintln!("wrote {}", path.display());
         }
     }
     if a.common.json {

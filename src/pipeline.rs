@@ -57,9 +57,17 @@ pub struct PlanParams {
     pub time_weight: f64,
     /// Bound on collision-loop rounds.
     pub max_collision_rounds: u32,
+    /// Most distance, metres, between the straight legs of a mission export and the trajectory
+    /// (never more than `corridor_width_m`).
+    #[serde(default = "default_export_tolerance_m")]
+    pub export_tolerance_m: f64,
     /// The disturbances the simulated flight had, when it had any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub simulation: Option<crate::request::SimulationInput>,
+}
+
+fn default_export_tolerance_m() -> f64 {
+    crate::request::DEFAULT_EXPORT_TOLERANCE_M
 }
 
 /// The route the trajectory follows.
@@ -221,10 +229,18 @@ fn resolve_scene(input: Option<&SceneInput>) -> Result<Scene, PlanError> {
             format!("unknown scene {n:?}; use \"default\" or a scene object"),
         )),
         Some(SceneInput::Full(s)) => {
-            let issues: Vec<FieldIssue> = crate::scene::validate::validate(s, &Default::default())
-                .into_iter()
-                .map(|e| FieldIssue::new(format!("/scene{}", e.pointer), e.message))
-                .collect();
+            let mut issues: Vec<FieldIssue> =
+                crate::scene::validate::validate(s, &Default::default())
+                    .into_iter()
+                    .map(|e| FieldIssue::new(format!("/scene{}", e.pointer), e.message))
+                    .collect();
+            if let Some(o) = &s.geo_origin {
+                issues.extend(
+                    o.check()
+                        .into_iter()
+                        .map(|(f, m)| FieldIssue::new(format!("/scene/geo_origin/{f}"), m)),
+                );
+            }
             if issues.is_empty() {
                 Ok((**s).clone())
             } else {
@@ -279,12 +295,56 @@ fn resolve_mission(
                     ));
                 }
             }
+            WaypointInput::Geodetic(g) => match geodetic_waypoint(scene, g) {
+                Ok(p) => out.push((format!("wp{k}"), p)),
+                Err((field, message)) => issues.push(FieldIssue::new(
+                    match field {
+                        Some(f) => format!("/waypoints/{k}/{f}"),
+                        None => format!("/waypoints/{k}"),
+                    },
+                    message,
+                )),
+            },
         }
     }
     if issues.is_empty() {
         Ok(out)
     } else {
         Err(PlanError::Invalid(issues))
+    }
+}
+
+/// A WGS84 waypoint in the scene's local frame, or (field, why not).
+fn geodetic_waypoint(
+    scene: &Scene,
+    g: &crate::geo::Geodetic,
+) -> Result<Vec3, (Option<&'static str>, String)> {
+    let Some(origin) = &scene.geo_origin else {
+        return Err((
+            None,
+            "a geodetic waypoint needs the scene's geo_origin, and this scene has none: give \
+             scene.geo_origin or use local [x, y, z] coordinates"
+                .into(),
+        ));
+    };
+    let lim = crate::geo::MAX_ABS_LAT_DEG;
+    for (f, v, lo, hi) in [
+        ("lat_deg", g.lat_deg, -lim, lim),
+        ("lon_deg", g.lon_deg, -180.0, 180.0),
+        ("alt_m", g.alt_m, -1e4, 1e5),
+    ] {
+        if !(v.is_finite() && (lo..=hi).contains(&v)) {
+            return Err((
+                Some(f),
+                format!("must be a finite number in [{lo}, {hi}], got {v}"),
+            ));
+        }
+    }
+    let p = origin.to_local(g);
+    if p.iter().all(|c| c.is_finite()) {
+        Ok(p)
+    } else {
+        Err((None, "does not convert to a finite local point".into()))
     }
 }
 

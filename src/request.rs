@@ -24,12 +24,15 @@ pub enum SceneInput {
     Full(Box<Scene>),
 }
 
-/// A point to visit: a vulnerable-point id of the scene (or "start", "end"), or coordinates.
+/// A point to visit: a vulnerable-point id of the scene (or "start", "end"), local coordinates
+/// [x, y, z] in metres, or a WGS84 position `{"lat_deg", "lon_deg", "alt_m"}` (height above the
+/// ellipsoid; only when the scene has a `geo_origin`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(untagged)]
 pub enum WaypointInput {
     Id(String),
     Point([f64; 3]),
+    Geodetic(crate::geo::Geodetic),
 }
 
 /// Optional parameters; anything left out takes the method's default (see `PlanResult.params`).
@@ -65,6 +68,10 @@ pub struct ParamsInput {
     pub time_weight: Option<f64>,
     #[schema(maximum = 200)]
     pub max_collision_rounds: Option<u32>,
+    /// How far the straight legs of the mission exports may stray from the trajectory, metres
+    /// (default 0.2, at most `corridor_width_m`).
+    #[schema(exclusive_minimum = 0.0, maximum = 10.0)]
+    pub export_tolerance_m: Option<f64>,
 }
 
 /// `POST /v1/plans` and `quayplan plan`.
@@ -200,6 +207,9 @@ impl FieldIssue {
     }
 }
 
+/// The default `export_tolerance_m` (lowered to the corridor width when that is narrower).
+pub const DEFAULT_EXPORT_TOLERANCE_M: f64 = 0.2;
+
 /// The defaults for a method.
 pub fn default_params(method: Method, scene: &Scene) -> PlanParams {
     PlanParams {
@@ -224,6 +234,7 @@ pub fn default_params(method: Method, scene: &Scene) -> PlanParams {
         corridor_samples: 4,
         time_weight: 1.0,
         max_collision_rounds: 40,
+        export_tolerance_m: DEFAULT_EXPORT_TOLERANCE_M,
         simulation: None,
     }
 }
@@ -283,6 +294,18 @@ pub fn resolve_params(
     real!(sample_dt_s, 0.001, 10.0, false);
     real!(grid_resolution_m, 0.1, 20.0, false);
     real!(time_weight, 0.0, 1e6, true);
+    real!(export_tolerance_m, 0.0, 10.0, true);
+    if i.export_tolerance_m.is_none() {
+        p.export_tolerance_m = DEFAULT_EXPORT_TOLERANCE_M.min(p.corridor_width_m);
+    } else if p.export_tolerance_m > p.corridor_width_m {
+        issues.push(FieldIssue::new(
+            ptr("export_tolerance_m"),
+            format!(
+                "must not exceed corridor_width_m ({} m), got {}",
+                p.corridor_width_m, p.export_tolerance_m
+            ),
+        ));
+    }
     if let Some(s) = i.seed {
         p.seed = s;
     }
@@ -380,6 +403,7 @@ mod tests {
                 max: [10.0; 3],
             },
             safety_margin_m: 1.5,
+            geo_origin: None,
         }
     }
 

@@ -271,6 +271,7 @@ fn corner_scene() -> quayplan::scene::Scene {
             max: [40.0, 40.0, 40.0],
         },
         safety_margin_m: 1.0,
+        geo_origin: None,
     }
 }
 

@@ -184,6 +184,7 @@ fn scene(offset: f64, shapes: &[Shape], margin: f64) -> Scene {
             max: at(offset, [1.0; 3]),
         },
         safety_margin_m: margin,
+        geo_origin: None,
     }
 }
 

@@ -27,6 +27,7 @@ pub fn params() -> PlanParams {
         corridor_samples: 10,
         time_weight: 1.0,
         max_collision_rounds: 5,
+        export_tolerance_m: 0.2,
         simulation: None,
     }
 }
@@ -78,6 +79,7 @@ pub fn scene() -> Scene {
             max: [100.0, 30.0, 60.0],
         },
         safety_margin_m: 1.0,
+        geo_origin: None,
     }
 }
 

@@ -144,6 +144,7 @@ fn small_scene(obstacles: Vec<Obstacle>, start: [f64; 3], end: [f64; 3]) -> Scen
             max: [30.0, 20.0, 20.0],
         },
         safety_margin_m: 1.0,
+        geo_origin: None,
     }
 }
 

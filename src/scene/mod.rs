@@ -43,6 +43,9 @@ pub struct Scene {
     pub volume: FlightVolume,
     /// Minimum distance the vehicle keeps from every obstacle, in metres.
     pub safety_margin_m: f64,
+    /// Where the local frame is on Earth. Needed for geodetic waypoints and the mission exports.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub geo_origin: Option<crate::geo::GeoOrigin>,
 }
 
 /// The box the vehicle may fly in. The ground is z = 0 (`min[2]` is usually 0).

@@ -88,8 +88,23 @@ impl Default for QuayCraneParams {
 
 /// The default ship-to-shore quay crane: the paper's 132 x 22 x 70 m model.
 pub fn default_scene() -> Scene {
-    QuayCraneParams::default().scene()
+    Scene {
+        geo_origin: Some(DEFAULT_GEO_ORIGIN),
+        ..QuayCraneParams::default().scene()
+    }
 }
+
+/// The default scene's place on Earth: ILLUSTRATIVE, not surveyed. It puts the local origin on
+/// the container quay of Yangshan Deep-Water Port phase IV (Shanghai), at about 30.622 N,
+/// 122.068 E, 14 m above the WGS84 ellipsoid (about 4 m above mean sea level there), with +y (the
+/// quay line, the crane's rails) bearing 62 degrees, so that -x (towards the water) bears 332
+/// degrees. Real use needs a surveyed origin for the real crane.
+pub const DEFAULT_GEO_ORIGIN: crate::geo::GeoOrigin = crate::geo::GeoOrigin {
+    lat_deg: 30.6218,
+    lon_deg: 122.0676,
+    alt_m: 14.0,
+    y_bearing_deg: 62.0,
+};
 
 /// Several cranes on one quay, each with its own parameters, flown one after the other.
 ///
@@ -146,6 +161,7 @@ pub fn quay(cranes: &[QuayCraneParams]) -> Scene {
             max: vmax,
         },
         safety_margin_m: margin,
+        geo_origin: None,
     }
 }
 
@@ -452,6 +468,7 @@ impl QuayCraneParams {
                 max: [xb + pad, yhi + pad, za + pad],
             },
             safety_margin_m: self.safety_margin_m,
+            geo_origin: None,
         }
     }
 }

@@ -118,6 +118,7 @@ fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(routes::plan_plot))
         .routes(routes!(routes::comparison_plot))
         .routes(routes!(routes::plan_samples))
+        .routes(routes!(routes::plan_export))
         .routes(routes!(routes::index))
         .routes(routes!(routes::app_js))
         .routes(routes!(routes::style_css))

@@ -645,6 +645,70 @@ pub async fn plan_samples(
     Ok(res)
 }
 
+/// A geographic export of a finished plan, as a download: a QGroundControl plan
+/// (`mission.plan`), the same mission as `QGC WPL 110` (`mission.waypoints`), a DJI WPML wayline
+/// (`wayline.kmz`), the route as GeoJSON (`route.geojson`) or KML (`route.kml`), or offboard
+/// setpoints (`setpoints.csv`). The plan's scene needs a `geo_origin`.
+#[utoipa::path(get, path = "/v1/plans/{id}/exports/{name}", tag = "plans",
+    params(("id" = String, Path, description = "Job id"),
+           ("name" = String, Path, description = "mission.plan, mission.waypoints, wayline.kmz, route.geojson, route.kml or setpoints.csv")),
+    responses(
+        (status = 200, description = "The file, with Content-Disposition: attachment and its file name",
+            content((String = "application/json"), (String = "text/plain"),
+                    (Vec<u8> = "application/vnd.google-earth.kmz"), (String = "application/geo+json"),
+                    (String = "application/vnd.google-earth.kml+xml"), (String = "text/csv"))),
+        (status = 404, description = "Unknown job or export name", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The job has not succeeded, or its scene has no geo_origin", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn plan_export(
+    State(state): State<AppState>,
+    Path((id, name)): Path<(String, String)>,
+) -> Result<Response, ApiError> {
+    use crate::export::{ExportError, ExportInput, ExportName};
+    let name: ExportName = name
+        .parse()
+        .map_err(|e: ExportError| ApiError::NotFound(e.to_string()))?;
+    let (out, scene) = succeeded(&state, JobKind::Plan, &id)?;
+    let super::jobs::Output::Plan(result) = out else {
+        return Err(ApiError::Internal);
+    };
+    let Some(scene) = scene else {
+        return Err(ApiError::Conflict(
+            "the plan's scene is no longer kept, so it cannot be placed on Earth".into(),
+        ));
+    };
+    let bytes = tokio::task::spawn_blocking(move || {
+        let input = ExportInput::new(&result, &scene)?;
+        crate::export::export(name, &input)
+    })
+    .await
+    .map_err(|_| ApiError::Internal)?;
+    let bytes = match bytes {
+        Ok(b) => b,
+        Err(e @ (ExportError::NoOrigin | ExportError::Empty)) => {
+            return Err(ApiError::Conflict(e.to_string()));
+        }
+        Err(ExportError::UnknownName(n)) => {
+            return Err(ApiError::NotFound(format!("no export is called {n:?}")));
+        }
+        Err(e @ ExportError::Write { .. }) => {
+            tracing::error!(error = %e, "export failed");
+            return Err(ApiError::Internal);
+        }
+    };
+    let mut res = bytes.into_response();
+    res.headers_mut().insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static(name.content_type()),
+    );
+    let disposition = format!("attachment; filename=\"{}\"", name.file_name());
+    res.headers_mut().insert(
+        header::CONTENT_DISPOSITION,
+        HeaderValue::from_str(&disposition).map_err(|_| ApiError::Internal)?,
+    );
+    Ok(res)
+}
+
 fn asset(body: &'static str, content_type: &'static str) -> Response {
     let mut r = body.into_response();
     r.headers_mut()

@@ -1,4 +1,4 @@
-//! CSV export of a plan's sampled trajectory (`GET /v1/plans/{id}/samples.csv`).
+//! CSV export of a plan's sampled trajectory in the local frame (`GET /v1/plans/{id}/samples.csv`).
 
 use crate::pipeline::PlanResult;
 use crate::plot::data::sample_plan;

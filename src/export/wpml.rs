@@ -1,0 +1,443 @@
+//! `wayline.kmz`: a DJI WPML wayline for DJI Pilot 2 and FlightHub 2. A KMZ is a zip holding
+//! `wpmz/template.kml` (the editable template) and `wpmz/waylines.wpml` (what the aircraft
+//! executes), both KML documents with the `wpml:` namespace of DJI's WPML specification.
+//!
+//! The wayline is the mission's vertices between take-off and landing (the aircraft takes off to
+//! the first one and lands at the last, `finishAction` autoLand). Per waypoint: the trajectory's
+//! mean speed into it, the aircraft heading from the plan's yaw (degrees from true north in
+//! [-180, 180]), and a gimbal pitch toward the next vulnerable point to inspect; at each inspected
+//! point the aircraft stops, hovers when the plan dwells there, and takes one photo (file suffix:
+//! the point's id). Template heights are relative to the take-off point; the executable file uses
+//! heights above the WGS84 ellipsoid (`executeHeightMode` WGS84), the origin's datum.
+
+use super::mission::{Vertex, VertexKind};
+use super::xml::{self, Xml};
+use super::{ExportError, ExportInput};
+use crate::geo::signed_deg;
+use crate::math::Vec3;
+use std::io::{self, Write};
+
+/// The WPML namespace.
+pub const WPML_NS: &str = "http://www.dji.com/wpmz/1.0.2";
+/// DJI's enumeration values of the declared aircraft and payload (Matrice 30, its camera).
+const DRONE_ENUM: &str = "67";
+const DRONE_SUB_ENUM: &str = "0";
+const PAYLOAD_ENUM: &str = "52";
+/// The gimbal's pitch range, degrees (up positive).
+const GIMBAL_PITCH_RANGE_DEG: (f64, f64) = (-90.0, 30.0);
+
+/// The wayline's vertices: the mission without its take-off point and landing point.
+fn wayline<'a>(input: &'a ExportInput<'_>) -> Vec<&'a Vertex> {
+    let v = &input.mission.vertices;
+    if v.len() <= 3 {
+        return v.iter().collect();
+    }
+    v[1..v.len() - 1].iter().collect()
+}
+
+/// Gimbal pitch from `from` toward `to`, degrees (negative looks down), clamped to the range.
+fn pitch_deg(from: &Vec3, to: &Vec3) -> f64 {
+    let d = to - from;
+    let p = d.z.atan2(d.x.hypot(d.y)).to_degrees();
+    p.clamp(GIMBAL_PITCH_RANGE_DEG.0, GIMBAL_PITCH_RANGE_DEG.1)
+}
+
+struct Point {
+    lon: f64,
+    lat: f64,
+    ellipsoid_h: f64,
+    relative_h: f64,
+    speed: f64,
+    heading: f64,
+    pitch: f64,
+    /// (id, hold seconds) at an inspected point.
+    inspection: Option<(String, f64)>,
+}
+
+fn points(input: &ExportInput<'_>) -> Vec<Point> {
+    let o = &input.origin;
+    let home_h = o.to_geodetic(&input.mission.vertices[0].position).alt_m;
+    let way = wayline(input);
+    // The target each vertex looks toward: the next inspected point's vulnerable point.
+    let mut next_target: Vec<Option<Vec3>> = vec![None; way.len()];
+    let mut t: Option<Vec3> = None;
+    for k in (0..way.len()).rev() {
+        if let VertexKind::Inspection { target, .. } = &way[k].kind {
+            t = Some(*target);
+        }
+        next_target[k] = t;
+    }
+    way.iter()
+        .zip(next_target)
+        .map(|(v, target)| {
+            let g = o.to_geodetic(&v.position);
+            Point {
+                lon: g.lon_deg,
+                lat: g.lat_deg,
+                ellipsoid_h: g.alt_m,
+                relative_h: g.alt_m - home_h,
+                speed: v.speed_in_mps.max(super::mission::MIN_SPEED_MPS),
+                heading: signed_deg(o.heading_at_deg(&v.position, v.yaw_rad)),
+                pitch: target.map_or(0.0, |t| pitch_deg(&v.position, &t)),
+                inspection: match &v.kind {
+                    VertexKind::Inspection { id, hold_s, .. } => Some((id.clone(), *hold_s)),
+                    _ => None,
+                },
+            }
+        })
+        .collect()
+}
+
+fn mission_config(w: &mut Xml, input: &ExportInput<'_>, first: &Point) -> io::Result<()> {
+    w.create_element("wpml:missionConfig")
+        .write_inner_content(|w| {
+            xml::text(w, "wpml:flyToWaylineMode", "safely")?;
+            xml::text(w, "wpml:finishAction", "autoLand")?;
+            xml::text(w, "wpml:exitOnRCLost", "executeLostAction")?;
+            xml::text(w, "wpml:executeRCLostAction", "hover")?;
+            let h = first.relative_h.clamp(1.2, 1500.0);
+            xml::text(w, "wpml:takeOffSecurityHeight", &xml::num(h, 3))?;
+            let v = input.result.params.vmax_mps.clamp(1.0, 15.0);
+            xml::text(w, "wpml:globalTransitionalSpeed", &xml::num(v, 3))?;
+            w.create_element("wpml:droneInfo")
+                .write_inner_content(|w| {
+                    xml::text(w, "wpml:droneEnumValue", DRONE_ENUM)?;
+                    xml::text(w, "wpml:droneSubEnumValue", DRONE_SUB_ENUM)
+                })?;
+            w.create_element("wpml:payloadInfo")
+                .write_inner_content(|w| {
+                    xml::text(w, "wpml:payloadEnumValue", PAYLOAD_ENUM)?;
+                    xml::text(w, "wpml:payloadPositionIndex", "0")
+                })?;
+            Ok(())
+        })?;
+    Ok(())
+}
+
+fn heading_param(w: &mut Xml, heading: f64) -> io::Result<()> {
+    w.create_element("wpml:waypointHeadingParam")
+        .write_inner_content(|w| {
+            xml::text(w, "wpml:waypointHeadingMode", "smoothTransition")?;
+            xml::text(w, "wpml:waypointHeadingAngle", &xml::num(heading, 3))?;
+            xml::text(w, "wpml:waypointPoiPoint", "0.000000,0.000000,0.000000")?;
+            xml::text(w, "wpml:waypointHeadingPathMode", "followBadArc")
+        })?;
+    Ok(())
+}
+
+fn turn_param(w: &mut Xml, stop: bool) -> io::Result<()> {
+    w.create_element("wpml:waypointTurnParam")
+        .write_inner_content(|w| {
+            let mode = if stop {
+                "toPointAndStopWithDiscontinuityCurvature"
+            } else {
+                "toPointAndPassWithContinuityCurvature"
+            };
+            xml::text(w, "wpml:waypointTurnMode", mode)?;
+            xml::text(w, "wpml:waypointTurnDampingDist", "0")
+        })?;
+    xml::text(w, "wpml:useStraightLine", if stop { "1" } else { "0" })
+}
+
+fn action(w: &mut Xml, id: usize, func: &str, params: &[(&str, String)]) -> io::Result<()> {
+    w.create_element("wpml:action").write_inner_content(|w| {
+        xml::text(w, "wpml:actionId", &id.to_string())?;
+        xml::text(w, "wpml:actionActuatorFunc", func)?;
+        w.create_element("wpml:actionActuatorFuncParam")
+            .write_inner_content(|w| {
+                for (k, v) in params {
+                    xml::text(w, k, v)?;
+                }
+                Ok(())
+            })?;
+        Ok(())
+    })?;
+    Ok(())
+}
+
+/// At every waypoint: point the gimbal; at an inspected point also hover (when dwelling) and shoot.
+fn action_group(w: &mut Xml, index: usize, p: &Point) -> io::Result<()> {
+    w.create_element("wpml:actionGroup")
+        .write_inner_content(|w| {
+            let i = index.to_string();
+            xml::text(w, "wpml:actionGroupId", &i)?;
+            xml::text(w, "wpml:actionGroupStartIndex", &i)?;
+            xml::text(w, "wpml:actionGroupEndIndex", &i)?;
+            xml::text(w, "wpml:actionGroupMode", "sequence")?;
+            w.create_element("wpml:actionTrigger")
+                .write_inner_content(|w| xml::text(w, "wpml:actionTriggerType", "reachPoint"))?;
+            let z = || "0".to_string();
+            action(
+                w,
+                0,
+                "gimbalRotate",
+                &[
+                    ("wpml:gimbalHeadingYawBase", "north".into()),
+                    ("wpml:gimbalRotateMode", "absoluteAngle".into()),
+                    ("wpml:gimbalPitchRotateEnable", "1".into()),
+                    ("wpml:gimbalPitchRotateAngle", xml::num(p.pitch, 2)),
+                    ("wpml:gimbalRollRotateEnable", z()),
+                    ("wpml:gimbalRollRotateAngle", z()),
+                    ("wpml:gimbalYawRotateEnable", z()),
+                    ("wpml:gimbalYawRotateAngle", z()),
+                    ("wpml:gimbalRotateTimeEnable", z()),
+                    ("wpml:gimbalRotateTime", z()),
+                    ("wpml:payloadPositionIndex", z()),
+                ],
+            )?;
+            if let Some((id, hold_s)) = &p.inspection {
+                let mut next = 1;
+                if *hold_s > 0.0 {
+                    action(
+                        w,
+                        next,
+                        "hover",
+                        &[("wpml:hoverTime", xml::num(*hold_s, 3))],
+                    )?;
+                    next += 1;
+                }
+                action(
+                    w,
+                    next,
+                    "takePhoto",
+                    &[
+                        ("wpml:payloadPositionIndex", z()),
+                        ("wpml:fileSuffix", id.clone()),
+                        ("wpml:useGlobalPayloadLensIndex", "1".into()),
+                    ],
+                )?;
+            }
+            Ok(())
+        })?;
+    Ok(())
+}
+
+fn kml_root(w: &mut Xml, body: impl FnOnce(&mut Xml) -> io::Result<()>) -> io::Result<()> {
+    w.create_element("kml")
+        .with_attribute(("xmlns", "http://www.opengis.net/kml/2.2"))
+        .with_attribute(("xmlns:wpml", WPML_NS))
+        .write_inner_content(|w| {
+            w.create_element("Document").write_inner_content(body)?;
+            Ok(())
+        })?;
+    Ok(())
+}
+
+fn template_kml(input: &ExportInput<'_>, pts: &[Point]) -> io::Result<Vec<u8>> {
+    let mut w = xml::document()?;
+    kml_root(&mut w, |w| {
+        xml::text(w, "wpml:author", "quayplan")?;
+        // Fixed times keep the file deterministic (same plan, same bytes).
+        xml::text(w, "wpml:createTime", "0")?;
+        xml::text(w, "wpml:updateTime", "0")?;
+        mission_config(w, input, &pts[0])?;
+        w.create_element("Folder").write_inner_content(|w| {
+            xml::text(w, "wpml:templateType", "waypoint")?;
+            xml::text(w, "wpml:templateId", "0")?;
+            w.create_element("wpml:waylineCoordinateSysParam")
+                .write_inner_content(|w| {
+                    xml::text(w, "wpml:coordinateMode", "WGS84")?;
+                    xml::text(w, "wpml:heightMode", "relativeToStartPoint")
+                })?;
+            let v = input.result.params.vmax_mps.clamp(1.0, 15.0);
+            xml::text(w, "wpml:autoFlightSpeed", &xml::num(v, 3))?;
+            xml::text(w, "wpml:globalHeight", &xml::num(pts[0].relative_h, 3))?;
+            xml::text(w, "wpml:caliFlightEnable", "0")?;
+            xml::text(w, "wpml:gimbalPitchMode", "usePointSetting")?;
+            w.create_element("wpml:globalWaypointHeadingParam")
+                .write_inner_content(|w| {
+                    xml::text(w, "wpml:waypointHeadingMode", "smoothTransition")?;
+                    xml::text(w, "wpml:waypointHeadingAngle", "0")?;
+                    xml::text(w, "wpml:waypointPoiPoint", "0.000000,0.000000,0.000000")?;
+                    xml::text(w, "wpml:waypointHeadingPathMode", "followBadArc")
+                })?;
+            xml::text(
+                w,
+                "wpml:globalWaypointTurnMode",
+                "toPointAndStopWithDiscontinuityCurvature",
+            )?;
+            xml::text(w, "wpml:globalUseStraightLine", "1")?;
+            for (k, p) in pts.iter().enumerate() {
+                w.create_element("Placemark").write_inner_content(|w| {
+                    w.create_element("Point").write_inner_content(|w| {
+                        xml::text(
+                            w,
+                            "coordinates",
+                            &format!("{},{}", xml::num(p.lon, 10), xml::num(p.lat, 10)),
+                        )
+                    })?;
+                    xml::text(w, "wpml:index", &k.to_string())?;
+                    xml::text(w, "wpml:ellipsoidHeight", &xml::num(p.ellipsoid_h, 6))?;
+                    xml::text(w, "wpml:height", &xml::num(p.relative_h, 6))?;
+                    xml::text(w, "wpml:useGlobalHeight", "0")?;
+                    xml::text(w, "wpml:useGlobalSpeed", "0")?;
+                    xml::text(w, "wpml:waypointSpeed", &xml::num(p.speed, 3))?;
+                    xml::text(w, "wpml:useGlobalHeadingParam", "0")?;
+                    heading_param(w, p.heading)?;
+                    xml::text(w, "wpml:useGlobalTurnParam", "0")?;
+                    turn_param(w, p.inspection.is_some() || k + 1 == pts.len())?;
+                    xml::text(w, "wpml:gimbalPitchAngle", &xml::num(p.pitch, 2))?;
+                    action_group(w, k, p)
+                })?;
+            }
+            Ok(())
+        })?;
+        Ok(())
+    })?;
+    Ok(w.into_inner())
+}
+
+fn waylines_wpml(input: &ExportInput<'_>, pts: &[Point]) -> io::Result<Vec<u8>> {
+    let way = wayline(input);
+    let length: f64 = way
+        .windows(2)
+        .map(|w| (w[1].position - w[0].position).norm())
+        .sum();
+    let duration = way.last().map_or(0.0, |l| l.t_s) - way.first().map_or(0.0, |f| f.t_s);
+    let mut w = xml::document()?;
+    kml_root(&mut w, |w| {
+        mission_config(w, input, &pts[0])?;
+        w.create_element("Folder").write_inner_content(|w| {
+            xml::text(w, "wpml:templateId", "0")?;
+            xml::text(w, "wpml:executeHeightMode", "WGS84")?;
+            xml::text(w, "wpml:waylineId", "0")?;
+            xml::text(w, "wpml:distance", &xml::num(length, 3))?;
+            xml::text(w, "wpml:duration", &xml::num(duration, 3))?;
+            let v = input.result.params.vmax_mps.clamp(1.0, 15.0);
+            xml::text(w, "wpml:autoFlightSpeed", &xml::num(v, 3))?;
+            for (k, p) in pts.iter().enumerate() {
+                w.create_element("Placemark").write_inner_content(|w| {
+                    w.create_element("Point").write_inner_content(|w| {
+                        xml::text(
+                            w,
+                            "coordinates",
+                            &format!("{},{}", xml::num(p.lon, 10), xml::num(p.lat, 10)),
+                        )
+                    })?;
+                    xml::text(w, "wpml:index", &k.to_string())?;
+                    xml::text(w, "wpml:executeHeight", &xml::num(p.ellipsoid_h, 6))?;
+                    xml::text(w, "wpml:waypointSpeed", &xml::num(p.speed, 3))?;
+                    heading_param(w, p.heading)?;
+                    turn_param(w, p.inspection.is_some() || k + 1 == pts.len())?;
+                    action_group(w, k, p)
+                })?;
+            }
+            Ok(())
+        })?;
+        Ok(())
+    })?;
+    Ok(w.into_inner())
+}
+
+/// The KMZ archive.
+pub fn kmz(input: &ExportInput<'_>) -> Result<Vec<u8>, ExportError> {
+    let err = |e: &dyn std::fmt::Display| ExportError::write("wayline.kmz", e);
+    if input.mission.vertices.is_empty() {
+        return Err(ExportError::Empty);
+    }
+    let pts = points(input);
+    let template = template_kml(input, &pts).map_err(|e| err(&e))?;
+    let waylines = waylines_wpml(input, &pts).map_err(|e| err(&e))?;
+    let mut zip = zip::ZipWriter::new(io::Cursor::new(Vec::new()));
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .last_modified_time(zip::DateTime::default());
+    for (name, bytes) in [
+        ("wpmz/template.kml", &template),
+        ("wpmz/waylines.wpml", &waylines),
+    ] {
+        zip.start_file(name, opts).map_err(|e| err(&e))?;
+        zip.write_all(bytes).map_err(|e| err(&e))?;
+    }
+    Ok(zip.finish().map_err(|e| err(&e))?.into_inner())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testing;
+    use super::super::xml::read::texts;
+    use super::*;
+    use crate::geo::Geodetic;
+    use std::io::Read;
+
+    fn unzip(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
+        let mut a = zip::ZipArchive::new(io::Cursor::new(bytes)).unwrap();
+        (0..a.len())
+            .map(|i| {
+                let mut f = a.by_index(i).unwrap();
+                let mut b = Vec::new();
+                f.read_to_end(&mut b).unwrap();
+                (f.name().unwrap().to_string(), b)
+            })
+            .collect()
+    }
+
+    fn values<'a>(t: &'a [(String, String)], suffix: &str) -> Vec<&'a str> {
+        t.iter()
+            .filter(|(p, _)| p.ends_with(suffix))
+            .map(|(_, v)| v.as_str())
+            .collect()
+    }
+
+    #[test]
+    fn the_kmz_unpacks_to_well_formed_template_and_waylines() {
+        let (plan, scene) = (testing::plan(), testing::scene());
+        let input = ExportInput::new(&plan, &scene).unwrap();
+        let files = unzip(&kmz(&input).unwrap());
+        let names: Vec<&str> = files.iter().map(|f| f.0.as_str()).collect();
+        assert_eq!(names, ["wpmz/template.kml", "wpmz/waylines.wpml"]);
+        let way = wayline(&input);
+        let inspected = crate::export::inspected_points(&plan);
+        for (name, bytes) in &files {
+            let t = texts(bytes);
+            let coords = values(&t, "Placemark/Point/coordinates");
+            assert_eq!(coords.len(), way.len(), "{name}");
+            let heights = if name.ends_with(".wpml") {
+                values(&t, "Placemark/wpml:executeHeight")
+            } else {
+                values(&t, "Placemark/wpml:ellipsoidHeight")
+            };
+            for ((c, h), v) in coords.iter().zip(&heights).zip(&way) {
+                let ll: Vec<f64> = c.split(',').map(|x| x.parse().unwrap()).collect();
+                let back = input.origin.to_local(&Geodetic {
+                    lon_deg: ll[0],
+                    lat_deg: ll[1],
+                    alt_m: h.parse().unwrap(),
+                });
+                assert!((back - v.position).norm() < 1e-3, "{name}: {back}");
+            }
+            let photos = values(&t, "wpml:actionActuatorFunc")
+                .into_iter()
+                .filter(|f| *f == "takePhoto")
+                .count();
+            assert_eq!(photos, inspected.len());
+            assert_eq!(
+                values(&t, "wpml:fileSuffix"),
+                inspected.iter().map(|p| p.0.as_str()).collect::<Vec<_>>()
+            );
+            assert_eq!(values(&t, "wpml:hoverTime"), ["2"]);
+            for h in values(&t, "wpml:waypointHeadingAngle") {
+                let h: f64 = h.parse().unwrap();
+                assert!((-180.0..=180.0).contains(&h));
+            }
+        }
+        // At an inspected point the gimbal looks at the vulnerable point.
+        let pts = points(&input);
+        for p in pts.iter().filter(|p| p.inspection.is_some()) {
+            let (id, _) = p.inspection.as_ref().unwrap();
+            let vp = scene
+                .vulnerable_points
+                .iter()
+                .find(|v| &v.id == id)
+                .unwrap();
+            let v = way
+                .iter()
+                .find(|v| matches!(&v.kind, VertexKind::Inspection { id: i, .. } if *i == *id))
+                .unwrap();
+            let want = pitch_deg(&v.position, &crate::math::v3(vp.position));
+            assert_eq!(p.pitch, want);
+        }
+        // Deterministic bytes.
+        assert_eq!(kmz(&input).unwrap(), kmz(&input).unwrap());
+    }
+}
