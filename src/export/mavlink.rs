@@ -268,8 +268,8 @@ mod tests {
         let json: Value = serde_json::from_slice(&qgc_plan(&input).unwrap()).unwrap();
         assert_eq!(json["fileType"], "Plan");
         let home = json["mission"]["plannedHomePosition"].as_array().unwrap();
-        for k in 0..3 {
-            assert!((home[k].as_f64().unwrap() - rows[0].2[4 + k]).abs() < 1e-6);
+        for (h, want) in home.iter().zip(&rows[0].2[4..]) {
+            assert!((h.as_f64().unwrap() - want).abs() < 1e-6);
         }
         let items = json["mission"]["items"].as_array().unwrap();
         assert_eq!(items.len(), rows.len() - 1);
@@ -277,12 +277,9 @@ mod tests {
             assert_eq!(it["command"].as_u64().unwrap(), row.0 as u64);
             assert_eq!(it["frame"].as_u64().unwrap(), row.1 as u64);
             let p = it["params"].as_array().unwrap();
-            for k in 0..7 {
+            for (k, (got, want)) in p.iter().zip(&row.2).enumerate() {
                 let tol = if k >= 4 { 1e-6 } else { 1e-9 };
-                assert!(
-                    (p[k].as_f64().unwrap() - row.2[k]).abs() < tol,
-                    "{it} {row:?}"
-                );
+                assert!((got.as_f64().unwrap() - want).abs() < tol, "{it} {row:?}");
             }
         }
 

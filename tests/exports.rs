@@ -1,0 +1,211 @@
+//! The geographic exports end to end: the real server's `GET /v1/plans/{id}/exports/{name}`
+//! (200 with media types and file names, 404 for unknown names, 409 without an origin), geodetic
+//! waypoints in requests (422 without an origin), and the mission legs of a real plan of the
+//! default crane staying within `export_tolerance_m` of its trajectory.
+
+mod common;
+use common::*;
+use quayplan::export::mission::max_leg_deviation;
+use quayplan::export::{ExportInput, ExportName};
+use quayplan::math::{Vec3, v3};
+use quayplan::request::PlanRequest;
+use serde_json::{Value, json};
+
+/// The Scene schema's example: one leg and a stay, no geo_origin.
+fn small_scene() -> Value {
+    json!({
+        "name": "one leg and a stay",
+        "obstacles": [
+            {"type": "box", "name": "leg", "center": [0.0, 0.0, 20.0], "half_extents": [1.0, 1.0, 20.0], "yaw_deg": 0.0},
+            {"type": "capsule", "name": "stay", "a": [0.0, 0.0, 40.0], "b": [30.0, 0.0, 20.0], "radius": 0.4}
+        ],
+        "vulnerable_points": [
+            {"id": "L1", "position": [1.0, 0.0, 10.0], "normal": [1.0, 0.0, 0.0], "standoff_m": 4.0},
+            {"id": "L2", "position": [1.0, 0.0, 30.0], "normal": [1.0, 0.0, 0.0], "standoff_m": 4.0}
+        ],
+        "start": [10.0, -10.0, 0.0],
+        "end": [10.0, 10.0, 0.0],
+        "volume": {"min": [-20.0, -30.0, 0.0], "max": [50.0, 30.0, 60.0]},
+        "safety_margin_m": 1.0
+    })
+}
+
+async fn plan(c: &reqwest::Client, s: &Server, body: &Value) -> String {
+    let r = post_json(c, &s.url("/v1/plans?wait=60"), body).await;
+    assert_eq!(r.status(), 200);
+    let job: Value = r.json().await.unwrap();
+    assert_eq!(job["status"], "succeeded", "{job}");
+    job["id"].as_str().unwrap().to_string()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn exports_are_served_with_media_types_and_file_names() {
+    let s = Server::start(small(2, 8)).await;
+    let c = client();
+    let id = plan(
+        &c,
+        &s,
+        &json!({"scene": "default", "method": "uqp", "params": {"seed": 2}}),
+    )
+    .await;
+    for name in ExportName::ALL {
+        let r = c
+            .get(s.url(&format!("/v1/plans/{id}/exports/{}", name.file_name())))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 200, "{}", name.file_name());
+        let h = r.headers();
+        assert_eq!(h["content-type"], name.content_type());
+        assert_eq!(
+            h["content-disposition"].to_str().unwrap(),
+            format!("attachment; filename=\"{}\"", name.file_name())
+        );
+        let body = r.bytes().await.unwrap();
+        match name {
+            ExportName::MissionPlan | ExportName::RouteGeojson => {
+                let v: Value = serde_json::from_slice(&body).unwrap();
+                assert!(v.is_object());
+            }
+            ExportName::MissionWaypoints => assert!(body.starts_with(b"QGC WPL 110\n")),
+            ExportName::WaylineKmz => assert!(body.starts_with(b"PK\x03\x04")),
+            ExportName::RouteKml => assert!(body.starts_with(b"<?xml")),
+            ExportName::SetpointsCsv => assert!(body.starts_with(b"t_s,lat_deg,lon_deg,alt_m")),
+        }
+    }
+    // Unknown names are 404 problems.
+    let r = c
+        .get(s.url(&format!("/v1/plans/{id}/exports/mission.exe")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 404);
+    assert_eq!(r.headers()["content-type"], "application/problem+json");
+    // Unknown jobs too.
+    let r = c
+        .get(s.url("/v1/plans/nope/exports/mission.plan"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 404);
+    s.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn without_an_origin_exports_are_409_and_geodetic_waypoints_422() {
+    let s = Server::start(small(2, 8)).await;
+    let c = client();
+    let id = plan(&c, &s, &json!({"scene": small_scene(), "method": "uqp"})).await;
+    let r = c
+        .get(s.url(&format!("/v1/plans/{id}/exports/mission.plan")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 409);
+    assert_eq!(r.headers()["content-type"], "application/problem+json");
+    let p: Value = r.json().await.unwrap();
+    assert!(p["detail"].as_str().unwrap().contains("geo_origin"), "{p}");
+
+    // A geodetic waypoint needs an origin.
+    let body = json!({
+        "scene": small_scene(),
+        "waypoints": ["start", {"lat_deg": 30.6, "lon_deg": 122.0, "alt_m": 30.0}, "end"],
+    });
+    let r = post_json(&c, &s.url("/v1/plans"), &body).await;
+    assert_eq!(r.status(), 422);
+    let p: Value = r.json().await.unwrap();
+    assert_eq!(pointers(&p), ["/waypoints/1"]);
+    assert!(
+        p["errors"][0]["message"]
+            .as_str()
+            .unwrap()
+            .contains("geo_origin")
+    );
+
+    // An out-of-range origin is named.
+    let mut scene = small_scene();
+    scene["geo_origin"] =
+        json!({"lat_deg": 95.0, "lon_deg": 0.0, "alt_m": 0.0, "y_bearing_deg": 0.0});
+    let r = post_json(&c, &s.url("/v1/plans"), &json!({"scene": scene})).await;
+    assert_eq!(r.status(), 422);
+    let p: Value = r.json().await.unwrap();
+    assert_eq!(pointers(&p), ["/scene/geo_origin/lat_deg"]);
+    s.shutdown().await.unwrap();
+}
+
+#[test]
+fn geodetic_waypoints_land_where_their_local_twins_do() {
+    let scene = quayplan::scene::quay_crane::default_scene();
+    let o = scene.geo_origin.unwrap();
+    let mid = Vec3::new(135.0, 95.0, 10.0);
+    let g = o.to_geodetic(&mid);
+    let geo: PlanRequest = serde_json::from_value(json!({
+        "method": "uqp",
+        "waypoints": ["start", {"lat_deg": g.lat_deg, "lon_deg": g.lon_deg, "alt_m": g.alt_m}, "end"],
+    }))
+    .unwrap();
+    let local: PlanRequest = serde_json::from_value(json!({
+        "method": "uqp",
+        "waypoints": ["start", [mid.x, mid.y, mid.z], "end"],
+    }))
+    .unwrap();
+    let a = quayplan::pipeline::prepare(&geo).unwrap();
+    let b = quayplan::pipeline::prepare(&local).unwrap();
+    assert!((a.mission[1].1 - b.mission[1].1).norm() < 1e-6);
+}
+
+#[test]
+fn mission_legs_of_the_default_crane_stay_within_the_tolerance() {
+    let req: PlanRequest =
+        serde_json::from_value(json!({"scene": "default", "params": {"seed": 7, "dwell": ["L5"]}}))
+            .unwrap();
+    let cancel = quayplan::cancel::Cancel::new();
+    let prepared = quayplan::pipeline::prepare(&req).unwrap();
+    let result = quayplan::pipeline::run(&prepared, &|_, _| {}, &cancel).unwrap();
+    let input = ExportInput::new(&result, &prepared.scene).unwrap();
+    let m = &input.mission;
+    assert_eq!(m.tolerance_m, 0.2);
+    // At the selection's samples (which include every setpoint's time) within the tolerance,
+    // and at 10 ms within the tolerance plus a centimetre.
+    assert!(max_leg_deviation(m, &m.samples) <= m.tolerance_m + 1e-9);
+    let dense: Vec<(f64, Vec3)> = result
+        .trajectory
+        .sample(0.01)
+        .into_iter()
+        .map(|s| (s.t, s.state.pos))
+        .collect();
+    let worst = max_leg_deviation(m, &dense);
+    assert!(worst <= m.tolerance_m + 0.01, "{worst}");
+    // Every one of the 40 points is inspected once, at its place, and the ROI is the structure.
+    let inspections: Vec<_> = m
+        .vertices
+        .iter()
+        .filter_map(|v| match &v.kind {
+            quayplan::export::mission::VertexKind::Inspection { id, target, hold_s } => {
+                Some((id.clone(), v.position, *target, *hold_s))
+            }
+            _ => None,
+        })
+        .collect();
+    assert_eq!(inspections.len(), 40);
+    for (id, pos, target, hold) in &inspections {
+        let vp = prepared
+            .scene
+            .vulnerable_points
+            .iter()
+            .find(|v| &v.id == id)
+            .unwrap();
+        assert!((pos - vp.inspection_point()).norm() < 1e-3, "{id}");
+        assert!((target - v3(vp.position)).norm() < 1e-9);
+        assert_eq!(*hold > 0.0, id == "L5");
+    }
+    // A simplification: far fewer waypoints than samples.
+    eprintln!(
+        "default crane: {} mission vertices for {} samples over {:.1} s, worst leg deviation {:.3} m at 10 ms",
+        m.vertices.len(),
+        m.samples.len(),
+        result.trajectory.duration_s(),
+        worst
+    );
+    assert!(m.vertices.len() * 4 < m.samples.len());
+}
