@@ -58,7 +58,7 @@ pub struct PlanParams {
     /// Bound on collision-loop rounds.
     pub max_collision_rounds: u32,
     /// Most distance, metres, between the straight legs of a mission export and the trajectory
-    /// (never more than `corridor_width_m`).
+    /// (the exports use at most `corridor_width_m`).
     #[serde(default = "default_export_tolerance_m")]
     pub export_tolerance_m: f64,
     /// The disturbances the simulated flight had, when it had any.

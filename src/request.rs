@@ -69,7 +69,7 @@ pub struct ParamsInput {
     #[schema(maximum = 200)]
     pub max_collision_rounds: Option<u32>,
     /// How far the straight legs of the mission exports may stray from the trajectory, metres
-    /// (default 0.2, at most `corridor_width_m`).
+    /// (default 0.2; a value above `corridor_width_m` is used as `corridor_width_m`).
     #[schema(exclusive_minimum = 0.0, maximum = 10.0)]
     pub export_tolerance_m: Option<f64>,
 }
@@ -207,7 +207,7 @@ impl FieldIssue {
     }
 }
 
-/// The default `export_tolerance_m` (lowered to the corridor width when that is narrower).
+/// The default `export_tolerance_m` (the exports lower it to the corridor width when narrower).
 pub const DEFAULT_EXPORT_TOLERANCE_M: f64 = 0.2;
 
 /// The defaults for a method.
@@ -294,18 +294,8 @@ pub fn resolve_params(
     real!(sample_dt_s, 0.001, 10.0, false);
     real!(grid_resolution_m, 0.1, 20.0, false);
     real!(time_weight, 0.0, 1e6, true);
+    // A value above corridor_width_m is used as corridor_width_m (export::mission::tolerance_m).
     real!(export_tolerance_m, 0.0, 10.0, true);
-    if i.export_tolerance_m.is_none() {
-        p.export_tolerance_m = DEFAULT_EXPORT_TOLERANCE_M.min(p.corridor_width_m);
-    } else if p.export_tolerance_m > p.corridor_width_m {
-        issues.push(FieldIssue::new(
-            ptr("export_tolerance_m"),
-            format!(
-                "must not exceed corridor_width_m ({} m), got {}",
-                p.corridor_width_m, p.export_tolerance_m
-            ),
-        ));
-    }
     if let Some(s) = i.seed {
         p.seed = s;
     }
