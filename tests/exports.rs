@@ -209,3 +209,26 @@ fn mission_legs_of_the_default_crane_stay_within_the_tolerance() {
     );
     assert!(m.vertices.len() * 4 < m.samples.len());
 }
+
+#[test]
+fn plan_export_dir_writes_every_export() {
+    let dir = std::env::temp_dir().join(format!("quayplan-exports-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_quayplan"))
+        .args(["plan", "--method", "uqp", "--export", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for name in ExportName::ALL {
+        let bytes = std::fs::read(dir.join(name.file_name())).unwrap();
+        assert!(bytes.len() > 100, "{}", name.file_name());
+    }
+    let plan: Value =
+        serde_json::from_slice(&std::fs::read(dir.join("mission.plan")).unwrap()).unwrap();
+    assert_eq!(plan["fileType"], "Plan");
+    let _ = std::fs::remove_dir_all(&dir);
+}
