@@ -54,11 +54,11 @@ pub fn route(input: &ExportInput<'_>) -> Result<Vec<u8>, ExportError> {
             },
         }),
     ];
-    for (id, pos, t) in super::inspected_points(input.result) {
+    for (id, pos, t) in input.inspections() {
         features.push(json!({
             "type": "Feature",
             "id": format!("inspection:{id}"),
-            "geometry": {"type": "Point", "coordinates": lon_lat_alt(input, &v3(pos))},
+            "geometry": {"type": "Point", "coordinates": lon_lat_alt(input, &pos)},
             "properties": {"kind": "inspection", "id": id, "time_s": t},
         }));
     }

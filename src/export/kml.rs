@@ -101,8 +101,8 @@ pub fn route(input: &ExportInput<'_>) -> Result<Vec<u8>, ExportError> {
                 line(w, "mission", "mission", &mission)?;
                 w.create_element("Folder").write_inner_content(|w| {
                     xml::text(w, "name", "inspections")?;
-                    for (id, pos, t) in super::inspected_points(input.result) {
-                        let c = coords(input, &[v3(pos)]);
+                    for (id, pos, t) in input.inspections() {
+                        let c = coords(input, &[pos]);
                         point(w, &id, &format!("inspected at t = {t:.2} s"), "point", &c)?;
                     }
                     Ok(())

@@ -172,8 +172,9 @@ pub fn tolerance_m(result: &PlanResult) -> f64 {
     }
 }
 
-/// Builds the mission of a plan. The ROI target of an inspected point is its vulnerable point on
-/// the structure when the scene has one with that id, else the inspection position itself.
+/// Builds the mission of a plan. Every labelled route point is a vertex at its time; those that
+/// are vulnerable points of the scene are inspections, whose ROI target is the point on the
+/// structure.
 pub fn build(result: &PlanResult, scene: &Scene) -> Mission {
     let tol = tolerance_m(result);
     let traj = &result.trajectory;
@@ -211,18 +212,19 @@ pub fn build(result: &PlanResult, scene: &Scene) -> Mission {
             samples.insert(k, (t, v3(pos)));
             k
         };
-        let target = scene
-            .vulnerable_points
-            .iter()
-            .find(|v| v.id == id)
-            .map_or(v3(pos), |v| v3(v.position));
+        // A waypoint the request gave by coordinates ("wp3") is flown through, not inspected.
+        let Some(vp) = scene.vulnerable_points.iter().find(|v| v.id == id) else {
+            forced.push((k, VertexKind::Waypoint));
+            continue;
+        };
+        let target = v3(vp.position);
         let hold_s = if dwell.contains(&id) {
             DWELL_HOLD_S
         } else {
             0.0
         };
-        // Indices shift when a sample is inserted before an earlier forced vertex: they come in
-        // time order, so later inserts are always after the earlier ones.
+        // Later inserts land after the earlier forced indices (the points come in time order), so
+        // those stay valid.
         forced.push((k, VertexKind::Inspection { id, target, hold_s }));
     }
     let last = samples.len() - 1;
@@ -372,6 +374,25 @@ mod tests {
         let mut b = a.clone();
         b.params.export_tolerance_m = 0.5;
         assert!(build(&a, &scene).vertices.len() >= build(&b, &scene).vertices.len());
+    }
+
+    #[test]
+    fn coordinate_waypoints_are_flown_through_not_inspected() {
+        let mut plan = fixtures::plan(6, false);
+        plan.route.labels[2] = Some("wp2".into());
+        let m = build(&plan, &fixtures::scene());
+        let t2 = plan.trajectory.knots()[2];
+        let v = m.vertices.iter().find(|v| v.t_s == t2).unwrap();
+        assert_eq!(v.kind, VertexKind::Waypoint);
+        let ids: Vec<&str> = m
+            .vertices
+            .iter()
+            .filter_map(|v| match &v.kind {
+                VertexKind::Inspection { id, .. } => Some(id.as_str()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(ids, ["L4"]);
     }
 
     #[test]

@@ -135,6 +135,20 @@ impl<'a> ExportInput<'a> {
     }
 }
 
+impl ExportInput<'_> {
+    /// The inspected points of the mission: (id, inspection position, time), in flight order.
+    pub fn inspections(&self) -> Vec<(String, crate::math::Vec3, f64)> {
+        self.mission
+            .vertices
+            .iter()
+            .filter_map(|v| match &v.kind {
+                mission::VertexKind::Inspection { id, .. } => Some((id.clone(), v.position, v.t_s)),
+                _ => None,
+            })
+            .collect()
+    }
+}
+
 /// One export as bytes.
 pub fn export(name: ExportName, input: &ExportInput<'_>) -> Result<Vec<u8>, ExportError> {
     match name {
