@@ -53,13 +53,16 @@ impl<'de> Deserialize<'de> for SceneInput {
     }
 }
 
-/// A point to visit: a vulnerable-point id of the scene (or "start", "end"), or coordinates.
-/// Its schema is written by hand below (a non-empty id, or exactly three numbers).
+/// A point to visit: a vulnerable-point id of the scene (or "start", "end"), local coordinates
+/// [x, y, z] in metres, or a WGS84 position `{"lat_deg", "lon_deg", "alt_m"}` (height above the
+/// ellipsoid; only when the scene has a `geo_origin`). Its schema is written by hand below (a
+/// non-empty id, exactly three numbers, or the three geodetic fields).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum WaypointInput {
     Id(String),
     Point([f64; 3]),
+    Geodetic(crate::geo::Geodetic),
 }
 
 impl utoipa::PartialSchema for WaypointInput {
@@ -70,7 +73,8 @@ impl utoipa::PartialSchema for WaypointInput {
         OneOfBuilder::new()
             .description(Some(
                 "A point to visit: a vulnerable-point id of the scene (or \"start\", \"end\"), \
-                 or [x, y, z] in metres inside the scene's flight volume.",
+                 [x, y, z] in metres inside the scene's flight volume, or a WGS84 position \
+                 {lat_deg, lon_deg, alt_m} when the scene has a geo_origin.",
             ))
             .item(
                 ObjectBuilder::new()
@@ -89,6 +93,33 @@ impl utoipa::PartialSchema for WaypointInput {
                     .max_items(Some(3))
                     .description(Some("[x, y, z] in metres.")),
             )
+            .item({
+                let num = || {
+                    ObjectBuilder::new()
+                        .schema_type(Type::Number)
+                        .format(Some(SchemaFormat::KnownFormat(KnownFormat::Double)))
+                };
+                ObjectBuilder::new()
+                    .schema_type(Type::Object)
+                    .property("lat_deg", num().minimum(Some(-89.9)).maximum(Some(89.9)))
+                    .property("lon_deg", num().minimum(Some(-180.0)).maximum(Some(180.0)))
+                    .property(
+                        "alt_m",
+                        num()
+                            .minimum(Some(-1e4))
+                            .maximum(Some(1e5))
+                            .description(Some("Height above the WGS84 ellipsoid.")),
+                    )
+                    .required("lat_deg")
+                    .required("lon_deg")
+                    .required("alt_m")
+                    .additional_properties(Some(
+                        utoipa::openapi::schema::AdditionalProperties::FreeForm(false),
+                    ))
+                    .description(Some(
+                        "A WGS84 position (only when the scene has a geo_origin).",
+                    ))
+            })
             .into()
     }
 }
@@ -145,6 +176,10 @@ pub struct ParamsInput {
     /// its inspection position (default 0.5).
     #[schema(minimum = 0.0, maximum = 100.0)]
     pub inspection_tolerance_m: Option<f64>,
+    /// How far the straight legs of the mission exports may stray from the trajectory, metres
+    /// (default 0.2; a value above `corridor_width_m` is used as `corridor_width_m`).
+    #[schema(exclusive_minimum = 0.0, maximum = 10.0)]
+    pub export_tolerance_m: Option<f64>,
 }
 
 /// `POST /v1/plans` and `quayplan plan`.
@@ -282,6 +317,9 @@ impl FieldIssue {
     }
 }
 
+/// The default `export_tolerance_m` (the exports lower it to the corridor width when narrower).
+pub const DEFAULT_EXPORT_TOLERANCE_M: f64 = 0.2;
+
 /// The defaults for a method.
 pub fn default_params(method: Method, scene: &Scene) -> PlanParams {
     PlanParams {
@@ -313,6 +351,7 @@ pub fn default_params(method: Method, scene: &Scene) -> PlanParams {
         time_weight: 1.0,
         max_collision_rounds: 40,
         inspection_tolerance_m: crate::pipeline::DEFAULT_INSPECTION_TOLERANCE_M,
+        export_tolerance_m: DEFAULT_EXPORT_TOLERANCE_M,
         simulation: None,
     }
 }
@@ -373,6 +412,8 @@ pub fn resolve_params(
     real!(grid_resolution_m, 0.1, 20.0, false);
     real!(time_weight, 0.001, 1e6, false);
     real!(inspection_tolerance_m, 0.0, 100.0, false);
+    // A value above corridor_width_m is used as corridor_width_m (export::mission::tolerance_m).
+    real!(export_tolerance_m, 0.0, 10.0, true);
     if let Some(s) = i.seed {
         if s <= limits::MAX_SEED {
             p.seed = s;
@@ -480,6 +521,7 @@ mod tests {
                 max: [10.0; 3],
             },
             safety_margin_m: 1.5,
+            geo_origin: None,
         }
     }
 

@@ -29,6 +29,7 @@ pub fn params() -> PlanParams {
         time_weight: 1.0,
         max_collision_rounds: 5,
         inspection_tolerance_m: 0.5,
+        export_tolerance_m: 0.2,
         simulation: None,
     }
 }
@@ -80,6 +81,7 @@ pub fn scene() -> Scene {
             max: [100.0, 30.0, 60.0],
         },
         safety_margin_m: 1.0,
+        geo_origin: None,
     }
 }
 
