@@ -185,6 +185,7 @@ fn random_scene(seed: u64) -> (Scene, Vec<[f64; 3]>) {
             max: [60.0, 60.0, 30.0],
         },
         safety_margin_m: 1.0,
+        geo_origin: None,
     };
     let world = quayplan::scene::collision::CollisionWorld::new(&scene).unwrap();
     let mut pts = vec![scene.start];

@@ -474,6 +474,7 @@ fn floor_scene() -> quayplan::scene::Scene {
             max: [90.0, 20.0, 40.0],
         },
         safety_margin_m: 1.0,
+        geo_origin: None,
     }
 }
 

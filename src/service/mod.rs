@@ -2,8 +2,8 @@
 
 pub mod auth;
 pub mod body;
-pub mod door;
 pub mod budget;
+pub mod door;
 pub mod dto;
 pub mod error;
 pub mod jobs;

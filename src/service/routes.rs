@@ -4,9 +4,7 @@
 use super::AppState;
 use super::body::{busy, is_json, parse, read_limited, refine_scene};
 use super::budget::{self, Permit};
-use super::dto::{
-    Accepted, ComparisonJob, Health, Links, PlanJob, WaitQuery, job_json,
-};
+use super::dto::{Accepted, ComparisonJob, Health, Links, PlanJob, WaitQuery, job_json};
 use super::error::{ApiError, FieldProblem, Problem};
 use super::jobs::{JobKind, JobStatus, SubmitError, Work};
 use super::store::NewJob;

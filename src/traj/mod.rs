@@ -621,6 +621,7 @@ mod tests {
                 mode: CorridorMode::Exact,
                 deltas_m: deltas.clone(),
                 samples_per_segment: 5,
+                volume: None,
             }),
             ..Default::default()
         };
