@@ -353,13 +353,14 @@ pub fn build(result: &PlanResult, scene: &Scene) -> Mission {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::export::testing;
     use crate::plot::fixtures;
 
     #[test]
     fn legs_stay_within_the_tolerance_at_every_sample() {
         let scene = fixtures::scene();
         for tol in [0.05, 0.2, 0.5] {
-            let mut plan = fixtures::plan(6, false);
+            let mut plan = testing::plan_with(6);
             plan.params.export_tolerance_m = tol;
             let m = build(&plan, &scene);
             assert_eq!(m.tolerance_m, tol.min(plan.params.corridor_width_m));
@@ -384,7 +385,7 @@ mod tests {
             );
         }
         // A tighter tolerance needs at least as many vertices.
-        let mut a = fixtures::plan(6, false);
+        let mut a = testing::plan_with(6);
         a.params.export_tolerance_m = 0.05;
         let mut b = a.clone();
         b.params.export_tolerance_m = 0.5;
@@ -393,8 +394,9 @@ mod tests {
 
     #[test]
     fn coordinate_waypoints_are_flown_through_not_inspected() {
-        let mut plan = fixtures::plan(6, false);
+        let mut plan = testing::plan_with(6);
         plan.route.labels[2] = Some("wp2".into());
+        plan.inspections.clear(); // the route-label path, where a "wpN" label is seen
         let m = build(&plan, &fixtures::scene());
         let t2 = plan.trajectory.knots()[2];
         let v = m.vertices.iter().find(|v| v.t_s == t2).unwrap();
@@ -411,8 +413,20 @@ mod tests {
     }
 
     #[test]
+    fn only_inspected_points_get_an_inspection_and_in_time_order() {
+        let mut plan = testing::plan_with(6);
+        let all: Vec<String> = plan.inspections.iter().map(|i| i.id.clone()).collect();
+        assert!(all.len() >= 2, "{all:?}");
+        plan.inspections[0].inspected = false;
+        plan.inspections[0].closest_approach_m = 3.0;
+        plan.inspections.reverse();
+        let got: Vec<String> = inspected_points(&plan).into_iter().map(|p| p.0).collect();
+        assert_eq!(got, all[1..]);
+    }
+
+    #[test]
     fn the_tolerance_never_exceeds_the_corridor() {
-        let mut plan = fixtures::plan(3, false);
+        let mut plan = testing::plan_with(3);
         plan.params.corridor_width_m = 0.1;
         plan.params.export_tolerance_m = 0.2;
         assert_eq!(tolerance_m(&plan), 0.1);
@@ -420,7 +434,8 @@ mod tests {
 
     #[test]
     fn inspected_points_come_from_the_route_labels_in_time_order() {
-        let plan = fixtures::plan(6, false);
+        let mut plan = testing::plan_with(6);
+        plan.inspections.clear(); // a result from before inspections existed
         let pts = inspected_points(&plan);
         let labelled: Vec<&str> = plan
             .route

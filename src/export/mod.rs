@@ -195,8 +195,20 @@ pub(crate) mod testing {
         }
     }
 
+    /// The plot fixture with `legs` legs, every inspection a hit: its legs join at the labelled
+    /// points, so each is passed exactly (the plot fixture reports some as missed only so that
+    /// the plots have both kinds to draw).
+    pub fn plan_with(legs: usize) -> PlanResult {
+        let mut p = fixtures::plan(legs, false);
+        for i in &mut p.inspections {
+            i.closest_approach_m = 0.0;
+            i.inspected = true;
+        }
+        p
+    }
+
     pub fn plan() -> PlanResult {
-        let mut p = fixtures::plan(6, false);
+        let mut p = plan_with(6);
         p.params.dwell = vec!["L4".into()];
         p
     }
