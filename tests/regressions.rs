@@ -56,23 +56,24 @@ async fn readyz_503_keeps_its_documented_health_body() {
     s.shutdown().await.unwrap();
 }
 
-/// schemathesis: every event of `GET /v1/plans/{id}/events` "violates the schema" `{"type":
-/// "string"}`: under OpenAPI 3.1 the schema of a `text/event-stream` response describes each event
-/// (`{event, data}`), so the document must say what an event is, and the stream must match it.
+/// Generated clients (issue 12): under OpenAPI 3.1 the schema of a `text/event-stream` response
+/// describes the whole body, so a `$ref` to an event object made the generated Python client
+/// crash on every events call. The body is declared as a string and the event shape is described
+/// in words; the stream itself must still send `event:` progress|done with JSON `data:`.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn event_streams_document_and_send_event_objects() {
     let doc = quayplan::service::openapi().to_pretty_json().unwrap();
     let doc: Value = serde_json::from_str(&doc).unwrap();
     for path in ["/v1/plans/{id}/events", "/v1/comparisons/{id}/events"] {
-        let schema = &doc["paths"][path]["get"]["responses"]["200"]["content"]["text/event-stream"]
-            ["schema"];
-        let name = schema["$ref"]
-            .as_str()
-            .unwrap_or_else(|| panic!("{path}: event schema is {schema}"));
-        let def = &doc["components"]["schemas"][name.rsplit('/').next().unwrap()];
-        assert_eq!(def["type"], "object", "{path}: {def}");
-        assert_eq!(def["required"], json!(["event", "data"]), "{path}: {def}");
-        assert_eq!(def["properties"]["data"]["type"], "string");
+        let response = &doc["paths"][path]["get"]["responses"]["200"];
+        let schema = &response["content"]["text/event-stream"]["schema"];
+        assert_eq!(schema["type"], "string", "{path}: {schema}");
+        assert!(schema.get("$ref").is_none(), "{path}: {schema}");
+        let words = format!("{} {}", response["description"], schema["description"]);
+        assert!(
+            words.contains("progress") && words.contains("done"),
+            "{path}: the event shape is not described: {words}"
+        );
     }
     // A real stream: each event is `event:` progress|done with JSON `data:`.
     let s = Server::start(small(1, 4)).await;

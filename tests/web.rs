@@ -30,7 +30,7 @@ async fn the_page_and_three_js_are_served_from_the_binary() {
         }
         assert!(!body.is_empty(), "{path}");
     }
-    // The page imports three through its import map, from this server only.
+    // The page loads three from this server only, by path (the CSP allows no inline import map).
     let html = c
         .get(s.url("/"))
         .send()
@@ -39,8 +39,11 @@ async fn the_page_and_three_js_are_served_from_the_binary() {
         .text()
         .await
         .unwrap();
-    assert!(html.contains(r#""three": "/vendor/three/three.module.min.js""#));
+    assert!(!html.contains("importmap"));
     assert!(html.contains(r#"src="view3d.js""#));
+    let view = c.get(s.url("/view3d.js")).send().await.unwrap();
+    let view = view.text().await.unwrap();
+    assert!(view.contains(r#"from "/vendor/three/three.module.min.js""#));
     let module = c
         .get(s.url("/vendor/three/three.module.min.js"))
         .send()

@@ -39,12 +39,18 @@ pub async fn read_limited(
         .get(header::CONTENT_LENGTH)
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.trim().parse::<u64>().ok());
+    let mut body = body;
+    // A client still sending a body we refuse would see a reset connection (a broken pipe) rather
+    // than the 413; up to twice the limit is read and discarded first (nothing is kept).
+    let overflow = limit.saturating_mul(2);
     if declared.is_some_and(|n| n > limit as u64) {
+        if declared.is_some_and(|n| n <= overflow as u64) {
+            drain(&mut body, overflow).await;
+        }
         return Err(ApiError::TooLarge { limit });
     }
     // Reserve what the header announces (the buffer is allocated once), or a small start.
     let start = declared.map_or(16 * 1024, |n| n as usize).min(limit);
-    let mut body = body;
     let mut permit = match budget.try_acquire(start) {
         Ok(p) => p,
         Err(e) => {
@@ -63,6 +69,9 @@ pub async fn read_limited(
             continue; // trailers
         };
         if buf.len() + chunk.len() > limit {
+            drop(buf);
+            drop(permit);
+            drain(&mut body, limit).await;
             return Err(ApiError::TooLarge { limit });
         }
         if buf.len() + chunk.len() > buf.capacity() {
