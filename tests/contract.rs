@@ -310,3 +310,39 @@ fn the_document_describes_what_generated_clients_need() {
         );
     }
 }
+
+/// schemathesis (stateful): one Idempotency-Key sent to POST /v1/comparisons and then to POST
+/// /v1/plans answered the comparison's id for the plan, so the "created" plan was a 404. Keys are
+/// per collection; within one collection the same key still answers the same job.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_idempotency_key_names_one_job_per_collection() {
+    let s = Server::start(small(1, 8)).await;
+    let c = client();
+    let post = |path: &'static str, body: Value| {
+        let c = c.clone();
+        let url = s.url(path);
+        async move {
+            let r = c
+                .post(url)
+                .header("content-type", "application/json")
+                .header("idempotency-key", "same-key-1")
+                .body(body.to_string())
+                .send()
+                .await
+                .unwrap();
+            assert_eq!(r.status(), 202);
+            let v: Value = r.json().await.unwrap();
+            v["id"].as_str().unwrap().to_string()
+        }
+    };
+    let comparison = post("/v1/comparisons", json!({"trials": 1})).await;
+    let plan = post("/v1/plans", json!({"method": "uqp"})).await;
+    assert_ne!(plan, comparison);
+    let r = c
+        .get(s.url(&format!("/v1/plans/{plan}")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    assert_eq!(post("/v1/plans", json!({"method": "uqp"})).await, plan);
+}

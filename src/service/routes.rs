@@ -388,7 +388,9 @@ where
 {
     let arrived = std::time::Instant::now();
     let wait = wait_seconds(&q)?;
-    let idempotency_key = idempotency_key(&headers)?;
+    // Keys are per collection: the same key on POST /v1/plans and POST /v1/comparisons names two
+    // jobs, not one (a plan POST must never answer a comparison's id).
+    let idempotency_key = idempotency_key(&headers)?.map(|k| format!("{}/{k}", kind.collection()));
     let (req, mut permit, raw): (R, Permit, _) =
         read_json_raw(&state, &headers, body, state.jobs.wants_request()).await?;
     // From here on the permit covers the job's input (scene, meshes, collision worlds, and the
@@ -869,6 +871,7 @@ pub struct PlotQuery {
         (status = 200, description = "The plot", content_type = "image/svg+xml", body = String),
         (status = 404, description = "Unknown job or plot", body = Problem, content_type = "application/problem+json"),
         (status = 409, description = "The job has not succeeded", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Malformed query string (e.g. `bins` given twice)", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Unknown `bins`", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn plan_plot(
