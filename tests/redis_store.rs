@@ -205,6 +205,21 @@ impl Drop for Replica {
     }
 }
 
+/// Starts replicas `ids` on one Redis and waits until each is ready.
+async fn start_ready(
+    c: &reqwest::Client,
+    redis_url: &str,
+    dir: &Path,
+    ids: std::ops::Range<usize>,
+    o: Opts,
+) -> Vec<Replica> {
+    let r: Vec<Replica> = ids.map(|i| Replica::start(redis_url, dir, i, o)).collect();
+    for x in &r {
+        wait_ready(c, x).await;
+    }
+    r
+}
+
 async fn wait_ready(c: &reqwest::Client, r: &Replica) {
     let until = Instant::now() + Duration::from_secs(30);
     loop {
@@ -272,13 +287,8 @@ async fn three_replicas_answer_for_each_others_jobs() {
     }
     let dir = scratch("three");
     let redis = RedisServer::start(&dir);
-    let r: Vec<Replica> = (0..3)
-        .map(|i| Replica::start(&redis.url(), &dir, i, opts()))
-        .collect();
     let c = common::client();
-    for x in &r {
-        wait_ready(&c, x).await;
-    }
+    let r = start_ready(&c, &redis.url(), &dir, 0..3, opts()).await;
     let plan = json!({"method": "uqp"});
 
     // POST to A; events through C; GET through B and C.
@@ -430,13 +440,8 @@ async fn kill_9_of_the_running_replica_finishes_the_job_elsewhere_once() {
         lease_margin_s: 1.0,
         queue: 8,
     };
-    let mut r: Vec<Replica> = (0..2)
-        .map(|i| Replica::start(&redis.url(), &dir, i, o))
-        .collect();
     let c = common::client();
-    for x in &r {
-        wait_ready(&c, x).await;
-    }
+    let mut r = start_ready(&c, &redis.url(), &dir, 0..2, o).await;
     let (s, acc) = post(&c, &r[0].url("/v1/comparisons"), &slow_job()).await;
     assert_eq!(s, 202);
     let id = acc["id"].as_str().unwrap().to_string();
@@ -521,13 +526,8 @@ async fn redis_restarted_with_aof_while_jobs_wait_loses_none() {
     }
     let dir = scratch("aof");
     let mut redis = RedisServer::start(&dir);
-    let r: Vec<Replica> = (0..2)
-        .map(|i| Replica::start(&redis.url(), &dir, i, opts()))
-        .collect();
     let c = common::client();
-    for x in &r {
-        wait_ready(&c, x).await;
-    }
+    let r = start_ready(&c, &redis.url(), &dir, 0..2, opts()).await;
     let mut urls = Vec::new();
     for k in 0..12 {
         let (s, acc) = post(&c, &r[k % 2].url("/v1/plans"), &json!({"method": "uqp"})).await;
@@ -692,13 +692,8 @@ async fn chaos_replicas_killed_and_restarted_lose_no_job() {
         lease_margin_s: 1.0,
         queue: 32,
     };
-    let mut r: Vec<Replica> = (0..3)
-        .map(|i| Replica::start(&redis.url(), &dir, i, o))
-        .collect();
     let c = common::client();
-    for x in &r {
-        wait_ready(&c, x).await;
-    }
+    let mut r = start_ready(&c, &redis.url(), &dir, 0..3, o).await;
     let ports: Vec<u16> = r.iter().map(|x| x.port).collect();
     let jobs = 160usize;
     // Clients: post to a random replica; a dead one (connection refused) is tried next door.
@@ -899,12 +894,7 @@ async fn store_benchmark() {
     let mem2 = common::Server::start(common::small(2, 256)).await;
     let t_mem = throughput(&c, std::slice::from_ref(&mem2.base), jobs).await;
     mem2.shutdown().await.unwrap();
-    let r2: Vec<Replica> = (1..3)
-        .map(|i| Replica::start(&redis.url(), &dir, i, o))
-        .collect();
-    for x in &r2 {
-        wait_ready(&c, x).await;
-    }
+    let r2 = start_ready(&c, &redis.url(), &dir, 1..3, o).await;
     let bases: Vec<String> = r2.iter().map(|x| x.url("")).collect();
     let t_red = throughput(&c, &bases, jobs).await;
     println!(

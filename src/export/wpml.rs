@@ -259,14 +259,7 @@ fn template_kml(input: &ExportInput<'_>, pts: &[Point]) -> io::Result<Vec<u8>> {
             xml::text(w, "wpml:globalUseStraightLine", "1")?;
             for (k, p) in pts.iter().enumerate() {
                 w.create_element("Placemark").write_inner_content(|w| {
-                    w.create_element("Point").write_inner_content(|w| {
-                        xml::text(
-                            w,
-                            "coordinates",
-                            &format!("{},{}", xml::num(p.lon, 10), xml::num(p.lat, 10)),
-                        )
-                    })?;
-                    xml::text(w, "wpml:index", &k.to_string())?;
+                    point_and_index(w, k, p)?;
                     xml::text(w, "wpml:ellipsoidHeight", &xml::num(p.ellipsoid_h, 6))?;
                     xml::text(w, "wpml:height", &xml::num(p.relative_h, 6))?;
                     xml::text(w, "wpml:useGlobalHeight", "0")?;
@@ -285,6 +278,18 @@ fn template_kml(input: &ExportInput<'_>, pts: &[Point]) -> io::Result<Vec<u8>> {
         Ok(())
     })?;
     Ok(w.into_inner())
+}
+
+/// The start of every waypoint Placemark in both files: its position and its index.
+fn point_and_index(w: &mut Xml, k: usize, p: &Point) -> io::Result<()> {
+    w.create_element("Point").write_inner_content(|w| {
+        xml::text(
+            w,
+            "coordinates",
+            &format!("{},{}", xml::num(p.lon, 10), xml::num(p.lat, 10)),
+        )
+    })?;
+    xml::text(w, "wpml:index", &k.to_string())
 }
 
 fn waylines_wpml(input: &ExportInput<'_>, pts: &[Point]) -> io::Result<Vec<u8>> {
@@ -307,14 +312,7 @@ fn waylines_wpml(input: &ExportInput<'_>, pts: &[Point]) -> io::Result<Vec<u8>> 
             xml::text(w, "wpml:autoFlightSpeed", &xml::num(v, 3))?;
             for (k, p) in pts.iter().enumerate() {
                 w.create_element("Placemark").write_inner_content(|w| {
-                    w.create_element("Point").write_inner_content(|w| {
-                        xml::text(
-                            w,
-                            "coordinates",
-                            &format!("{},{}", xml::num(p.lon, 10), xml::num(p.lat, 10)),
-                        )
-                    })?;
-                    xml::text(w, "wpml:index", &k.to_string())?;
+                    point_and_index(w, k, p)?;
                     xml::text(w, "wpml:executeHeight", &xml::num(p.ellipsoid_h, 6))?;
                     xml::text(w, "wpml:waypointSpeed", &xml::num(p.speed, 3))?;
                     heading_param(w, p.heading)?;
