@@ -9,6 +9,7 @@ pub mod eval;
 pub mod export;
 pub mod geo;
 pub mod math;
+pub mod mission;
 pub mod pipeline;
 pub mod plot;
 pub mod report;

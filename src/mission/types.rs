@@ -1,0 +1,169 @@
+//! The mission contract: the wire types of `POST /v1/missions` and `quayplan mission` (issue 14).
+//!
+//! A mission splits the inspection of a scene's vulnerable points into battery-limited sorties
+//! over a fleet of drones, each sortie a full plan (the same pipeline and checks as
+//! `POST /v1/plans`), scheduled so that airborne drones keep `separation_m` apart.
+
+use crate::pipeline::PlanResult;
+use crate::request::{ParamsInput, SceneInput, WaypointInput};
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+/// `optimized` may reorder the points and assign them freely; `expert` keeps the experts'
+/// sequence and only cuts it into sorties.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum MissionOrder {
+    #[default]
+    Optimized,
+    Expert,
+}
+
+/// Where a drone takes off and lands: local [x, y, z] in metres, or the scene's `"start"` or
+/// `"end"` point. Its schema is written by hand below.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum BaseInput {
+    /// `"start"` or `"end"`.
+    Named(String),
+    Point([f64; 3]),
+}
+
+impl utoipa::PartialSchema for BaseInput {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        use utoipa::openapi::schema::{
+            ArrayBuilder, KnownFormat, ObjectBuilder, OneOfBuilder, SchemaFormat, Type,
+        };
+        OneOfBuilder::new()
+            .description(Some(
+                "Where the drone takes off and lands: \"start\" or \"end\" (the scene's points), \
+                 or [x, y, z] in metres inside the scene's flight volume.",
+            ))
+            .item(
+                ObjectBuilder::new()
+                    .schema_type(Type::String)
+                    .enum_values(Some(["start", "end"])),
+            )
+            .item(
+                ArrayBuilder::new()
+                    .items(
+                        ObjectBuilder::new()
+                            .schema_type(Type::Number)
+                            .format(Some(SchemaFormat::KnownFormat(KnownFormat::Double))),
+                    )
+                    .min_items(Some(3))
+                    .max_items(Some(3)),
+            )
+            .into()
+    }
+}
+
+impl ToSchema for BaseInput {
+    fn name() -> std::borrow::Cow<'static, str> {
+        std::borrow::Cow::Borrowed("BaseInput")
+    }
+}
+
+/// One drone of the fleet.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DroneInput {
+    /// A unique name, 1..=64 visible ASCII characters.
+    pub id: String,
+    pub base: BaseInput,
+    /// Flight time of a full battery, seconds, in [10, 36000].
+    #[schema(minimum = 10.0, maximum = 36000.0)]
+    pub endurance_s: f64,
+    /// Share of the endurance kept in reserve, in [0, 0.9] (default 0.2).
+    #[schema(minimum = 0.0, maximum = 0.9)]
+    pub reserve_fraction: Option<f64>,
+    /// Time on the ground between two sorties (battery swap), seconds, in [0, 36000] (default 180).
+    #[schema(minimum = 0.0, maximum = 36000.0)]
+    pub swap_s: Option<f64>,
+    /// This drone's speed limit (default: `params.vmax_mps`), in [0.1, 100].
+    #[schema(minimum = 0.1, maximum = 100.0)]
+    pub vmax_mps: Option<f64>,
+    /// This drone's acceleration limit (default: `params.amax_mps2`), in [0.1, 100].
+    #[schema(minimum = 0.1, maximum = 100.0)]
+    pub amax_mps2: Option<f64>,
+}
+
+/// `POST /v1/missions` and `quayplan mission`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"scene": "default", "fleet": [{"id": "uav-1", "base": "start", "endurance_s": 300}]}))]
+pub struct MissionRequest {
+    /// Omitted or "default": the built-in crane.
+    pub scene: Option<SceneInput>,
+    /// The points to inspect (vulnerable-point ids, or positions). Omitted: every vulnerable point
+    /// of the scene, in expert order.
+    #[schema(min_items = 1, max_items = 2000)]
+    pub points: Option<Vec<WaypointInput>>,
+    pub order: Option<MissionOrder>,
+    /// 1 to 16 drones.
+    #[schema(min_items = 1, max_items = 16)]
+    pub fleet: Vec<DroneInput>,
+    /// Least distance between two airborne drones, metres, in [0, 100] (default 5).
+    #[schema(minimum = 0.0, maximum = 100.0)]
+    pub separation_m: Option<f64>,
+    /// Hover time at each inspected point, seconds, in [0, 600] (default 2); counted in every
+    /// sortie's duration.
+    #[schema(minimum = 0.0, maximum = 600.0)]
+    pub dwell_s: Option<f64>,
+    /// Planning parameters of every sortie (the same as `POST /v1/plans`; method quayplan).
+    pub params: Option<ParamsInput>,
+}
+
+/// One flight of one drone: take off at its base, inspect `points`, land at its base.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Sortie {
+    /// The drone's id.
+    pub drone: String,
+    /// 0-based index of this sortie among the drone's sorties.
+    pub index: usize,
+    /// Mission time of take-off, seconds from the mission's start.
+    pub depart_s: f64,
+    /// Mission time of landing (`depart_s + duration_s`).
+    pub land_s: f64,
+    /// Airborne time: the planned trajectory plus the dwell at every point, seconds.
+    pub duration_s: f64,
+    /// The drone's base, local [x, y, z] in metres.
+    pub base: [f64; 3],
+    /// The ids of the points this sortie inspects, in flight order.
+    pub points: Vec<String>,
+    /// The sortie's plan, with the same metrics and checks as `POST /v1/plans`. Its trajectory's
+    /// time 0 is `depart_s`; dwell is the hover at each point, not drawn into the trajectory.
+    pub plan: PlanResult,
+}
+
+/// Mission-wide figures.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct MissionMetrics {
+    /// Time from the first take-off to the last landing, seconds.
+    pub makespan_s: f64,
+    /// Sum of the sorties' durations, seconds.
+    pub total_flight_s: f64,
+    pub sorties: usize,
+    pub max_sortie_s: f64,
+    /// The smallest `endurance_s * (1 - reserve_fraction)` of the fleet, seconds.
+    pub usable_endurance_s: f64,
+    /// (total flight + swaps between sorties) / drones: no schedule can finish earlier, seconds.
+    pub balanced_bound_s: f64,
+    /// The least distance between two airborne drones over the whole mission, metres (proven with
+    /// the speed bound between samples; null with one drone or no overlap in time).
+    pub min_separation_m: Option<f64>,
+    pub points_total: usize,
+    pub points_inspected: usize,
+    pub points_missed: usize,
+}
+
+/// A finished mission.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct MissionResult {
+    pub order: MissionOrder,
+    /// Every sortie, ordered by `depart_s`.
+    pub sorties: Vec<Sortie>,
+    pub metrics: MissionMetrics,
+    /// Wall time per stage in milliseconds.
+    pub timing_ms: std::collections::BTreeMap<String, f64>,
+}
