@@ -191,6 +191,14 @@ pub enum Stage {
     CollisionCheck,
     Evaluate,
     Simulate,
+    /// Missions: travel-time estimates between bases and points.
+    Estimate,
+    /// Missions: ordering, cutting into sorties and assigning them to drones.
+    Assign,
+    /// Missions: planning every sortie (and repairing any over budget).
+    Sorties,
+    /// Missions: departure times that keep airborne drones apart.
+    Deconflict,
     Done,
 }
 
@@ -204,6 +212,10 @@ impl Stage {
             Stage::CollisionCheck => "collision_check",
             Stage::Evaluate => "evaluate",
             Stage::Simulate => "simulate",
+            Stage::Estimate => "estimate",
+            Stage::Assign => "assign",
+            Stage::Sorties => "sorties",
+            Stage::Deconflict => "deconflict",
             Stage::Done => "done",
         }
     }
@@ -249,7 +261,9 @@ pub struct Prepared {
     pub waypoints_given: bool,
 }
 
-fn resolve_scene(input: Option<&SceneInput>) -> Result<Scene, PlanError> {
+/// The scene of a request: the built-in crane, or a full scene checked by the validator (errors
+/// under `/scene`). Shared by plans, comparisons and missions.
+pub fn resolve_scene(input: Option<&SceneInput>) -> Result<Scene, PlanError> {
     match input {
         None => Ok(crate::scene::quay_crane::default_scene()),
         Some(SceneInput::Named(n)) if n == "default" => {
@@ -303,12 +317,23 @@ fn resolve_mission(
             ),
         ));
     }
+    resolve_points(scene, list, "/waypoints")
+}
+
+/// Resolves listed points (ids, local or geodetic positions) into labelled positions; errors name
+/// `{field}/N`. Positions are labelled `wpN`. Shared by plans (`/waypoints`) and missions
+/// (`/points`); no length check.
+pub fn resolve_points(
+    scene: &Scene,
+    list: &[WaypointInput],
+    field: &str,
+) -> Result<Vec<(String, Vec3)>, PlanError> {
     let mut issues = Vec::new();
     let mut out = Vec::with_capacity(list.len());
     for (k, w) in list.iter().enumerate() {
         match w {
             WaypointInput::Id(id) if id.is_empty() => issues.push(FieldIssue::new(
-                format!("/waypoints/{k}"),
+                format!("{field}/{k}"),
                 "must not be empty: a vulnerable-point id, \"start\" or \"end\"",
             )),
             WaypointInput::Id(id) if id == "start" => out.push((id.clone(), v3(scene.start))),
@@ -316,7 +341,7 @@ fn resolve_mission(
             WaypointInput::Id(id) => match scene.vulnerable_points.iter().find(|v| &v.id == id) {
                 Some(v) => out.push((id.clone(), v.inspection_point())),
                 None => issues.push(FieldIssue::new(
-                    format!("/waypoints/{k}"),
+                    format!("{field}/{k}"),
                     format!("no vulnerable point has id {id:?}"),
                 )),
             },
@@ -325,17 +350,17 @@ fn resolve_mission(
                     out.push((format!("wp{k}"), v3(*p)));
                 } else {
                     issues.push(FieldIssue::new(
-                        format!("/waypoints/{k}"),
+                        format!("{field}/{k}"),
                         "coordinates must be finite",
                     ));
                 }
             }
             WaypointInput::Geodetic(g) => match geodetic_waypoint(scene, g) {
                 Ok(p) => out.push((format!("wp{k}"), p)),
-                Err((field, message)) => issues.push(FieldIssue::new(
-                    match field {
-                        Some(f) => format!("/waypoints/{k}/{f}"),
-                        None => format!("/waypoints/{k}"),
+                Err((sub, message)) => issues.push(FieldIssue::new(
+                    match sub {
+                        Some(f) => format!("{field}/{k}/{f}"),
+                        None => format!("{field}/{k}"),
                     },
                     message,
                 )),
@@ -575,9 +600,68 @@ fn traj_error(e: TrajError) -> PlanError {
     }
 }
 
+/// What one flight needs, borrowed: the shared core of a plan (`run`) and of a mission's sortie
+/// (`plan_legs`).
+pub struct Legs<'a> {
+    pub scene: &'a Scene,
+    pub world: &'a CollisionWorld,
+    /// The points in flight order, labelled.
+    pub mission: &'a [(String, Vec3)],
+    pub method: Method,
+    pub params: &'a PlanParams,
+    pub simulate: bool,
+    /// Whether errors about a mission point name `/waypoints/N` (else the scene's field).
+    pub waypoints_given: bool,
+}
+
+impl<'a> From<&'a Prepared> for Legs<'a> {
+    fn from(p: &'a Prepared) -> Self {
+        Legs {
+            scene: &p.scene,
+            world: &p.world,
+            mission: &p.mission,
+            method: p.method,
+            params: &p.params,
+            simulate: p.simulate,
+            waypoints_given: p.waypoints_given,
+        }
+    }
+}
+
 /// Runs a prepared plan: route, preprocess, optimize, collision loop, evaluate, simulate.
 pub fn run(
     p: &Prepared,
+    progress: &dyn Fn(Stage, f64),
+    cancel: &Cancel,
+) -> Result<PlanResult, PlanError> {
+    run_legs(&Legs::from(p), progress, cancel)
+}
+
+/// Plans one leg sequence (labelled points in flight order) with the given method and parameters:
+/// the same stages, metrics and checks as `POST /v1/plans`. The points are assumed checked (in
+/// the volume, clear of the margin). Missions plan every sortie through this.
+pub fn plan_legs(
+    scene: &Scene,
+    world: &CollisionWorld,
+    mission: &[(String, Vec3)],
+    method: Method,
+    params: &PlanParams,
+    cancel: &Cancel,
+) -> Result<PlanResult, PlanError> {
+    let legs = Legs {
+        scene,
+        world,
+        mission,
+        method,
+        params,
+        simulate: false,
+        waypoints_given: false,
+    };
+    run_legs(&legs, &|_, _| {}, cancel)
+}
+
+fn run_legs(
+    p: &Legs<'_>,
     progress: &dyn Fn(Stage, f64),
     cancel: &Cancel,
 ) -> Result<PlanResult, PlanError> {
@@ -834,7 +918,7 @@ pub fn run(
 /// The narrowest corridor `quayplan` uses, in metres, where a leg's clearance leaves less.
 const MIN_DELTA_M: f64 = 0.02;
 
-fn route_error(e: route::RouteError, p: &Prepared) -> PlanError {
+fn route_error(e: route::RouteError, p: &Legs<'_>) -> PlanError {
     use route::RouteError as R;
     match e {
         R::Stopped(s) => PlanError::Stopped(s),
@@ -930,7 +1014,7 @@ fn split_long_legs(
 }
 
 /// What to tell a client whose A* grid is too fine, with the finest resolution that would do.
-fn grid_too_large(cells: u64, max_cells: u64, scene: &Scene) -> String {
+pub(crate) fn grid_too_large(cells: u64, max_cells: u64, scene: &Scene) -> String {
     let (lo, hi) = scene.volume.bounds();
     let v = (hi - lo).map(|e| e.max(0.0)).product();
     // n cells of side r fill about v / r^3; round up to the centimetre so the advice holds.
