@@ -17,7 +17,7 @@ use std::time::Duration;
     long_about = "quayplan plans UAV inspection flights around quay cranes: an A* route through the inspection \
 points, then a joint minimum-snap trajectory kept inside a corridor around the route, checked for collisions, \
 evaluated against the route and optionally flown by a quadrotor model. It runs as an HTTP service (serve) or \
-from the command line (plan, compare)."
+from the command line (plan, compare, mission)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -32,6 +32,8 @@ enum Command {
     Plan(PlanArgs),
     /// Run every method over N trials and print tables shaped like the paper's Tables 2, 3 and 5.
     Compare(CompareArgs),
+    /// Plan a fleet mission: battery-limited sorties over several drones, and print them.
+    Mission(MissionArgs),
     /// Write the built-in default scene as JSON.
     Scene {
         /// Output file (default: standard output).
@@ -189,6 +191,19 @@ struct CompareArgs {
     /// Also write the comparison plot as DIR/comparison.svg.
     #[arg(long, value_name = "DIR")]
     plots: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct MissionArgs {
+    /// The mission request JSON file (the body of `POST /v1/missions`).
+    #[arg(long)]
+    request: PathBuf,
+    /// Print the whole result as JSON instead of the table of sorties.
+    #[arg(long)]
+    json: bool,
+    /// Also write the whole result as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -421,6 +436,92 @@ fn cmd_compare(a: CompareArgs) -> Result<(), String> {
     Ok(())
 }
 
+fn cmd_mission(a: MissionArgs) -> Result<(), String> {
+    let req = read_json::<quayplan::mission::MissionRequest>(&a.request)?;
+    let prepared = quayplan::mission::prepare(&req).map_err(|e| e.to_string())?;
+    let r = quayplan::mission::run(&prepared, &|_, _| {}, &quayplan::cancel::Cancel::new())
+        .map_err(|e| e.to_string())?;
+    if let Some(path) = &a.out {
+        let text = serde_json::to_string_pretty(&r).map_err(|e| e.to_string())? + "\n";
+        std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?
+        );
+    } else {
+        print!("{}", mission_table(&r));
+    }
+    Ok(())
+}
+
+/// The sorties as a table, then the mission's figures.
+fn mission_table(r: &quayplan::mission::MissionResult) -> String {
+    use std::fmt::Write;
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "{:<16} {:>3} {:>9} {:>9} {:>9} {:>6}  points",
+        "drone", "#", "depart_s", "land_s", "flight_s", "count"
+    );
+    for s in &r.sorties {
+        let points = if s.points.len() > 6 {
+            format!(
+                "{} .. {}",
+                s.points[..3].join(" "),
+                s.points[s.points.len() - 2..].join(" ")
+            )
+        } else {
+            s.points.join(" ")
+        };
+        let _ = writeln!(
+            t,
+            "{:<16} {:>3} {:>9.1} {:>9.1} {:>9.1} {:>6}  {points}",
+            s.drone,
+            s.index,
+            s.depart_s,
+            s.land_s,
+            s.duration_s,
+            s.points.len()
+        );
+    }
+    let m = &r.metrics;
+    let _ = writeln!(t);
+    let _ = writeln!(t, "order                  {:?}", r.order);
+    let _ = writeln!(
+        t,
+        "sorties                {} (longest {:.1} s, usable endurance {:.1} s)",
+        m.sorties, m.max_sortie_s, m.usable_endurance_s
+    );
+    let _ = writeln!(
+        t,
+        "makespan               {:.1} s (balanced bound {:.1} s)",
+        m.makespan_s, m.balanced_bound_s
+    );
+    let _ = writeln!(t, "total flight           {:.1} s", m.total_flight_s);
+    match m.min_separation_m {
+        Some(d) => {
+            let _ = writeln!(t, "min separation         {d:.2} m");
+        }
+        None => {
+            let _ = writeln!(t, "min separation         none (never two drones airborne)");
+        }
+    }
+    let _ = writeln!(
+        t,
+        "points                 {} inspected, {} missed, of {}",
+        m.points_inspected, m.points_missed, m.points_total
+    );
+    let _ = writeln!(
+        t,
+        "time                   {:.1} ms",
+        r.timing_ms.get("total").copied().unwrap_or(0.0)
+    );
+    t
+}
+
 fn cmd_bench(what: BenchCommand) -> Result<(), String> {
     match what {
         BenchCommand::Traj {
@@ -567,6 +668,7 @@ fn main() -> ExitCode {
         Command::Serve(a) => cmd_serve(a),
         Command::Plan(a) => cmd_plan(a),
         Command::Compare(a) => cmd_compare(a),
+        Command::Mission(a) => cmd_mission(a),
         Command::Scene { out } => {
             let s = serde_json::to_string_pretty(&quayplan::scene::quay_crane::default_scene())
                 .unwrap_or_default();

@@ -2,6 +2,7 @@
 
 use super::error::Problem;
 use super::jobs::{JobKind, JobStatus, Output, Progress, Snapshot};
+use crate::mission::MissionResult;
 use crate::pipeline::{ComparisonResult, PlanResult};
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
@@ -68,6 +69,24 @@ pub struct ComparisonJob {
     pub links: Links,
 }
 
+/// A fleet mission job.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"id": "4d3c2b1a-5f0c-4e0b-9a1d-4c2e8b7a6f5e", "status": "running",
+    "progress": {"stage": "optimize", "fraction": 0.4},
+    "links": {"self": "/v1/missions/4d3c2b1a-5f0c-4e0b-9a1d-4c2e8b7a6f5e", "events": "/v1/missions/4d3c2b1a-5f0c-4e0b-9a1d-4c2e8b7a6f5e/events"}}))]
+pub struct MissionJob {
+    pub id: String,
+    pub status: JobStatus,
+    pub progress: Progress,
+    /// Present when `status` is `succeeded`: exactly what `quayplan mission --json` prints.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub result: Option<MissionResult>,
+    /// Present when `status` is `failed`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<Problem>,
+    pub links: Links,
+}
+
 /// Serializes a job snapshot as its resource's view.
 pub fn job_json(s: &Snapshot, kind: JobKind) -> serde_json::Value {
     let links = Links::of(kind, &s.id);
@@ -89,6 +108,17 @@ pub fn job_json(s: &Snapshot, kind: JobKind) -> serde_json::Value {
             progress: s.progress.clone(),
             result: match &s.output {
                 Some(Output::Comparison(c)) => Some((**c).clone()),
+                _ => None,
+            },
+            error: s.error.clone(),
+            links,
+        }),
+        JobKind::Mission => serde_json::to_value(MissionJob {
+            id: s.id.clone(),
+            status: s.status,
+            progress: s.progress.clone(),
+            result: match &s.output {
+                Some(Output::Mission(m)) => Some((**m).clone()),
                 _ => None,
             },
             error: s.error.clone(),

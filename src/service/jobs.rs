@@ -8,6 +8,7 @@
 use super::error::Problem;
 use super::metrics::Metrics;
 use crate::cancel::{Cancel, Stop};
+use crate::mission::{MissionResult, PreparedMission};
 use crate::pipeline::{
     self, ComparisonResult, PlanError, PlanResult, Prepared, PreparedCompare, Stage,
 };
@@ -57,6 +58,7 @@ impl JobStatus {
 pub enum JobKind {
     Plan,
     Comparison,
+    Mission,
 }
 
 impl JobKind {
@@ -64,6 +66,16 @@ impl JobKind {
         match self {
             JobKind::Plan => "plans",
             JobKind::Comparison => "comparisons",
+            JobKind::Mission => "missions",
+        }
+    }
+
+    /// The singular name, for labels and messages ("plan", "comparison", "mission").
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobKind::Plan => "plan",
+            JobKind::Comparison => "comparison",
+            JobKind::Mission => "mission",
         }
     }
 }
@@ -80,12 +92,14 @@ pub struct Progress {
 pub enum Output {
     Plan(Arc<PlanResult>),
     Comparison(Arc<ComparisonResult>),
+    Mission(Arc<MissionResult>),
 }
 
 /// The work itself.
 pub enum Work {
     Plan(Box<Prepared>),
     Comparison(Box<PreparedCompare>),
+    Mission(Box<PreparedMission>),
 }
 
 /// A snapshot of one job.
@@ -450,23 +464,42 @@ pub fn snapshot_bytes(s: &Snapshot) -> usize {
             + p.histogram_edges_m.len() * 8
             + p.dwell.iter().map(|d| d.len() + 24).sum::<usize>()
     };
+    let plan = |p: &PlanResult| {
+        size_of::<PlanResult>()
+            + params(&p.params)
+            + metrics(&p.metrics)
+            + p.trajectory.segments.len() * size_of::<crate::traj::Segment>()
+            + p.route.waypoints.len() * 24
+            + p.route
+                .labels
+                .iter()
+                .map(|l| 24 + l.as_ref().map_or(0, |l| l.len()))
+                .sum::<usize>()
+            + p.inspections
+                .iter()
+                .map(|i| size_of::<crate::eval::Inspection>() + i.id.len())
+                .sum::<usize>()
+            + p.tracking.as_ref().map_or(0, |t| {
+                t.samples.len() * size_of::<crate::sim::TrackingSample>()
+            })
+            + p.timing_ms.keys().map(|k| k.len() + 64).sum::<usize>()
+    };
     let output = match &s.output {
         None => 0,
-        Some(Output::Plan(p)) => {
-            size_of::<PlanResult>()
-                + params(&p.params)
-                + metrics(&p.metrics)
-                + p.trajectory.segments.len() * size_of::<crate::traj::Segment>()
-                + p.route.waypoints.len() * 24
-                + p.route
-                    .labels
+        Some(Output::Plan(p)) => plan(p),
+        // A mission holds one full plan per sortie, plus the sortie's names and points.
+        Some(Output::Mission(m)) => {
+            size_of::<MissionResult>()
+                + m.sorties
                     .iter()
-                    .map(|l| 24 + l.as_ref().map_or(0, |l| l.len()))
+                    .map(|s| {
+                        size_of::<crate::mission::Sortie>()
+                            + s.drone.len()
+                            + s.points.iter().map(|p| p.len() + 24).sum::<usize>()
+                            + plan(&s.plan)
+                    })
                     .sum::<usize>()
-                + p.tracking.as_ref().map_or(0, |t| {
-                    t.samples.len() * size_of::<crate::sim::TrackingSample>()
-                })
-                + p.timing_ms.keys().map(|k| k.len() + 64).sum::<usize>()
+                + m.timing_ms.keys().map(|k| k.len() + 64).sum::<usize>()
         }
         Some(Output::Comparison(c)) => {
             size_of::<ComparisonResult>()
@@ -596,6 +629,7 @@ pub(crate) fn run_work(
         Work::Comparison(c) => {
             Output::Comparison(Arc::new(pipeline::run_compare(c, progress, cancel)?))
         }
+        Work::Mission(m) => Output::Mission(Arc::new(crate::mission::run(m, progress, cancel)?)),
     };
     metrics.stage_duration("job", started.elapsed().as_secs_f64());
     Ok(out)

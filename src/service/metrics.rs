@@ -101,10 +101,7 @@ impl Metrics {
     }
 
     pub fn job_finished(&self, kind: JobKind, status: JobStatus) {
-        let kind = match kind {
-            JobKind::Plan => "plan",
-            JobKind::Comparison => "comparison",
-        };
+        let kind = kind.as_str();
         *self
             .inner
             .lock()

@@ -147,6 +147,7 @@ impl AppState {
     tags(
         (name = "plans", description = "Planning jobs"),
         (name = "comparisons", description = "The methods side by side over N trials"),
+        (name = "missions", description = "Fleet missions: the inspection split into battery-limited sorties over several drones"),
         (name = "scenes", description = "Built-in and parametric crane scenes"),
         (name = "operations", description = "Health, readiness and metrics"),
         (name = "web", description = "The embedded web page"),
@@ -163,6 +164,9 @@ fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(routes::create_comparison))
         .routes(routes!(routes::get_comparison, routes::cancel_comparison))
         .routes(routes!(routes::comparison_events))
+        .routes(routes!(routes::create_mission))
+        .routes(routes!(routes::get_mission, routes::cancel_mission))
+        .routes(routes!(routes::mission_events))
         .routes(routes!(routes::default_scene))
         .routes(routes!(routes::quay_crane_scene))
         .routes(routes!(routes::quay_scene))

@@ -4,10 +4,13 @@
 use super::AppState;
 use super::body::{busy, is_json, parse, read_limited, refine_scene};
 use super::budget::{self, Permit};
-use super::dto::{Accepted, ComparisonJob, Health, Links, PlanJob, WaitQuery, job_json};
+use super::dto::{
+    Accepted, ComparisonJob, Health, Links, MissionJob, PlanJob, WaitQuery, job_json,
+};
 use super::error::{ApiError, FieldProblem, Problem};
 use super::jobs::{JobKind, JobStatus, SubmitError, Work};
 use super::store::NewJob;
+use crate::mission::MissionRequest;
 use crate::pipeline::{self, PlanError};
 use crate::request::{CompareRequest, PlanRequest};
 use crate::scene::Scene;
@@ -102,7 +105,7 @@ async fn read_json<T: serde::de::DeserializeOwned + Send + 'static>(
     headers: &HeaderMap,
     body: Body,
 ) -> Result<(T, Permit), ApiError> {
-    let (v, permit, _) = read_json_raw(state, headers, body, false).await?;
+    let (v, permit, _) = read_json_raw(state, headers, body, false, refine_scene).await?;
     Ok((v, permit))
 }
 
@@ -113,6 +116,7 @@ async fn read_json_raw<T: serde::de::DeserializeOwned + Send + 'static>(
     headers: &HeaderMap,
     body: Body,
     keep: bool,
+    refine: fn(&[u8], FieldProblem) -> FieldProblem,
 ) -> Result<(T, Permit, Option<Vec<u8>>), ApiError> {
     if !is_json(headers) {
         return Err(ApiError::UnsupportedMediaType);
@@ -122,11 +126,10 @@ async fn read_json_raw<T: serde::de::DeserializeOwned + Send + 'static>(
     let peak = bytes.len().saturating_mul(budget::PARSE_FACTOR);
     permit.resize(peak.max(permit.bytes())).map_err(busy)?;
     let (value, raw) = if bytes.len() <= INLINE_PARSE_BYTES {
-        (parse::<T>(&bytes, refine_scene)?, keep.then_some(bytes))
+        (parse::<T>(&bytes, refine)?, keep.then_some(bytes))
     } else {
         // Unless it is kept, the text is dropped on the blocking thread as soon as the value exists.
-        heavy(move || parse::<T>(&bytes, refine_scene).map(|v| (v, keep.then_some(bytes))))
-            .await??
+        heavy(move || parse::<T>(&bytes, refine).map(|v| (v, keep.then_some(bytes)))).await??
     };
     Ok((value, permit, raw))
 }
@@ -160,10 +163,11 @@ async fn job_response(state: &AppState, s: super::jobs::Snapshot, kind: JobKind)
         links: Links,
     }
     fn to_bytes(s: &super::jobs::Snapshot, kind: JobKind) -> Vec<u8> {
-        let (plan, comparison) = match &s.output {
-            Some(super::jobs::Output::Plan(p)) => (Some(&**p), None),
-            Some(super::jobs::Output::Comparison(c)) => (None, Some(&**c)),
-            None => (None, None),
+        let (plan, comparison, mission) = match &s.output {
+            Some(super::jobs::Output::Plan(p)) => (Some(&**p), None, None),
+            Some(super::jobs::Output::Comparison(c)) => (None, Some(&**c), None),
+            Some(super::jobs::Output::Mission(m)) => (None, None, Some(&**m)),
+            None => (None, None, None),
         };
         let links = Links::of(kind, &s.id);
         let r = match kind {
@@ -180,6 +184,14 @@ async fn job_response(state: &AppState, s: super::jobs::Snapshot, kind: JobKind)
                 status: s.status,
                 progress: &s.progress,
                 result: comparison,
+                error: s.error.as_ref(),
+                links,
+            }),
+            JobKind::Mission => serde_json::to_vec(&View {
+                id: &s.id,
+                status: s.status,
+                progress: &s.progress,
+                result: mission,
                 error: s.error.as_ref(),
                 links,
             }),
@@ -369,7 +381,87 @@ pub async fn create_comparison(
     .await
 }
 
-/// The shared body of the two POST handlers: read and check the request (validation runs on a
+/// Queue a fleet mission: the inspection split into battery-limited sorties over several drones,
+/// each sortie a full plan, scheduled so that airborne drones keep `separation_m` apart. Missions
+/// plan several sorties, so they take longer than a plan: poll `Location`, follow `events`, or
+/// long-poll with `?wait`.
+#[utoipa::path(post, path = "/v1/missions", tag = "missions", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = "Repeating a POST with the same key (1 to 255 visible ASCII characters) within the result TTL answers the same job instead of queueing another")),
+    request_body(content = MissionRequest, content_type = "application/json"),
+    responses(
+        (status = 202, description = "Queued; poll `Location`", body = Accepted,
+            headers(("Location" = String, description = "The job's URL"))),
+        (status = 200, description = "Finished within `wait` seconds", body = MissionJob),
+        (status = 400, description = "Malformed JSON (line and column)", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid or infeasible: one JSON pointer per error (`/fleet`, `/fleet/0/base`, `/points/3`, ...)", body = Problem, content_type = "application/problem+json"),
+        (status = 429, description = "Queue full; see Retry-After", body = Problem, content_type = "application/problem+json",
+            headers(("Retry-After" = u64, description = "Seconds"))),
+        (status = 503, description = "Shutting down, or the job store (Redis) is unreachable; see Retry-After", body = Problem, content_type = "application/problem+json",
+            headers(("Retry-After" = u64, description = "Seconds (when the store is unreachable)"))),
+    ))]
+pub async fn create_mission(
+    State(state): State<AppState>,
+    Query(q): Query<WaitQuery>,
+    headers: HeaderMap,
+    body: Body,
+) -> Result<Response, ApiError> {
+    create(
+        state,
+        q,
+        headers,
+        body,
+        JobKind::Mission,
+        // The mission's own scene and world, plus the sorties planned at once (each with its
+        // scene copy and world): one per core of a 2-core worker at most.
+        |req: &MissionRequest| {
+            budget::job_input_bytes(inline_scene(req.scene.as_ref()), MISSION_RUNS)
+        },
+        |req: MissionRequest| {
+            let p = crate::mission::prepare(&req)?;
+            Ok((Arc::new(p.scene().clone()), Work::Mission(Box::new(p))))
+        },
+    )
+    .await
+}
+
+/// Scene copies (with their collision worlds) a mission's input is counted for in the memory
+/// budget: its own, and two sorties planned at the same time.
+const MISSION_RUNS: usize = 3;
+
+/// [`refine_scene`], and for missions: a missing member is named by its own pointer (`/fleet`,
+/// not the request's root), and the untagged `points` and `base` say what they take.
+fn refine_mission(bytes: &[u8], p: FieldProblem) -> FieldProblem {
+    if let Some(rest) = p.message.strip_prefix("missing field `")
+        && let Some(name) = rest.split('`').next()
+        && !p.pointer.ends_with(&format!("/{name}"))
+    {
+        return FieldProblem {
+            pointer: format!("{}/{name}", p.pointer),
+            message: p.message,
+        };
+    }
+    if let Some(rest) = p.pointer.strip_prefix("/points/")
+        && !rest.contains('/')
+    {
+        return FieldProblem {
+            pointer: p.pointer,
+            message: "a point is a vulnerable-point id (string) or [x, y, z] in metres".into(),
+        };
+    }
+    if let Some(rest) = p.pointer.strip_prefix("/fleet/")
+        && rest.ends_with("/base")
+        && rest.matches('/').count() == 1
+    {
+        return FieldProblem {
+            pointer: p.pointer,
+            message: "a base is \"start\", \"end\" or [x, y, z] in metres".into(),
+        };
+    }
+    refine_scene(bytes, p)
+}
+
+/// The shared body of the POST handlers: read and check the request (validation runs on a
 /// blocking thread, since a large mesh takes a while to index), then queue it.
 #[allow(clippy::too_many_arguments)]
 async fn create<R, F, I>(
@@ -391,8 +483,12 @@ where
     // Keys are per collection: the same key on POST /v1/plans and POST /v1/comparisons names two
     // jobs, not one (a plan POST must never answer a comparison's id).
     let idempotency_key = idempotency_key(&headers)?.map(|k| format!("{}/{k}", kind.collection()));
+    let refine = match kind {
+        JobKind::Mission => refine_mission,
+        JobKind::Plan | JobKind::Comparison => refine_scene,
+    };
     let (req, mut permit, raw): (R, Permit, _) =
-        read_json_raw(&state, &headers, body, state.jobs.wants_request()).await?;
+        read_json_raw(&state, &headers, body, state.jobs.wants_request(), refine).await?;
     // From here on the permit covers the job's input (scene, meshes, collision worlds, and the
     // request text a shared store keeps) until the job ends, instead of the text and the parse.
     let need = input_bytes(&req) + raw.as_ref().map_or(0, Vec::len);
@@ -521,6 +617,23 @@ async fn cancel(state: AppState, kind: JobKind, id: String) -> Result<Response, 
     }
 }
 
+/// A fleet mission job. With `?wait=S`, a long-poll as for plans.
+#[utoipa::path(get, path = "/v1/missions/{id}", tag = "missions",
+    params(("id" = String, Path, description = "Job id"), WaitQuery),
+    responses(
+        (status = 200, description = "The job (final, or as it is after `wait` seconds)", body = MissionJob),
+        (status = 400, description = "Malformed query string (`wait` not a number)", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "`wait` out of range", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn get_mission(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Query(q): Query<WaitQuery>,
+) -> Result<Response, ApiError> {
+    get_job(state, JobKind::Mission, id, q).await
+}
+
 /// Cancel a queued or running planning job (cooperative: it stops at the next check).
 #[utoipa::path(delete, path = "/v1/plans/{id}", tag = "plans", params(("id" = String, Path, description = "Job id")),
     responses(
@@ -533,6 +646,20 @@ pub async fn cancel_plan(
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
     cancel(state, JobKind::Plan, id).await
+}
+
+/// Cancel a queued or running fleet mission (cooperative: it stops at the next check).
+#[utoipa::path(delete, path = "/v1/missions/{id}", tag = "missions", params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 202, description = "Cancellation requested; the job ends as `cancelled`", body = MissionJob),
+        (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "Already finished", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn cancel_mission(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    cancel(state, JobKind::Mission, id).await
 }
 
 /// Cancel a queued or running comparison.
@@ -628,6 +755,21 @@ pub async fn comparison_events(
     Ok(events(state, JobKind::Comparison, id)
         .await?
         .into_response())
+}
+
+/// Server-sent events of a fleet mission.
+#[utoipa::path(get, path = "/v1/missions/{id}/events", tag = "missions", params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "A `text/event-stream` body (a string to generated clients): \
+events `progress` (data: JSON `{\"status\", \"progress\": {\"stage\", \"fraction\"}}`) on every stage change, \
+then one `done` whose data is the whole job as JSON, then the stream ends", content_type = "text/event-stream", body = String),
+        (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn mission_events(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    Ok(events(state, JobKind::Mission, id).await?.into_response())
 }
 
 /// The built-in default quay crane scene.

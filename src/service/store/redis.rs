@@ -105,6 +105,8 @@ struct Record {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     comparison: Option<ComparisonResult>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    mission: Option<crate::mission::MissionResult>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     error: Option<Problem>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     scene: Option<Scene>,
@@ -119,6 +121,8 @@ struct RecordRef<'a> {
     plan: Option<&'a PlanResult>,
     #[serde(skip_serializing_if = "Option::is_none")]
     comparison: Option<&'a ComparisonResult>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mission: Option<&'a crate::mission::MissionResult>,
     #[serde(skip_serializing_if = "Option::is_none")]
     error: Option<&'a Problem>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -271,6 +275,7 @@ fn kind_str(k: JobKind) -> &'static str {
     match k {
         JobKind::Plan => "plan",
         JobKind::Comparison => "comparison",
+        JobKind::Mission => "mission",
     }
 }
 
@@ -278,6 +283,7 @@ fn parse_kind(s: &str) -> Option<JobKind> {
     match s {
         "plan" => Some(JobKind::Plan),
         "comparison" => Some(JobKind::Comparison),
+        "mission" => Some(JobKind::Mission),
         _ => None,
     }
 }
@@ -306,9 +312,10 @@ pub fn worker_lost_problem() -> Problem {
 }
 
 fn record_snapshot(id: &str, r: Record) -> Snapshot {
-    let output = match (r.plan, r.comparison) {
-        (Some(p), _) => Some(Output::Plan(Arc::new(p))),
-        (None, Some(c)) => Some(Output::Comparison(Arc::new(c))),
+    let output = match (r.plan, r.comparison, r.mission) {
+        (Some(p), _, _) => Some(Output::Plan(Arc::new(p))),
+        (None, Some(c), _) => Some(Output::Comparison(Arc::new(c))),
+        (None, None, Some(m)) => Some(Output::Mission(Arc::new(m))),
         _ => None,
     };
     Snapshot {
@@ -714,6 +721,10 @@ impl RedisStore {
                 Some(Output::Comparison(c)) => Some(c),
                 _ => None,
             },
+            mission: match output {
+                Some(Output::Mission(m)) => Some(m),
+                _ => None,
+            },
             error,
             scene: if status == JobStatus::Succeeded {
                 scene
@@ -977,6 +988,7 @@ impl RedisStore {
             scene = Some(match &work {
                 Work::Plan(p) => p.scene.clone(),
                 Work::Comparison(c) => c.scene.clone(),
+                Work::Mission(m) => m.scene().clone(),
             });
             let tx = self.progress_tx.clone();
             let progress = |stage: Stage, fraction: f64| {
@@ -1164,6 +1176,11 @@ fn prepare(kind: JobKind, body: &[u8]) -> Result<Work, PlanError> {
         JobKind::Comparison => {
             let req: CompareRequest = serde_json::from_slice(body).map_err(invalid)?;
             Work::Comparison(Box::new(pipeline::prepare_compare(&req)?))
+        }
+        JobKind::Mission => {
+            let req: crate::mission::MissionRequest =
+                serde_json::from_slice(body).map_err(invalid)?;
+            Work::Mission(Box::new(crate::mission::prepare(&req)?))
         }
     })
 }
@@ -1365,6 +1382,7 @@ mod tests {
             progress: &p,
             plan: None,
             comparison: None,
+            mission: None,
             error: Some(&err),
             scene: None,
         };
