@@ -46,9 +46,10 @@ fn check_one_drone_mission(job: &Value, expected: &[String], usable_s: f64, swap
                 .unwrap_or_else(|| panic!("sortie's plan does not report {id}"));
             assert_eq!(insp["inspected"], true, "{id}: {insp}");
         }
-        // The sortie's plan passed the plan's own checks: no collision left, inside the volume.
+        // The sortie's plan passed the plan's own checks: no collision left, inside the volume
+        // (the proven clearance is within 1e-9 m of the true one, which is 0 at a pad on the floor).
         let m = &s["plan"]["metrics"];
-        assert!(f(&m["min_volume_clearance_m"]) >= 0.0, "{m}");
+        assert!(f(&m["min_volume_clearance_m"]) >= -1e-9, "{m}");
         if let Some(c) = m["min_clearance_m"].as_f64() {
             assert!(c >= 0.0, "{m}");
         }
