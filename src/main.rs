@@ -489,7 +489,12 @@ fn mission_table(r: &quayplan::mission::MissionResult) -> String {
     }
     let m = &r.metrics;
     let _ = writeln!(t);
-    let _ = writeln!(t, "order                  {:?}", r.order);
+    let order = serde_json::to_value(r.order).unwrap_or_default();
+    let _ = writeln!(
+        t,
+        "order                  {}",
+        order.as_str().unwrap_or("?")
+    );
     let _ = writeln!(
         t,
         "sorties                {} (longest {:.1} s, usable endurance {:.1} s)",

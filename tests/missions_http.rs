@@ -48,7 +48,8 @@ fn check_one_drone_mission(job: &Value, expected: &[String], usable_s: f64, swap
         }
         // The sortie's plan passed the plan's own checks: no collision left, inside the volume.
         let m = &s["plan"]["metrics"];
-        assert!(f(&m["min_volume_clearance_m"]) >= 0.0, "{m}");
+        // (A base on the floor of the volume starts at 0 m from it: round-off may show -1e-13.)
+        assert!(f(&m["min_volume_clearance_m"]) >= -1e-9, "{m}");
         if let Some(c) = m["min_clearance_m"].as_f64() {
             assert!(c >= 0.0, "{m}");
         }
@@ -414,4 +415,116 @@ fn documented_mission_bounds_are_the_enforced_ones() {
         (fleet["minItems"].as_u64(), fleet["maxItems"].as_u64()),
         (Some(1), Some(16))
     );
+}
+
+/// A Redis on a free port for one test, stopped when dropped (None: redis-server is not
+/// installed; CI installs it, and there the test must run).
+struct ScratchRedis(std::process::Child, u16);
+
+impl ScratchRedis {
+    fn start() -> Option<ScratchRedis> {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let child = std::process::Command::new("redis-server")
+            .args(["--port", &port.to_string(), "--bind", "127.0.0.1"])
+            .args(["--save", "", "--appendonly", "no"])
+            .stdout(std::process::Stdio::null())
+            .spawn();
+        match child {
+            Ok(c) => Some(ScratchRedis(c, port)),
+            Err(_) => {
+                let ci = std::env::var("CI").unwrap_or_default();
+                assert!(
+                    ci.is_empty() || ci == "0" || ci == "false",
+                    "redis-server is not installed and CI={ci}"
+                );
+                eprintln!("SKIPPED: redis-server is not installed");
+                None
+            }
+        }
+    }
+}
+
+impl Drop for ScratchRedis {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// On the Redis store a worker re-reads the stored request by its kind: a mission comes back a
+/// mission, with its sorties, through the shared store.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mission_runs_through_the_redis_store() {
+    let Some(redis) = ScratchRedis::start() else {
+        return;
+    };
+    let cfg = quayplan::service::ServiceConfig {
+        redis_url: Some(format!("redis://127.0.0.1:{}/", redis.1)),
+        ..small(1, 8)
+    };
+    // The store waits for a Redis that is still starting; so does this.
+    let s = Server::start(cfg).await;
+    let c = client();
+    for _ in 0..300 {
+        if c.get(s.url("/readyz")).send().await.unwrap().status() == 200 {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let body = json!({"points": ["L1", "L2", "L3"],
+                      "fleet": [drone(json!({"endurance_s": 300}))]});
+    let r = post_json(&c, &s.url("/v1/missions"), &body).await;
+    assert_eq!(r.status(), 202);
+    let acc: Value = r.json().await.unwrap();
+    let job = poll_final(&c, &s.url(acc["links"]["self"].as_str().unwrap())).await;
+    assert_eq!(job["status"], "succeeded", "{job}");
+    let mut seen: Vec<&str> = job["result"]["sorties"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|s| s["points"].as_array().unwrap())
+        .map(|p| p.as_str().unwrap())
+        .collect();
+    seen.sort();
+    assert_eq!(seen, ["L1", "L2", "L3"]);
+    assert_eq!(job["result"]["metrics"]["points_inspected"], 3);
+    s.shutdown().await.unwrap();
+    drop(redis);
+}
+
+/// The OpenAPI document carries the mission operations as it does the plans'.
+#[test]
+fn the_document_has_the_mission_operations() {
+    let doc: Value =
+        serde_json::from_str(&quayplan::service::openapi().to_pretty_json().unwrap()).unwrap();
+    let paths = &doc["paths"];
+    assert!(paths["/v1/missions"]["post"].is_object());
+    assert!(paths["/v1/missions/{id}"]["get"].is_object());
+    assert!(paths["/v1/missions/{id}"]["delete"].is_object());
+    let events = &paths["/v1/missions/{id}/events"]["get"]["responses"]["200"]["content"];
+    assert_eq!(events["text/event-stream"]["schema"]["type"], "string");
+    for (p, m) in [("/v1/missions", "post"), ("/v1/missions/{id}", "get")] {
+        let params = paths[p][m]["parameters"].as_array().unwrap();
+        assert!(params.iter().any(|q| q["name"] == "wait"), "{p}");
+    }
+    let post = &paths["/v1/missions"]["post"];
+    assert!(post["responses"]["202"]["headers"]["Location"].is_object());
+    assert_eq!(
+        post["requestBody"]["content"]["application/json"]["schema"]["$ref"],
+        "#/components/schemas/MissionRequest"
+    );
+    let schemas = &doc["components"]["schemas"];
+    for name in [
+        "MissionJob",
+        "MissionResult",
+        "Sortie",
+        "DroneInput",
+        "BaseInput",
+    ] {
+        assert!(schemas[name].is_object(), "{name}");
+    }
 }
