@@ -1,7 +1,14 @@
 // The operator's page in headless Chromium with software WebGL (SwiftShader), driven by
 // playwright-core: at 1400 px (desktop) and 820 px (tablet) it plans the default flight and checks
-// what a person would look at. Run by .ci/browser.sh, which starts the server and installs the
+// what a person would look at, then a comparison and a mission (two drones, one colour each, a
+// timeline of sorties to scrub). Run by .ci/browser.sh, which starts the server and installs the
 // tools; screenshots go to OUT_DIR (target/).
+//
+// The mission: when the server has no POST /v1/missions (404), the page's requests to it are
+// answered here (page.route) with a mission built from real plans of this server: three
+// POST /v1/plans on subsets of the default crane's points, wrapped as the sorties of two drones
+// in the MissionResult shape. When the server has the endpoint, the page uses it (default crane,
+// 2 drones, endurance 300 s).
 //
 // usage: node .ci/browser.mjs BASE_URL OUT_DIR   (env CHROMIUM: the browser binary)
 import { createRequire } from "node:module";
@@ -102,7 +109,7 @@ function drawnShare(png) {
 
 // The smallest text on the page as rendered, in CSS px: HTML text by its computed size, SVG text
 // by its font-size times the scale the SVG is drawn at. Only what is visible counts.
-function smallestText() {
+function smallestText(withSvg) {
   const visible = (el) => {
     const r = el.getBoundingClientRect();
     if (r.width === 0 || r.height === 0) return false;
@@ -124,7 +131,7 @@ function smallestText() {
     }
   }
   for (const svg of document.querySelectorAll(".plot svg")) {
-    if (!visible(svg)) continue;
+    if (withSvg === false || !visible(svg)) continue;
     const vb = svg.viewBox && svg.viewBox.baseVal;
     const scale = vb && vb.width ? svg.getBoundingClientRect().width / vb.width : 1;
     for (const t of svg.querySelectorAll("text")) {
@@ -206,9 +213,25 @@ async function planAt(browser, width) {
   check((await page.getAttribute("#view3d", "data-colour-by")) === "speed", "the trajectory recolours by speed");
   await page.click("#colour-deviation");
 
-  // Readable text everywhere, plots across the page (desktop) or stacked (tablet).
-  const text = await page.evaluate(smallestText);
-  check(text.min >= 11, "no text under 11 px (smallest " + text.min.toFixed(1) + " px: " + text.where + ")");
+  // Readable text everywhere (the plots' own text at 1400 px; on a tablet they shrink to fit),
+  // plots across the page (desktop) or stacked (tablet), each inside its column.
+  const text = await page.evaluate(smallestText, width >= 1200);
+  check(text.min >= 11, "no text under 11 px" + (width >= 1200 ? "" : " outside the plots") + " (smallest " + text.min.toFixed(1) + " px: " + text.where + ")");
+  if (width < 1200) {
+    const svgText = await page.evaluate(smallestText, true);
+    console.log("  info smallest text with the plots at " + width + " px: " + svgText.min.toFixed(1) + " px (" + svgText.where + ")");
+  }
+  const fit = await page.evaluate(() =>
+    [...document.querySelectorAll(".plot")]
+      .filter((f) => !f.hidden && f.querySelector("svg"))
+      .map((f) => {
+        const fig = f.getBoundingClientRect();
+        const svg = f.querySelector("svg").getBoundingClientRect();
+        return { id: f.id, over: Math.max(f.scrollWidth - f.clientWidth, svg.right - fig.right, fig.left - svg.left), width: Math.round(svg.width) };
+      })
+  );
+  const over = fit.filter((f) => f.over > 1);
+  check(fit.length >= 4 && over.length === 0, "every plot fits its column (" + fit.map((f) => f.id + " " + f.width + " px").join(", ") + (over.length ? "; too wide: " + over.map((f) => f.id).join(", ") : "") + ")");
   const box = await page.evaluate(() => {
     const r = (id) => document.getElementById(id).getBoundingClientRect();
     const main = document.querySelector("main").getBoundingClientRect();
@@ -250,6 +273,196 @@ async function comparisonAt(browser, width) {
   await page.close();
 }
 
+
+// Real plans of this server as the sorties of a two-drone mission (MissionResult's shape).
+async function mockMission(request) {
+  const legs = [
+    { drone: "uav-1", base: "start", points: ["L1", "L2", "L3", "L4", "L5"] },
+    { drone: "uav-2", base: "end", points: ["R1", "R2", "R3", "R4", "R5"] },
+    { drone: "uav-1", base: "start", points: ["L6", "L7", "L8", "L9", "L10"] },
+  ];
+  const scene = await (await request.get(base + "/v1/scenes/default")).json();
+  const dwell = 2;
+  const swap = 60;
+  const ready = new Map();
+  const sorties = [];
+  for (const leg of legs) {
+    const res = await request.post(base + "/v1/plans?wait=60", { data: { scene: "default", waypoints: [leg.base, ...leg.points, leg.base] } });
+    const job = await res.json();
+    if (job.status !== "succeeded") throw new Error("a plan for the mock mission did not succeed: " + JSON.stringify(job).slice(0, 300));
+    const plan = job.result;
+    const depart = ready.get(leg.drone) || 0;
+    const duration = plan.metrics.duration_s + dwell * leg.points.length;
+    const index = sorties.filter((o) => o.drone === leg.drone).length;
+    sorties.push({ drone: leg.drone, index, depart_s: depart, land_s: depart + duration, duration_s: duration, base: scene[leg.base], points: leg.points, plan });
+    ready.set(leg.drone, depart + duration + swap);
+  }
+  sorties.sort((a, b) => a.depart_s - b.depart_s);
+  const total = sorties.reduce((a, o) => a + o.duration_s, 0);
+  const makespan = Math.max(...sorties.map((o) => o.land_s));
+  const inspected = sorties.reduce((a, o) => a + o.plan.metrics.points_inspected, 0);
+  return {
+    order: "expert",
+    sorties,
+    metrics: {
+      makespan_s: makespan,
+      total_flight_s: total,
+      sorties: sorties.length,
+      max_sortie_s: Math.max(...sorties.map((o) => o.duration_s)),
+      usable_endurance_s: 240,
+      balanced_bound_s: (total + swap) / 2,
+      min_separation_m: null,
+      points_total: 15,
+      points_inspected: inspected,
+      points_missed: 15 - inspected,
+    },
+    timing_ms: {},
+  };
+}
+
+// Pixels of the screenshot within a small distance of a colour ("#rrggbb").
+function pixelsOf(png, colour) {
+  const c = [1, 3, 5].map((i) => parseInt(colour.slice(i, i + 2), 16));
+  let n = 0;
+  for (let k = 0; k < png.data.length; k += 4) {
+    if (Math.abs(png.data[k] - c[0]) + Math.abs(png.data[k + 1] - c[1]) + Math.abs(png.data[k + 2] - c[2]) <= 30) n++;
+  }
+  return n;
+}
+
+async function missionAt(browser, width) {
+  console.log("mission at " + width + " px");
+  const page = await browser.newPage({ viewport: { width, height: 1000 } });
+  const errors = [];
+  page.on("pageerror", (e) => errors.push(String(e)));
+  const probe = await page.request.post(base + "/v1/missions", { data: {} });
+  const mocked = probe.status() === 404;
+  let posted = null;
+  let expectSorties = null;
+  let expectDrones = 2;
+  if (mocked) {
+    console.log("  info the server has no POST /v1/missions: answering it from three real plans");
+    const mission = await mockMission(page.request);
+    expectSorties = mission.sorties.length;
+    let polls = 0;
+    await page.route(/\/v1\/missions(\/|\?|$)/, async (route) => {
+      const req = route.request();
+      const job = (status) => ({ id: "mock-mission", status, progress: { stage: status, fraction: status === "succeeded" ? 1 : 0.5 }, links: { self: "/v1/missions/mock-mission" } });
+      if (req.method() === "POST") {
+        posted = req.postDataJSON();
+        await route.fulfill({ status: 202, contentType: "application/json", body: JSON.stringify(job("running")) });
+      } else if (req.method() === "GET" && req.url().includes("/v1/missions/mock-mission")) {
+        polls += 1;
+        const body = polls < 2 ? job("running") : Object.assign(job("succeeded"), { result: mission });
+        await route.fulfill({ status: 200, contentType: "application/json", body: JSON.stringify(body) });
+      } else {
+        await route.fulfill({ status: 404, contentType: "application/problem+json", body: JSON.stringify({ title: "Not Found", status: 404 }) });
+      }
+    });
+  } else {
+    console.log("  info the server has POST /v1/missions (answered " + probe.status() + " to an empty body): using it");
+    page.on("request", (req) => {
+      if (req.method() === "POST" && /\/v1\/missions(\?|$)/.test(req.url())) posted = req.postDataJSON();
+    });
+  }
+  await page.goto(base + "/");
+  await page.waitForSelector('#view3d[data-ready="true"]', { timeout: 60_000 });
+  // The form: mission mode by keyboard-reachable controls, 2 drones, 300 s batteries.
+  await page.check("#mode-mission");
+  check(await page.isVisible("#mission-fields"), "the mission fields show in mission mode");
+  check((await page.textContent("#submit")).trim() === "Plan the mission", "the submit button plans the mission");
+  // A fleet the contract refuses is marked at its box before anything is sent.
+  await page.fill("#mission-drones", "17");
+  await page.click("#submit");
+  const tooMany = (await page.textContent("#err-mission-drones")).trim();
+  check(tooMany.length > 0 && (await page.getAttribute("#mission-drones", "aria-invalid")) === "true" && posted === null, "17 drones are marked at the fleet box (" + tooMany + ")");
+  await page.fill("#mission-drones", "2");
+  await page.fill("#mission-endurance_s", "300");
+  await page.click("#submit");
+  if (!(await waitDone(page, "the mission"))) return page.close();
+  await page.waitForSelector('#view3d[data-mission="true"]', { timeout: 60_000 });
+  check(errors.length === 0, "mission: no script errors (" + errors.join("; ") + ")");
+  const fleet = (posted && posted.fleet) || [];
+  check(
+    fleet.length === 2 && fleet.every((d) => d.endurance_s === 300) && fleet[0].base === "start" && fleet[1].base === "end",
+    "the page posted a fleet of 2 drones, 300 s each, on pads start and end (" + JSON.stringify(fleet) + ")"
+  );
+  if (!mocked) {
+    const id = await page.evaluate(() => document.body.dataset.missionId);
+    const job = await (await page.request.get(base + "/v1/missions/" + id)).json();
+    expectSorties = job.result.sorties.length;
+    expectDrones = new Set(job.result.sorties.map((o) => o.drone)).size;
+  }
+
+  // One colour per drone: read back from the scene graph, and on the screenshot.
+  const trajs = await page.evaluate(() => window.QuayplanView.missionTrajectories());
+  const byDrone = new Map();
+  for (const t of trajs) byDrone.set(t.drone, (byDrone.get(t.drone) || new Set()).add(t.colour));
+  const colours = [...byDrone.values()].map((s) => [...s]);
+  check(
+    expectDrones === 2 && trajs.length === expectSorties && byDrone.size === 2 && colours.every((c) => c.length === 1) && new Set(colours.map((c) => c[0])).size === 2,
+    "each drone's trajectories in one colour of its own (" + trajs.map((t) => t.name + " " + t.colour).join(", ") + ")"
+  );
+  const attr = await page.getAttribute("#view3d", "data-drone-colours");
+  check(attr && [...byDrone].every(([d, c]) => attr.includes(d + "=" + [...c][0])), "data-drone-colours names them (" + attr + ")");
+  const shot = decodePng(await page.locator("#view3d").screenshot({ path: path.join(outDir, "web-mission-3d-" + width + ".png") }));
+  const counts = [...byDrone].map(([d, c]) => [d, pixelsOf(shot, [...c][0])]);
+  check(counts.every(([, n]) => n >= 150), "each drone's colour is on the screenshot (" + counts.map(([d, n]) => d + ": " + n + " px").join(", ") + ")");
+
+  // The timeline: one bar per sortie, in its drone's row.
+  const bars = await page.$$eval(".timeline-bar", (els) => els.map((e) => e.dataset.drone + ":" + e.dataset.index));
+  check(bars.length === expectSorties && new Set(bars).size === bars.length, "the timeline has one bar per sortie (" + bars.join(", ") + " for " + expectSorties + " sorties)");
+
+  // Scrubbing moves the airborne drones' markers (the slider by script, then by keyboard).
+  const markers = () =>
+    page.evaluate(() => {
+      const v = document.getElementById("view3d").dataset;
+      return { t: Number(v.timeS), airborne: Number(v.airborne), m: v.markers };
+    });
+  const scrub = (t) =>
+    page.evaluate((t) => {
+      const s = document.getElementById("time-slider");
+      s.value = String(t);
+      s.dispatchEvent(new Event("input", { bubbles: true }));
+    }, t);
+  const span = Number(await page.getAttribute("#time-slider", "max"));
+  const first = await page.$eval(".timeline-bar", (e) => [Number(e.dataset.departS), Number(e.dataset.landS)]);
+  await scrub(first[0]);
+  const a = await markers();
+  await scrub(0.5 * (first[0] + first[1]));
+  const b = await markers();
+  await page.focus("#time-slider");
+  for (let k = 0; k < 60; k++) await page.keyboard.press("ArrowRight");
+  const c = await markers();
+  const moved = (x, y) => {
+    const px = Object.fromEntries(x.m.split(";").map((w) => [w.split(" ")[0], w.split(" ").slice(1, 4).map(Number)]));
+    return y.m.split(";").some((w) => {
+      const [d, ...r] = w.split(" ");
+      return r[3] === "air" && Math.hypot(...r.slice(0, 3).map((v, i) => Number(v) - px[d][i])) > 0.5;
+    });
+  };
+  check(b.airborne >= 1 && moved(a, b), "scrubbing to " + b.t.toFixed(1) + " s moves the airborne markers (" + a.m + " -> " + b.m + ")");
+  check(c.t > b.t && moved(b, c), "the slider's arrow keys move them on (" + b.t.toFixed(1) + " -> " + c.t.toFixed(1) + " s)");
+  // A bar's button jumps to its sortie's take-off (the latest take-off, from near the end).
+  await scrub(span * 0.95);
+  const latest = await page.$$eval(".timeline-bar", (els) =>
+    els.map((e, k) => ({ k, depart: Number(e.dataset.departS) })).reduce((x, y) => (y.depart > x.depart ? y : x))
+  );
+  await page.click(".timeline-bar >> nth=" + latest.k);
+  const d = await markers();
+  check(Math.abs(d.t - latest.depart) < 1e-3, "a sortie's bar jumps to its take-off (" + d.t.toFixed(1) + " s, the bar's " + latest.depart.toFixed(1) + " s)");
+
+  // Tables and text.
+  const rows = await page.$$eval("#sorties tbody tr", (trs) => trs.length);
+  check(rows === expectSorties && (await page.getAttribute("#mission-metrics", "data-ready")) === "true", "the mission's metrics and sorties tables (" + rows + " rows)");
+  const text = await page.evaluate(smallestText, true);
+  check(text.min >= 11, "mission: no text under 11 px (smallest " + text.min.toFixed(1) + " px: " + text.where + ")");
+  const scroll = await page.evaluate(() => document.documentElement.scrollWidth <= window.innerWidth + 1);
+  check(scroll, "mission: no sideways scrolling of the page");
+  await page.screenshot({ path: path.join(outDir, "web-mission-" + width + ".png"), fullPage: true });
+  await page.close();
+}
+
 const browser = await chromium.launch({
   executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
   args: [
@@ -269,6 +482,8 @@ try {
   await planAt(browser, 1400);
   await planAt(browser, 820);
   await comparisonAt(browser, 1400);
+  await missionAt(browser, 1400);
+  await missionAt(browser, 820);
 } catch (e) {
   failures.push("exception: " + (e && e.stack ? e.stack : e));
   console.log("  FAIL " + e);

@@ -4,8 +4,11 @@
 # must stay under 1 MB), then lets .ci/browser.mjs drive Debian's Chromium through playwright-core
 # at 1400 px and 820 px: the default plan finishes, the 3-D canvas has drawn pixels (in the page
 # and on the screenshot), the labels L1..R20 are in the DOM, playback moves the drone marker, no
-# text is under 11 px, the layout is full width / stacked, a 422 lands next to its field, and a
-# one-trial comparison marks the paper's Table 3. Screenshots: target/web-*.png (CI artefacts).
+# text is under 11 px (the plots' own text at 1400 px), every plot fits its column, the layout is
+# full width / stacked, a 422 lands next to its field, a one-trial comparison marks the paper's
+# Table 3, and a two-drone mission draws one colour per drone with a timeline of sorties that
+# moves the markers when scrubbed (answered from real plans when the server has no
+# POST /v1/missions). Screenshots: target/web-*.png (CI artefacts).
 #
 # usage: .ci/browser.sh [BINARY]   (default target/release/quayplan); PORT (18280)
 set -euo pipefail

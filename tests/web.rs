@@ -1,5 +1,5 @@
-//! The operator's page over HTTP: its assets (three.js vendored, no CDN), the defaults its form
-//! shows and the histogram's bins switch. (The weight budget, under 1 MB gzip -9, is measured and
+//! The operator's page over HTTP: its assets (three.js vendored, no CDN; the mission mode's form
+//! and view), the defaults its form shows and the histogram's bins switch. (The weight budget, under 1 MB gzip -9, is measured and
 //! asserted by .ci/browser.sh with gzip itself.)
 
 mod common;
@@ -44,6 +44,24 @@ async fn the_page_and_three_js_are_served_from_the_binary() {
     let view = c.get(s.url("/view3d.js")).send().await.unwrap();
     let view = view.text().await.unwrap();
     assert!(view.contains(r#"from "/vendor/three/three.module.min.js""#));
+    // The mission mode: its form fields, the endpoint the page posts it to, and the view that
+    // draws it (driven in a real browser by .ci/browser.mjs).
+    for id in [
+        "mode-mission",
+        "mission-drones",
+        "mission-endurance_s",
+        "mission-reserve_fraction",
+        "mission-swap_s",
+        "mission-separation_m",
+        "mission-order",
+        "timeline-rows",
+        "sorties",
+    ] {
+        assert!(html.contains(&format!(r#"id="{id}""#)), "{id}");
+    }
+    let app = c.get(s.url("/app.js")).send().await.unwrap();
+    assert!(app.text().await.unwrap().contains(r#""/v1/missions""#));
+    assert!(view.contains("function showMission("));
     let module = c
         .get(s.url("/vendor/three/three.module.min.js"))
         .send()

@@ -3,12 +3,15 @@
 //
 // For automated browsers: <body data-state> moves through
 //   idle -> submitting -> running -> loading -> done
-// or ends in "failed", "cancelled" or "error"; <body data-job-kind> is "plan" or "comparison",
-// and <body data-plan-id> or <body data-comparison-id> holds the job id.
+// or ends in "failed", "cancelled" or "error"; <body data-job-kind> is "plan", "comparison" or
+// "mission", and <body data-plan-id>, <body data-comparison-id> or <body data-mission-id> holds
+// the job id. A mission also fills #mission-metrics and #sorties (data-ready="true") and the 3-D
+// view's timeline (see view3d.js).
 // #metrics, #comparison-table and each #plot-<kind> get data-ready="true" once filled (the plots
 // hold inline <svg>).
 // ?autorun=1 submits the default plan on load (?method=uqp and ?simulate=1 are honoured too);
-// with ?compare=1 it submits a comparison instead (?trials=N sets its trials).
+// with ?compare=1 it submits a comparison instead (?trials=N sets its trials), with ?mission=1 a
+// mission (?drones=N and ?endurance_s=S set its fleet).
 // The form's boxes show the server's defaults from GET /v1/defaults (per method). The 3-D view
 // (view3d.js, a module) is driven through window.QuayplanView when it has loaded; the page works
 // without it.
@@ -19,7 +22,20 @@
   const KINDS = {
     plan: { api: "/v1/plans", noun: "Plan", idKey: "planId" },
     comparison: { api: "/v1/comparisons", noun: "Comparison", idKey: "comparisonId" },
+    mission: { api: "/v1/missions", noun: "Mission", idKey: "missionId" },
   };
+  const MAX_DRONES = 16;
+  // The mission fields: [name, where it goes (drone or request), kind]. Blank = the server's default.
+  const MISSION_FIELDS = [
+    ["endurance_s", "drone", "number"],
+    ["reserve_fraction", "drone", "number"],
+    ["swap_s", "drone", "number"],
+    ["separation_m", "request", "number"],
+    ["dwell_s", "request", "number"],
+  ];
+  // The mission contract's documented defaults (src/mission/types.rs), shown when GET /v1/defaults
+  // does not carry a "mission" block.
+  const MISSION_DEFAULTS = { reserve_fraction: 0.2, swap_s: 180, separation_m: 5, dwell_s: 2 };
   const MAX_TRIALS = 20;
   const PARAMS = [
     ["corridor_width_m", "number"],
@@ -83,6 +99,10 @@
     const crane = defaults.crane || {};
     if (typeof crane.standoff_m === "number") $("crane-standoff_m").placeholder = crane.standoff_m + " (default)";
     if (typeof defaults.trials === "number") $("compare-trials").placeholder = defaults.trials + " (default)";
+    const md = Object.assign({}, MISSION_DEFAULTS, defaults.mission || {});
+    for (const [name] of MISSION_FIELDS) {
+      if (typeof md[name] === "number") $("mission-" + name).placeholder = md[name] + " (default)";
+    }
     document.body.dataset.defaults = "loaded";
   }
 
@@ -135,6 +155,15 @@
     if (parts[0] === "trials") return $("compare-trials");
     if (parts[0] === "waypoints") return $("points");
     if (parts[0] === "crane") return $("crane-standoff_m");
+    // A mission's fields: /fleet/3/endurance_s is the endurance box (every drone gets the same).
+    if (parts[0] === "fleet") {
+      const f = parts[2];
+      if (f && ["endurance_s", "reserve_fraction", "swap_s"].includes(f)) return $("mission-" + f);
+      if (f === "vmax_mps" || f === "amax_mps2") return $("param-" + f);
+      return $("mission-drones");
+    }
+    if (["separation_m", "dwell_s", "order"].includes(parts[0])) return $("mission-" + parts[0]);
+    if (parts[0] === "points") return $("points");
     return null;
   }
 
@@ -200,7 +229,7 @@
   // The request body of a plan or a comparison from the form, or null after marking what is wrong.
   // A comparison runs every method, so it takes neither the method nor the simulation.
   function buildRequest(kind) {
-    const body = kind === "comparison" ? {} : { method: $("method").value, simulate: $("simulate").checked };
+    const body = kind === "plan" ? { method: $("method").value, simulate: $("simulate").checked } : {};
     let ok = true;
     if (kind === "comparison") {
       const el = $("compare-trials");
@@ -234,21 +263,23 @@
       body.scene = "default";
     }
     const params = {};
-    for (const [name, kind] of PARAMS) {
+    for (const [name, pkind] of PARAMS) {
+      // A mission hovers dwell_s at every point; the plan's list of hover points is not its.
+      if (kind === "mission" && pkind === "ids") continue;
       const el = $("param-" + name);
       const raw = el.value.trim();
       if (raw === "") {
-        if (kind === "number" && el.validity && el.validity.badInput) {
+        if (pkind === "number" && el.validity && el.validity.badInput) {
           markField(el, "Enter a number.");
           ok = false;
         }
         continue;
       }
-      if (kind === "choice") {
+      if (pkind === "choice") {
         params[name] = raw;
         continue;
       }
-      if (kind === "ids") {
+      if (pkind === "ids") {
         params[name] = idList(raw);
         continue;
       }
@@ -256,7 +287,7 @@
       if (!isFinite(v)) {
         markField(el, "Enter a number.");
         ok = false;
-      } else if (kind === "integer" && (!Number.isInteger(v) || v < 0)) {
+      } else if (pkind === "integer" && (!Number.isInteger(v) || v < 0)) {
         markField(el, "Enter a whole number, 0 or more.");
         ok = false;
       } else {
@@ -264,9 +295,75 @@
       }
     }
     if (Object.keys(params).length) body.params = params;
-    const points = idList($("points").value);
-    if (points.length) body.waypoints = ["start"].concat(points.filter((p) => p !== "start" && p !== "end"), ["end"]);
+    const points = idList($("points").value).filter((p) => p !== "start" && p !== "end");
+    if (kind === "mission") {
+      if (points.length) body.points = points;
+      if (!missionFields(body)) ok = false;
+    } else if (points.length) {
+      body.waypoints = ["start"].concat(points, ["end"]);
+    }
     return ok ? body : null;
+  }
+
+  // The mission's own fields into body (the fleet gets its bases later, from the scene), or false
+  // after marking what is wrong.
+  function missionFields(body) {
+    let ok = true;
+    const del = $("mission-drones");
+    const n = Number(del.value.trim());
+    if (!Number.isInteger(n) || n < 1 || n > MAX_DRONES) {
+      markField(del, "Enter a whole number from 1 to " + MAX_DRONES + ".");
+      ok = false;
+    }
+    const drone = {};
+    for (const [name, where] of MISSION_FIELDS) {
+      const el = $("mission-" + name);
+      const raw = el.value.trim();
+      if (raw === "" && !(el.validity && el.validity.badInput)) {
+        if (name === "endurance_s") {
+          markField(el, "Enter the flight time of a full battery, in seconds.");
+          ok = false;
+        }
+        continue;
+      }
+      const v = Number(raw);
+      if (raw === "" || !isFinite(v)) {
+        markField(el, "Enter a number.");
+        ok = false;
+        continue;
+      }
+      if (where === "drone") drone[name] = v;
+      else body[name] = v;
+    }
+    body.order = $("mission-order").value;
+    body.fleet = ok ? Array.from({ length: n }, (_, k) => Object.assign({ id: "uav-" + (k + 1), base: "start" }, drone)) : [];
+    return ok;
+  }
+
+  // Where the drones take off: one at the scene's start; several on pads spread evenly on the
+  // floor from the scene's start to its end (the first pad is "start", the last "end"), so that
+  // every pad lies on ground the scene already declares free. Coordinates rounded to centimetres.
+  function padsFor(scene, n) {
+    if (n <= 1) return ["start"];
+    const a = scene && Array.isArray(scene.start) ? scene.start : null;
+    const b = scene && Array.isArray(scene.end) ? scene.end : null;
+    if (!a || !b) return Array.from({ length: n }, () => "start");
+    return Array.from({ length: n }, (_, k) => {
+      if (k === 0) return "start";
+      if (k === n - 1) return "end";
+      const f = k / (n - 1);
+      return [0, 1, 2].map((i) => Math.round(100 * (a[i] + f * (b[i] - a[i]))) / 100);
+    });
+  }
+
+  async function assignBases(body) {
+    const scene = body.scene === "default" ? await getDefaultScene() : body.scene;
+    const pads = padsFor(scene, body.fleet.length);
+    body.fleet.forEach((d, k) => (d.base = pads[k]));
+  }
+
+  function mode() {
+    return $("mode-mission").checked ? "mission" : "plan";
   }
 
   // "L1, L2 R3" -> ["L1", "L2", "R3"].
@@ -313,7 +410,7 @@
 
   async function submit(event, kind) {
     if (event) event.preventDefault();
-    kind = kind || "plan";
+    kind = kind || mode();
     clearErrors();
     const body = buildRequest(kind);
     if (!body) {
@@ -332,11 +429,12 @@
         setState("error");
         return;
       }
+      if (kind === "mission") await assignBases(body);
     } catch (e) {
       fail({ title: "Could not reach the server", detail: String(e) }, "error");
       return;
     }
-    setStatus(kind === "comparison" ? "Submitting the comparison…" : "Submitting the plan…");
+    setStatus("Submitting the " + kind + "…");
     setProgress(null);
     document.body.dataset.jobKind = kind;
     let res;
@@ -369,7 +467,8 @@
     document.body.dataset[KINDS[kind].idKey] = job.id;
     setState("running");
     setStatus(noun() + " " + job.id + " queued.");
-    watch();
+    if (TERMINAL.includes(job.status)) finish(job);
+    else watch();
   }
 
   function fail(problem, state, title) {
@@ -409,7 +508,9 @@
   }
 
   function watch() {
-    if (typeof EventSource === "undefined") {
+    // A mission is followed by long-polling GET /v1/missions/{id}?wait=S unless the server names
+    // an event stream for it.
+    if (typeof EventSource === "undefined" || (current.kind === "mission" && !current.links.events)) {
       poll(0);
       return;
     }
@@ -477,7 +578,9 @@
       if (!current || current.id !== id || current.finished) return;
       current.timer = null;
       try {
-        const res = await fetch(selfUrl(), { headers: { Accept: "application/json" } });
+        const longPoll = current.kind === "mission";
+        const url = longPoll ? selfUrl() + (selfUrl().includes("?") ? "&" : "?") + "wait=20" : selfUrl();
+        const res = await fetch(url, { headers: { Accept: "application/json" } });
         if (!res.ok) {
           fail(await readProblem(res), "error", "Could not read the " + current.kind);
           return;
@@ -486,7 +589,7 @@
         if (TERMINAL.includes(job.status)) finish(job);
         else {
           onProgress(job);
-          poll(Math.min(2000, (delay || 250) * 1.5));
+          poll(longPoll ? 0 : Math.min(2000, (delay || 250) * 1.5));
         }
       } catch (e) {
         fail({ title: "Lost contact with the server", detail: String(e) }, "error");
@@ -534,6 +637,19 @@
       const n = (result.methods || []).length;
       const trials = result.trials === 1 ? "one trial" : result.trials + " trials";
       setStatus("Comparison " + current.id + " succeeded (" + n + (n === 1 ? " method, " : " methods, ") + trials + " each).");
+      setState("done");
+      return;
+    }
+    if (current.kind === "mission") {
+      setStatus("Mission " + current.id + " succeeded; drawing it…");
+      showMissionResult(current.id, result);
+      await show3dMission(current, result);
+      const m = result.metrics || {};
+      const drones = new Set((result.sorties || []).map((s) => s.drone)).size;
+      setStatus(
+        "Mission " + current.id + " succeeded (" + fmt(m.sorties, 0) + (m.sorties === 1 ? " sortie" : " sorties") + " by " +
+          drones + (drones === 1 ? " drone" : " drones") + ", " + fmt(m.makespan_s, 0) + " s from first take-off to last landing)."
+      );
       setState("done");
       return;
     }
@@ -595,9 +711,15 @@
     $("inspections").removeAttribute("data-ready");
     $("exports").textContent = "";
     $("exports-note").hidden = true;
+    $("mission-summary").hidden = true;
+    for (const id of ["mission-metrics", "sorties"]) {
+      $(id).tBodies[0].textContent = "";
+      $(id).removeAttribute("data-ready");
+    }
     withView((v) => v.clearPlan());
     delete document.body.dataset.planId;
     delete document.body.dataset.comparisonId;
+    delete document.body.dataset.missionId;
   }
 
   // The JSON of a result as a download link.
@@ -727,6 +849,55 @@
     $("summary").hidden = false;
   }
 
+  function fillTable(table, rows) {
+    const body = table.tBodies[0];
+    for (const cells of rows) {
+      const tr = document.createElement("tr");
+      cells.forEach((value, i) => {
+        const cell = document.createElement(i === 0 ? "th" : "td");
+        if (i === 0) cell.scope = "row";
+        cell.textContent = value;
+        tr.appendChild(cell);
+      });
+      body.appendChild(tr);
+    }
+    table.dataset.ready = "true";
+  }
+
+  function showMissionResult(id, result) {
+    const m = result.metrics || {};
+    const s = (v) => fmt(v, 1) + " s";
+    fillTable($("mission-metrics"), [
+      ["Order", result.order || "n/a"],
+      ["Sorties", fmt(m.sorties, 0)],
+      ["First take-off to last landing", s(m.makespan_s)],
+      ["No schedule can finish before", s(m.balanced_bound_s)],
+      ["Total airborne time", s(m.total_flight_s)],
+      ["Longest sortie", s(m.max_sortie_s)],
+      ["Usable endurance (after the reserve)", s(m.usable_endurance_s)],
+      ["Least distance between airborne drones", m.min_separation_m == null ? "none (never two in the air)" : fmt(m.min_separation_m, 2) + " m"],
+      ["Points inspected", fmt(m.points_inspected, 0) + " of " + fmt(m.points_total, 0)],
+      ["Points missed", fmt(m.points_missed, 0)],
+    ]);
+    fillTable(
+      $("sorties"),
+      (result.sorties || []).map((o) => [o.drone, String(o.index + 1), s(o.depart_s), s(o.land_s), s(o.duration_s), (o.points || []).join(", ")])
+    );
+    offerJson($("download-mission-json"), result, "mission-" + id + ".json");
+    $("mission-summary").hidden = false;
+  }
+
+  async function show3dMission(job, result) {
+    let scene = job.scene;
+    try {
+      if (!scene || scene === "default") scene = await getDefaultScene();
+    } catch (e) {
+      scene = null;
+      console.error("3-D view:", e);
+    }
+    withView((v) => v.showMission(typeof scene === "object" ? scene : null, result));
+  }
+
   // Fetches one plot into #plot-<kind> and inlines it; on failure says why in the figure.
   async function loadPlot(kind, url, downloadName) {
     const fig = $("plot-" + kind);
@@ -770,20 +941,14 @@
     await Promise.all(kinds.map((k) => loadPlot(k, selfUrl() + "/plots/" + k + ".svg", "plan-" + id + "-" + k + ".svg")));
   }
 
-  // An SVG is drawn no narrower than the width at which its smallest text is 11 px: on a narrow
-  // screen its figure scrolls sideways instead of shrinking the text.
+  // An SVG scales with its figure: it gets a viewBox (if it has none) so that, without its width
+  // and height, it is drawn exactly as wide as its column. At 1400 px the column is wider than any
+  // plot, so no text is drawn under its own size (11 px or more, src/plot MIN_FONT_PX); on a
+  // tablet the plot shrinks to fit instead of scrolling sideways with its legend cut.
   function fitText(svg) {
-    const w = parseFloat(svg.getAttribute("width")) || (svg.viewBox && svg.viewBox.baseVal && svg.viewBox.baseVal.width);
-    if (!w) return;
     if (!svg.getAttribute("viewBox") && svg.getAttribute("width") && svg.getAttribute("height")) {
       svg.setAttribute("viewBox", "0 0 " + parseFloat(svg.getAttribute("width")) + " " + parseFloat(svg.getAttribute("height")));
     }
-    let smallest = Infinity;
-    svg.querySelectorAll("text").forEach((t) => {
-      const f = parseFloat(t.getAttribute("font-size") || (t.style && t.style.fontSize) || "");
-      if (f > 0) smallest = Math.min(smallest, f);
-    });
-    if (isFinite(smallest)) svg.style.minWidth = Math.ceil((w * 11) / smallest) + "px";
   }
 
   // The inspections table: result.inspections when the server sends them (newer servers), else
@@ -887,6 +1052,17 @@
     if (custom) $("scene-json").focus();
   }
 
+  // Flight or mission: the mission's fields, the plan-only fields and the buttons follow.
+  function syncMode() {
+    const mission = mode() === "mission";
+    $("mission-fields").hidden = !mission;
+    $("dwell-field").hidden = mission;
+    $("method-fields").hidden = mission;
+    $("compare").hidden = mission;
+    $("submit").textContent = mission ? "Plan the mission" : "Plan the flight";
+    document.body.dataset.mode = mission ? "mission" : "flight";
+  }
+
   function init() {
     $("plan-form").addEventListener("submit", submit);
     $("cancel").addEventListener("click", cancel);
@@ -894,7 +1070,10 @@
     $("scene-default").addEventListener("change", syncSceneSource);
     $("scene-custom").addEventListener("change", syncSceneSource);
     $("method").addEventListener("change", showDefaults);
+    $("mode-flight").addEventListener("change", syncMode);
+    $("mode-mission").addEventListener("change", syncMode);
     syncSceneSource();
+    syncMode();
     setState("idle");
     loadDefaults();
     getDefaultScene()
@@ -905,10 +1084,16 @@
     if (method && [...$("method").options].some((o) => o.value === method)) $("method").value = method;
     if (q.get("simulate") === "1") $("simulate").checked = true;
     if (q.get("trials")) $("compare-trials").value = q.get("trials");
+    if (q.get("mission") === "1") {
+      $("mode-mission").checked = true;
+      if (q.get("drones")) $("mission-drones").value = q.get("drones");
+      if (q.get("endurance_s")) $("mission-endurance_s").value = q.get("endurance_s");
+      syncMode();
+    }
     if (q.get("autorun") === "1") {
       $("scene-default").checked = true;
       syncSceneSource();
-      submit(null, q.get("compare") === "1" ? "comparison" : "plan");
+      submit(null, q.get("compare") === "1" ? "comparison" : mode());
     }
   }
 

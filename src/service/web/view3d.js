@@ -5,6 +5,9 @@
 // app.js drives it through window.QuayplanView:
 //   showScene(scene)                      obstacles, flight volume, the scene's vulnerable points
 //   showPlan(scene, result, samples)      route, trajectory, inspection labels, playback
+//   showMission(scene, mission)           every sortie's trajectory in its drone's colour, a marker
+//                                         per drone, the timeline of sorties; the time slider is
+//                                         mission time
 //   clearPlan()                           back to the bare scene
 // samples = { t: [s], p: [[x, y, z] m], speed: [m/s], deviation: [m] } (from samples.csv).
 //
@@ -12,7 +15,12 @@
 // with a plan, data-time-s and data-marker ("x y z" of the drone marker, metres) as playback moves,
 // data-labels (how many labels are in the DOM), data-camera (the camera position, metres) as the
 // view turns; QuayplanView.drawnPixels() counts canvas pixels
-// that are not the background.
+// that are not the background. With a mission: data-mission="true", data-drone-colours
+// ("uav-1=#1f5fd0 uav-2=#c2188b", read from the trajectories' materials), data-markers
+// ("uav-1 x y z air|ground;…" at data-time-s) and data-airborne (how many drones fly then);
+// QuayplanView.missionTrajectories() lists the scene graph's sortie meshes with their colours;
+// #timeline-rows holds one .timeline-bar per sortie (data-drone, data-index, data-depart-s,
+// data-land-s).
 import * as THREE from "/vendor/three/three.module.min.js";
 import { OrbitControls } from "/vendor/three/OrbitControls.js";
 
@@ -26,6 +34,10 @@ const playBtn = document.getElementById("play");
 const slider = document.getElementById("time-slider");
 const readout = document.getElementById("time-readout");
 const speedSel = document.getElementById("play-speed");
+const timelineBox = document.getElementById("timeline");
+const timelineRows = document.getElementById("timeline-rows");
+const sliderLabel = document.querySelector('label[for="time-slider"]');
+const colourRadios = () => document.querySelectorAll('input[name="colour-by"]');
 
 let renderer = null;
 let camera = null;
@@ -35,7 +47,8 @@ let sceneGroup = null; // obstacles, volume, ground
 let planGroup = null; // route, trajectory, inspection marks
 let marker = null;
 let labels = []; // { el, pos: THREE.Vector3 }
-let plan = null; // { samples, duration, colourBy }
+let plan = null; // { samples, duration } or { mission, duration }
+let droneMarkers = []; // { id, mesh, base: THREE.Vector3 }
 let playing = false;
 let lastFrame = 0;
 let pending = false;
@@ -121,7 +134,7 @@ function init() {
   on("view-reset", () => framed && frameBox(framed));
   document.querySelectorAll('input[name="colour-by"]').forEach((r) =>
     r.addEventListener("change", () => {
-      if (plan) drawTrajectory();
+      if (plan && plan.samples) drawTrajectory();
     })
   );
   return true;
@@ -353,6 +366,15 @@ function clearPlan() {
   planGroup = null;
   marker = null;
   plan = null;
+  droneMarkers = [];
+  timelineRows.textContent = "";
+  timelineBox.hidden = true;
+  colourRadios().forEach((r) => (r.disabled = false));
+  sliderLabel.firstChild.textContent = "Flight time: ";
+  delete root.dataset.mission;
+  delete root.dataset.droneColours;
+  delete root.dataset.markers;
+  delete root.dataset.airborne;
   legend.hidden = true;
   playBtn.disabled = true;
   slider.disabled = true;
@@ -533,6 +555,10 @@ function sampleAt(t) {
 }
 
 function setTime(t, fromPlayback) {
+  if (plan && plan.mission) {
+    setMissionTime(t, fromPlayback);
+    return;
+  }
   if (!plan || !marker) return;
   const s = plan.samples;
   t = Math.max(0, Math.min(plan.duration, isFinite(t) ? t : 0));
@@ -547,6 +573,259 @@ function setTime(t, fromPlayback) {
   readout.textContent = t.toFixed(1) + " s of " + plan.duration.toFixed(1) + " s" + (isFinite(speed) ? ", " + speed.toFixed(1) + " m/s" : "");
   root.dataset.timeS = t.toFixed(3);
   root.dataset.marker = [marker.position.x, marker.position.y, marker.position.z].map((c) => c.toFixed(3)).join(" ");
+  requestRender();
+}
+
+
+// ---- Missions -------------------------------------------------------------------------------
+
+// One colour per drone, far from the steel, the background, the route and the green / red marks
+// of the inspection points; after 8 drones the hues repeat, lighter.
+const DRONE_COLOURS = [0x1f5fd0, 0xc2188b, 0xf08c00, 0x6a3d9a, 0x00838f, 0x8d6e00, 0x3b3b3b, 0xe8507a];
+function droneColour(k) {
+  const c = new THREE.Color(DRONE_COLOURS[k % DRONE_COLOURS.length]);
+  if (k >= DRONE_COLOURS.length) c.lerp(new THREE.Color(0xffffff), 0.35);
+  return c;
+}
+const hex = (c) => "#" + c.getHexString();
+
+// A trajectory's segments ({ duration_s, coeffs: { x, y, z } }, power basis in local seconds)
+// with their start times, for evaluation at any time.
+function pieces(traj) {
+  const segs = ((traj || {}).segments || []).filter((g) => g && g.coeffs && g.duration_s >= 0);
+  let t0 = 0;
+  const out = segs.map((g) => {
+    const p = { t0, d: g.duration_s, c: [g.coeffs.x || [0], g.coeffs.y || [0], g.coeffs.z || [0]] };
+    t0 += g.duration_s;
+    return p;
+  });
+  return { segs: out, duration: t0 };
+}
+
+function horner(c, t) {
+  let v = 0;
+  for (let k = c.length - 1; k >= 0; k--) v = v * t + c[k];
+  return v;
+}
+
+// The position at trajectory time u (clamped to the trajectory).
+function evalAt(tr, u, out) {
+  const segs = tr.segs;
+  if (!segs.length) return out.set(0, 0, 0);
+  u = Math.max(0, Math.min(tr.duration, u));
+  let lo = 0;
+  let hi = segs.length - 1;
+  while (lo < hi) {
+    const mid = (lo + hi + 1) >> 1;
+    if (segs[mid].t0 <= u) lo = mid;
+    else hi = mid - 1;
+  }
+  const g = segs[lo];
+  const tl = Math.min(g.d, u - g.t0);
+  return out.set(horner(g.c[0], tl), horner(g.c[1], tl), horner(g.c[2], tl));
+}
+
+// A sortie's trajectory time at airborne time tau: the drone hovers the sortie's dwell at each
+// inspected point (at its inspection's trajectory time); the trajectory itself does not hold it.
+function trajTime(o, tau) {
+  let spent = 0;
+  for (const h of o.hovers) {
+    if (tau - spent <= h) return tau - spent;
+    if (tau - spent <= h + o.dwell) return h;
+    spent += o.dwell;
+  }
+  return Math.min(o.traj.duration, tau - spent);
+}
+
+function showMission(scene, mission) {
+  if (!renderer && !init()) return;
+  if (scene) showScene(scene);
+  clearPlan();
+  planGroup = new THREE.Group();
+  world.add(planGroup);
+  const sorties = (mission.sorties || []).filter((o) => o && o.plan);
+  const ids = [];
+  for (const o of sorties) if (!ids.includes(o.drone)) ids.push(o.drone);
+  const colourOf = new Map(ids.map((id, k) => [id, droneColour(k)]));
+  const prepared = [];
+  const points = [];
+  const seen = new Set();
+  for (const o of sorties) {
+    const traj = pieces(o.plan.trajectory);
+    const insp = Array.isArray(o.plan.inspections) ? o.plan.inspections : [];
+    const hovers = insp.map((i) => i.time_s).filter((t) => isFinite(t)).sort((a, b) => a - b);
+    const extra = Math.max(0, (o.duration_s || traj.duration) - traj.duration);
+    const dwell = hovers.length ? extra / hovers.length : 0;
+    prepared.push({ drone: o.drone, index: o.index, depart: o.depart_s, land: o.land_s, traj, hovers, dwell, base: o.base });
+    for (const i of insp) {
+      if (seen.has(i.id) && i.inspected !== false) continue;
+      seen.add(i.id);
+      points.push({ id: String(i.id), position: i.position, state: i.inspected === false ? "missed" : "inspected" });
+    }
+    // The trajectory as a tube in the drone's colour (unlit, so the colour reads true).
+    if (traj.duration <= 0) continue;
+    const n = Math.min(4000, Math.max(16, Math.ceil(traj.duration / 0.25)));
+    const pts = [];
+    for (let k = 0; k <= n; k++) {
+      const q = evalAt(traj, (k / n) * traj.duration, new THREE.Vector3());
+      if (!pts.length || q.distanceToSquared(pts[pts.length - 1]) > 1e-8) pts.push(q);
+    }
+    if (pts.length < 2) continue;
+    const curve = new THREE.CatmullRomCurve3(pts, false, "centripetal");
+    const geom = new THREE.TubeGeometry(curve, Math.min(6000, pts.length * 2), 0.5, 6, false);
+    const tube = new THREE.Mesh(geom, new THREE.MeshBasicMaterial({ color: colourOf.get(o.drone) }));
+    tube.name = "sortie:" + o.drone + ":" + o.index;
+    tube.userData = { drone: o.drone, index: o.index };
+    planGroup.add(tube);
+  }
+  // Bases: a pad in the drone's colour; labels for the points and the drones.
+  const baseOf = new Map();
+  for (const o of prepared) if (!baseOf.has(o.drone) && Array.isArray(o.base)) baseOf.set(o.drone, v3(o.base));
+  const padGeom = new THREE.CylinderGeometry(2.2, 2.2, 0.3, 24);
+  for (const [id, b] of baseOf) {
+    const pad = new THREE.Mesh(padGeom, new THREE.MeshLambertMaterial({ color: colourOf.get(id) }));
+    pad.rotation.x = Math.PI / 2;
+    pad.position.copy(b);
+    pad.name = "base:" + id;
+    planGroup.add(pad);
+  }
+  setLabels(points.concat([...baseOf].map(([id, b]) => ({ id, position: b.toArray(), state: "endpoint" }))), true);
+  // One marker per drone.
+  const markerGeom = new THREE.SphereGeometry(2.2, 20, 14);
+  droneMarkers = ids.map((id) => {
+    const mesh = new THREE.Mesh(markerGeom, new THREE.MeshLambertMaterial({ color: colourOf.get(id), emissive: colourOf.get(id).clone().multiplyScalar(0.35) }));
+    mesh.name = "drone:" + id;
+    planGroup.add(mesh);
+    return { id, mesh, base: baseOf.get(id) || new THREE.Vector3() };
+  });
+  const makespan = Math.max(0, ...prepared.map((o) => o.land));
+  plan = { mission: { sorties: prepared, ids, colourOf }, duration: makespan };
+  // The legend: a swatch per drone; the trajectory colouring does not apply.
+  legend.textContent = "";
+  const title = document.createElement("div");
+  title.textContent = "Drones";
+  legend.append(title);
+  for (const id of ids) {
+    const row = document.createElement("div");
+    row.className = "drone";
+    const sw = document.createElement("span");
+    sw.className = "swatch";
+    sw.style.background = hex(colourOf.get(id));
+    const name = document.createElement("span");
+    name.textContent = id + " (" + prepared.filter((o) => o.drone === id).length + " sorties)";
+    row.append(sw, name);
+    legend.append(row);
+  }
+  legend.hidden = false;
+  colourRadios().forEach((r) => (r.disabled = true));
+  drawTimeline(prepared, ids, colourOf, makespan);
+  sliderLabel.firstChild.textContent = "Mission time: ";
+  slider.min = "0";
+  slider.max = String(makespan);
+  slider.step = String(Math.max(0.01, makespan / 2000));
+  slider.disabled = !(makespan > 0);
+  playBtn.disabled = !(makespan > 0);
+  root.dataset.mission = "true";
+  root.dataset.droneColours = missionTrajectories()
+    .filter((m, k, all) => all.findIndex((x) => x.drone === m.drone) === k)
+    .map((m) => m.drone + "=" + m.colour)
+    .join(" ");
+  setMissionTime(0, true);
+  requestRender();
+}
+
+// The sortie meshes of the scene graph: [{ name, drone, index, colour: "#rrggbb" }].
+function missionTrajectories() {
+  const out = [];
+  if (!planGroup) return out;
+  planGroup.traverse((o) => {
+    if (o.isMesh && o.name.startsWith("sortie:")) out.push({ name: o.name, drone: o.userData.drone, index: o.userData.index, colour: hex(o.material.color) });
+  });
+  return out;
+}
+
+function drawTimeline(sorties, ids, colourOf, makespan) {
+  timelineRows.textContent = "";
+  const span = makespan > 0 ? makespan : 1;
+  for (const id of ids) {
+    const row = document.createElement("div");
+    row.className = "timeline-row";
+    const name = document.createElement("div");
+    name.className = "timeline-drone";
+    const sw = document.createElement("span");
+    sw.className = "swatch";
+    sw.style.background = hex(colourOf.get(id));
+    const label = document.createElement("span");
+    label.textContent = id;
+    name.append(sw, label);
+    const track = document.createElement("div");
+    track.className = "timeline-track";
+    for (const o of sorties.filter((x) => x.drone === id)) {
+      const bar = document.createElement("button");
+      bar.type = "button";
+      bar.className = "timeline-bar";
+      bar.dataset.drone = id;
+      bar.dataset.index = String(o.index);
+      bar.dataset.departS = o.depart.toFixed(3);
+      bar.dataset.landS = o.land.toFixed(3);
+      bar.style.left = (100 * o.depart) / span + "%";
+      bar.style.width = (100 * (o.land - o.depart)) / span + "%";
+      bar.style.background = hex(colourOf.get(id));
+      bar.textContent = String(o.index + 1);
+      const words = id + ", sortie " + (o.index + 1) + ": take-off " + o.depart.toFixed(0) + " s, landing " + o.land.toFixed(0) + " s";
+      bar.title = words;
+      bar.setAttribute("aria-label", words + "; jump to the take-off");
+      bar.addEventListener("click", () => {
+        stop();
+        setMissionTime(o.depart, true);
+      });
+      track.appendChild(bar);
+    }
+    const cursor = document.createElement("div");
+    cursor.className = "timeline-cursor";
+    track.appendChild(cursor);
+    row.append(name, track);
+    timelineRows.appendChild(row);
+  }
+  const axis = document.createElement("div");
+  axis.className = "timeline-axis";
+  for (const f of [0, 0.25, 0.5, 0.75, 1]) {
+    const tick = document.createElement("span");
+    tick.textContent = (f * makespan).toFixed(0) + " s";
+    axis.appendChild(tick);
+  }
+  timelineRows.appendChild(axis);
+  timelineRows.dataset.sorties = String(sorties.length);
+  timelineBox.hidden = false;
+}
+
+const _q = new THREE.Vector3();
+function setMissionTime(t, fromPlayback) {
+  const m = plan.mission;
+  t = Math.max(0, Math.min(plan.duration, isFinite(t) ? t : 0));
+  const words = [];
+  let airborne = 0;
+  for (const d of droneMarkers) {
+    const o = m.sorties.find((x) => x.drone === d.id && x.depart <= t && t <= x.land);
+    if (o) {
+      evalAt(o.traj, trajTime(o, t - o.depart), _q);
+      d.mesh.position.copy(_q);
+      d.mesh.scale.setScalar(1);
+      airborne += 1;
+    } else {
+      d.mesh.position.copy(d.base);
+      d.mesh.scale.setScalar(0.6);
+    }
+    const p = d.mesh.position;
+    words.push(d.id + " " + [p.x, p.y, p.z].map((c) => c.toFixed(3)).join(" ") + " " + (o ? "air" : "ground"));
+  }
+  if (fromPlayback) slider.value = String(t);
+  const span = plan.duration > 0 ? plan.duration : 1;
+  timelineRows.querySelectorAll(".timeline-cursor").forEach((c) => (c.style.left = (100 * t) / span + "%"));
+  readout.textContent = t.toFixed(1) + " s of " + plan.duration.toFixed(1) + " s, " + airborne + (airborne === 1 ? " drone" : " drones") + " airborne";
+  root.dataset.timeS = t.toFixed(3);
+  root.dataset.markers = words.join(";");
+  root.dataset.airborne = String(airborne);
   requestRender();
 }
 
@@ -588,5 +867,5 @@ function drawnPixels() {
   return n;
 }
 
-window.QuayplanView = { showScene, showPlan, clearPlan, drawnPixels, setTime: (t) => setTime(t, true) };
+window.QuayplanView = { showScene, showPlan, showMission, clearPlan, drawnPixels, missionTrajectories, setTime: (t) => setTime(t, true) };
 window.dispatchEvent(new Event("quayplan-view-ready"));
