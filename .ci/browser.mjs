@@ -146,6 +146,21 @@ function smallestText(withSvg) {
   return { min, where };
 }
 
+// Every plot on the page lies inside its figure: no sideways scrolling, no legend cut off.
+async function plotsFit(page, least) {
+  const fit = await page.evaluate(() =>
+    [...document.querySelectorAll(".plot")]
+      .filter((f) => !f.hidden && f.querySelector("svg"))
+      .map((f) => {
+        const fig = f.getBoundingClientRect();
+        const svg = f.querySelector("svg").getBoundingClientRect();
+        return { id: f.id, over: Math.max(f.scrollWidth - f.clientWidth, svg.right - fig.right, fig.left - svg.left), width: Math.round(svg.width) };
+      })
+  );
+  const over = fit.filter((f) => f.over > 1);
+  check(fit.length >= least && over.length === 0, "every plot fits its column (" + fit.map((f) => f.id + " " + f.width + " px").join(", ") + (over.length ? "; too wide: " + over.map((f) => f.id).join(", ") : "") + ")");
+}
+
 async function waitDone(page, what) {
   await page.waitForFunction(
     () => ["done", "failed", "error", "cancelled"].includes(document.body.dataset.state),
@@ -221,17 +236,7 @@ async function planAt(browser, width) {
     const svgText = await page.evaluate(smallestText, true);
     console.log("  info smallest text with the plots at " + width + " px: " + svgText.min.toFixed(1) + " px (" + svgText.where + ")");
   }
-  const fit = await page.evaluate(() =>
-    [...document.querySelectorAll(".plot")]
-      .filter((f) => !f.hidden && f.querySelector("svg"))
-      .map((f) => {
-        const fig = f.getBoundingClientRect();
-        const svg = f.querySelector("svg").getBoundingClientRect();
-        return { id: f.id, over: Math.max(f.scrollWidth - f.clientWidth, svg.right - fig.right, fig.left - svg.left), width: Math.round(svg.width) };
-      })
-  );
-  const over = fit.filter((f) => f.over > 1);
-  check(fit.length >= 4 && over.length === 0, "every plot fits its column (" + fit.map((f) => f.id + " " + f.width + " px").join(", ") + (over.length ? "; too wide: " + over.map((f) => f.id).join(", ") : "") + ")");
+  await plotsFit(page, 4);
   const box = await page.evaluate(() => {
     const r = (id) => document.getElementById(id).getBoundingClientRect();
     const main = document.querySelector("main").getBoundingClientRect();
@@ -267,8 +272,9 @@ async function comparisonAt(browser, width) {
   const svgText = await page.$eval("#plot-comparison svg", (s) => s.textContent);
   check(svgText.includes("paper average") && svgText.includes("paper maximum"), "the comparison plot marks the paper's Table 3");
   check(svgText.includes("one trial") && !/\b1 trials\b/.test(await page.textContent("body")), "one trial is worded as such");
-  const text = await page.evaluate(smallestText);
-  check(text.min >= 11, "comparison: no text under 11 px (smallest " + text.min.toFixed(1) + " px: " + text.where + ")");
+  const text = await page.evaluate(smallestText, width >= 1200);
+  check(text.min >= 11, "comparison: no text under 11 px" + (width >= 1200 ? "" : " outside the plot") + " (smallest " + text.min.toFixed(1) + " px: " + text.where + ")");
+  await plotsFit(page, 1);
   await page.screenshot({ path: path.join(outDir, "web-comparison-" + width + ".png"), fullPage: true });
   await page.close();
 }
@@ -482,6 +488,7 @@ try {
   await planAt(browser, 1400);
   await planAt(browser, 820);
   await comparisonAt(browser, 1400);
+  await comparisonAt(browser, 820);
   await missionAt(browser, 1400);
   await missionAt(browser, 820);
 } catch (e) {

@@ -356,9 +356,9 @@ pub(crate) fn fmt_num(v: f64) -> String {
 }
 
 /// The smallest `font-size` any plot writes, in px at the plot's own size (plotters writes a
-/// requested size s as s / 1.24, so 14 is written as 11.3). The page never draws an SVG narrower
-/// than its own width at 1400 px, and below that keeps every text at 11 px or more (`app.js`
-/// fitText), so this bounds the text a reader sees.
+/// requested size s as s / 1.24, so 14 is written as 11.3). At 1400 px the page draws every SVG
+/// at least at its own width, so this bounds the text a reader sees there; on narrower screens
+/// the page shrinks a plot to its column (`app.js` fitText) rather than scroll it sideways.
 pub const MIN_FONT_PX: f64 = 11.0;
 
 /// Short numbers for category labels: "5", "2.5", "0.25" (no trailing zeros).

@@ -321,8 +321,8 @@ fn deviation_plot_marks_the_labelled_waypoints() {
     assert_texts(&e, &["inspection point passed"]);
 }
 
-/// Every `<text>` of every plot, at the size it is served, is at least [`MIN_FONT_PX`] px (the
-/// page never draws a plot smaller than that, see app.js fitText; 11 px is the floor).
+/// Every `<text>` of every plot, at the size it is served, is at least [`MIN_FONT_PX`] px (at
+/// 1400 px the page draws no plot smaller than that, see app.js fitText; 11 px is the floor).
 #[test]
 fn no_plot_text_is_under_the_minimum_size() {
     let mut plan = fixtures::plan(12, true);
