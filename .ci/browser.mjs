@@ -449,6 +449,13 @@ async function missionAt(browser, width) {
   };
   check(b.airborne >= 1 && moved(a, b), "scrubbing to " + b.t.toFixed(1) + " s moves the airborne markers (" + a.m + " -> " + b.m + ")");
   check(c.t > b.t && moved(b, c), "the slider's arrow keys move them on (" + b.t.toFixed(1) + " -> " + c.t.toFixed(1) + " s)");
+  // Play runs mission time on (from where the slider is), pause stops it.
+  await page.click("#play");
+  await page.waitForFunction((t) => Number(document.getElementById("view3d").dataset.timeS) > t + 1, c.t, { timeout: 20_000 }).catch(() => {});
+  await page.click("#play");
+  const played = await markers();
+  check(played.t > c.t + 1 && played.m !== c.m, "play runs the mission on (" + c.t.toFixed(1) + " -> " + played.t.toFixed(1) + " s)");
+
   // A bar's button jumps to its sortie's take-off (the latest take-off, from near the end).
   await scrub(span * 0.95);
   const latest = await page.$$eval(".timeline-bar", (els) =>
