@@ -137,3 +137,57 @@ async fn defaults_are_what_a_plan_without_params_gets() {
     assert_eq!(common::pointers(&p), vec!["/bins"]);
     s.shutdown().await.unwrap();
 }
+
+/// The mission form's fields (app.js MISSION_FIELDS: name, and whether it goes on each drone or
+/// on the request) are fields of the mission contract's wire types, and a body of the shape the
+/// page posts (named and coordinate bases, every optional field) is a `MissionRequest`.
+#[test]
+fn the_pages_mission_fields_are_the_contracts() {
+    use quayplan::mission::{BaseInput, DroneInput, MissionOrder, MissionRequest};
+    let drone = serde_json::to_value(DroneInput {
+        id: "uav-1".into(),
+        base: BaseInput::Named("start".into()),
+        endurance_s: 300.0,
+        reserve_fraction: None,
+        swap_s: None,
+        vmax_mps: None,
+        amax_mps2: None,
+    })
+    .unwrap();
+    let request = serde_json::to_value(MissionRequest::default()).unwrap();
+    let app = include_str!("../src/service/web/app.js");
+    let table = &app[app
+        .find("const MISSION_FIELDS = [")
+        .expect("MISSION_FIELDS")..];
+    let table = &table[..table.find("];").unwrap()];
+    let mut seen = 0;
+    for line in table.lines().filter(|l| l.trim_start().starts_with("[\"")) {
+        let parts: Vec<&str> = line.split('"').collect();
+        let (name, place) = (parts[1], parts[3]);
+        let target = match place {
+            "drone" => &drone,
+            "request" => &request,
+            other => panic!("{name}: unknown place {other}"),
+        };
+        assert!(target.get(name).is_some(), "{name} is not a {place} field");
+        seen += 1;
+    }
+    assert_eq!(seen, 5, "{table}");
+    let body = serde_json::json!({
+        "scene": "default",
+        "points": ["L1", "R20"],
+        "order": "expert",
+        "fleet": [
+            {"id": "uav-1", "base": "start", "endurance_s": 300.0, "reserve_fraction": 0.2, "swap_s": 60.0},
+            {"id": "uav-2", "base": [135.5, 95.0, 0.0], "endurance_s": 300.0},
+            {"id": "uav-3", "base": "end", "endurance_s": 300.0}
+        ],
+        "separation_m": 5.0,
+        "dwell_s": 2.0,
+        "params": {"vmax_mps": 6.0, "seed": 1, "time_allocation": "heuristic"}
+    });
+    let r: MissionRequest = serde_json::from_value(body).unwrap();
+    assert_eq!(r.order, Some(MissionOrder::Expert));
+    assert_eq!(r.fleet[1].base, BaseInput::Point([135.5, 95.0, 0.0]));
+    assert_eq!(r.fleet[2].base, BaseInput::Named("end".into()));
+}
