@@ -35,9 +35,16 @@ pub struct Paths<'w> {
     cache: BTreeMap<(usize, usize), Option<Vec<Vec3>>>,
     occ: Vec<Option<Occupancy<'w>>>,
     grid: Option<Grid>,
+    /// Pairs (i < j) whose straight segment is blocked and whose A* path is not computed yet.
+    blocked: std::collections::BTreeSet<(usize, usize)>,
     pub astar_calls: usize,
     pub segment_checks: usize,
 }
+
+/// What a blocked pair is taken to cost, times its straight length, until its A* path is needed
+/// (`quick_length`): the tour search and the base legs price thousands of pairs, and one A* on
+/// the 8-crane quay's grid can take tens of milliseconds.
+pub const BLOCKED_DETOUR: f64 = 1.5;
 
 impl<'w> Paths<'w> {
     pub fn new(
@@ -56,6 +63,7 @@ impl<'w> Paths<'w> {
             cache: BTreeMap::new(),
             occ: vec![None, None],
             grid: None,
+            blocked: Default::default(),
             astar_calls: 0,
             segment_checks: 0,
         }
@@ -126,6 +134,33 @@ impl<'w> Paths<'w> {
         Ok(None)
     }
 
+    /// Path length from i to j when known or straight; a blocked pair not yet routed counts
+    /// `BLOCKED_DETOUR` times its straight length (no A*).
+    pub fn quick_length(&mut self, i: usize, j: usize, cancel: &Cancel) -> Result<f64, Stop> {
+        let (a, b) = if i < j { (i, j) } else { (j, i) };
+        if a == b {
+            return Ok(0.0);
+        }
+        if self.cache.contains_key(&(a, b)) {
+            return self.length(i, j, cancel);
+        }
+        if self.blocked.contains(&(a, b)) {
+            return Ok(BLOCKED_DETOUR * self.euclid(a, b));
+        }
+        self.segment_checks += 1;
+        let (pa, pb) = (self.pos[a], self.pos[b]);
+        if self
+            .world
+            .segment_clearance_at_least(&pa, &pb, self.margin_m)
+        {
+            self.cache.insert((a, b), Some(Vec::new()));
+            Ok(self.euclid(a, b))
+        } else {
+            self.blocked.insert((a, b));
+            Ok(BLOCKED_DETOUR * self.euclid(a, b))
+        }
+    }
+
     /// Path length from i to j, metres (infinite when unreachable).
     pub fn length(&mut self, i: usize, j: usize, cancel: &Cancel) -> Result<f64, Stop> {
         if i == j {
@@ -190,22 +225,4 @@ pub fn leg_times(
             .map(|w| r.leg_duration_s[w[0]..w[1]].iter().sum())
             .collect(),
     ))
-}
-
-/// Rest-to-rest reference time over the path from i to j (infinite when unreachable).
-pub fn rest_time(
-    paths: &mut Paths,
-    i: usize,
-    j: usize,
-    delta_m: f64,
-    vmax: f64,
-    amax: f64,
-    cancel: &Cancel,
-) -> Result<f64, Stop> {
-    Ok(
-        match leg_times(paths, &[i, j], delta_m, vmax, amax, cancel)? {
-            Some(t) => t.iter().sum(),
-            None => f64::INFINITY,
-        },
-    )
 }

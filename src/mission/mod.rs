@@ -601,17 +601,12 @@ pub fn run(
             continue;
         }
         let (v, a) = profiles[profile_of[k]];
+        // Rest to rest over the quick length: straight when clear, else a detour factor (the
+        // sortie's real route is planned anyway, and the repair loop catches an underestimate).
         let mut legs = Vec::with_capacity(n);
         for i in 0..n {
-            legs.push(estimate::rest_time(
-                &mut paths,
-                d.base_node,
-                i,
-                delta,
-                v,
-                a,
-                cancel,
-            )?);
+            let l = paths.quick_length(d.base_node, i, cancel)?;
+            legs.push(crate::traj::reference::leg_time(l, 0.0, 0.0, v, a));
         }
         base_leg.push(legs);
     }

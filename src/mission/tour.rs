@@ -20,7 +20,7 @@ const MAX_PASSES: usize = 50;
 fn path_length(paths: &mut Paths, tour: &[usize], cancel: &Cancel) -> Result<f64, Stop> {
     let mut l = 0.0;
     for w in tour.windows(2) {
-        l += paths.length(w[0], w[1], cancel)?;
+        l += paths.quick_length(w[0], w[1], cancel)?;
     }
     Ok(l)
 }
@@ -65,7 +65,7 @@ pub fn improve(paths: &mut Paths, tour: &[usize], cancel: &Cancel) -> Result<Vec
                 pos[a] = k;
             }
             let (a, b) = (t[i], t[i + 1]);
-            let d_ab = paths.length(a, b, cancel)?;
+            let d_ab = paths.quick_length(a, b, cancel)?;
             for &c in &nbrs[slot_of[a]] {
                 let j = pos[c];
                 if j <= i + 1 {
@@ -75,18 +75,18 @@ pub fn improve(paths: &mut Paths, tour: &[usize], cancel: &Cancel) -> Result<Vec
                     let d = t[j + 1];
                     // Lower bound first: straight lines never beat real paths.
                     if paths.euclid(a, c) + paths.euclid(b, d)
-                        >= d_ab + paths.length(c, d, cancel)? - eps
+                        >= d_ab + paths.quick_length(c, d, cancel)? - eps
                     {
                         continue;
                     }
-                    paths.length(b, d, cancel)? - paths.length(c, d, cancel)?
+                    paths.quick_length(b, d, cancel)? - paths.quick_length(c, d, cancel)?
                 } else {
                     if paths.euclid(a, c) >= d_ab - eps {
                         continue;
                     }
                     0.0
                 };
-                let gain = d_ab - paths.length(a, c, cancel)? - d_end;
+                let gain = d_ab - paths.quick_length(a, c, cancel)? - d_end;
                 if gain > eps {
                     t[i + 1..=j].reverse();
                     improved = true;
@@ -104,13 +104,13 @@ pub fn improve(paths: &mut Paths, tour: &[usize], cancel: &Cancel) -> Result<Vec
                 let (first, last) = (t[s], t[e]);
                 let mut removed = 0.0;
                 if let Some(p) = before {
-                    removed += paths.length(p, first, cancel)?;
+                    removed += paths.quick_length(p, first, cancel)?;
                 }
                 if let Some(q) = after {
-                    removed += paths.length(last, q, cancel)?;
+                    removed += paths.quick_length(last, q, cancel)?;
                 }
                 if let (Some(p), Some(q)) = (before, after) {
-                    removed -= paths.length(p, q, cancel)?;
+                    removed -= paths.quick_length(p, q, cancel)?;
                 }
                 let mut best: Option<(f64, usize, bool)> = None;
                 for (k, &x) in t.iter().enumerate() {
@@ -124,14 +124,15 @@ pub fn improve(paths: &mut Paths, tour: &[usize], cancel: &Cancel) -> Result<Vec
                             continue;
                         }
                         let (u, v) = (t[g], t[g + 1]);
-                        let d_uv = paths.length(u, v, cancel)?;
+                        let d_uv = paths.quick_length(u, v, cancel)?;
                         for rev in [false, true] {
                             let (h, k) = if rev { (last, first) } else { (first, last) };
                             if paths.euclid(u, h) + paths.euclid(k, v) - d_uv >= removed - eps {
                                 continue;
                             }
-                            let added =
-                                paths.length(u, h, cancel)? + paths.length(k, v, cancel)? - d_uv;
+                            let added = paths.quick_length(u, h, cancel)?
+                                + paths.quick_length(k, v, cancel)?
+                                - d_uv;
                             let gain = removed - added;
                             if gain > eps && best.is_none_or(|b| gain > b.0 + eps) {
                                 best = Some((gain, g, rev));
