@@ -63,35 +63,17 @@ printf '{"type": "module"}\n' >"$gen/out/package.json"
 # 3. The server.
 tmp=$(mktemp -d)
 log="$tmp/server.log"
-pid=
 cleanup() {
   local rc=$?
-  if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then
-    kill -TERM "$pid" 2>/dev/null || true
-    for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
-    kill -KILL "$pid" 2>/dev/null || true
-  fi
-  if [ "$rc" -ne 0 ] && [ -s "$log" ]; then
-    printf '\n----- server log (last 50 lines) -----\n' >&2
-    tail -n 50 "$log" >&2
-  fi
+  server_kill
+  [ "$rc" -eq 0 ] || server_log_tail "$log" 50
   rm -rf "$tmp"
   exit "$rc"
 }
 trap cleanup EXIT
 trap 'die "interrupted"' INT TERM
-if curl -fs --max-time 2 -o /dev/null "$BASE/healthz" 2>/dev/null; then
-  die "something already answers on $BASE: stop it or set CLIENTS_PORT"
-fi
-QUAYPLAN_ADDR="127.0.0.1:$PORT" QUAYPLAN_WORKERS=2 QUAYPLAN_QUEUE=16 QUAYPLAN_LOG=text \
-  "$bin" serve >"$log" 2>&1 </dev/null &
-pid=$!
-deadline=$((SECONDS + 30))
-until curl -fs --max-time 2 -o /dev/null "$BASE/healthz" 2>/dev/null; do
-  kill -0 "$pid" 2>/dev/null || { pid=; die "server exited before answering /healthz"; }
-  [ "$SECONDS" -lt "$deadline" ] || die "no answer from $BASE/healthz within 30 s"
-  sleep 0.2
-done
+server_start "$bin" "$BASE" "$log" QUAYPLAN_ADDR="127.0.0.1:$PORT" QUAYPLAN_WORKERS=2 \
+  QUAYPLAN_QUEUE=16 QUAYPLAN_LOG=text
 
 # 4. The scripts.
 say "python client"

@@ -49,41 +49,23 @@ fi
 
 tmp=$(mktemp -d)
 log="$tmp/server.log"
-pid=
 st_pid=
 cleanup() {
   local rc=$?
   [ -z "$st_pid" ] || kill -TERM "$st_pid" 2>/dev/null || true
-  if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then
-    kill -TERM "$pid" 2>/dev/null || true
-    for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
-    kill -KILL "$pid" 2>/dev/null || true
-  fi
-  if [ "$rc" -ne 0 ] && [ -s "$log" ]; then
-    printf '\n----- server log (last 100 lines) -----\n' >&2
-    tail -n 100 "$log" >&2
-    printf -- '----- end of server log -----\n' >&2
-  fi
+  server_kill
+  [ "$rc" -eq 0 ] || server_log_tail "$log" 100
   rm -rf "$tmp"
   exit "$rc"
 }
 trap cleanup EXIT
 trap 'die "interrupted"' INT TERM
 
-if curl -fs --max-time 2 -o /dev/null "$BASE/healthz" 2>/dev/null; then
-  die "something already answers on $BASE: stop it or set FUZZ_PORT"
-fi
 say "starting $bin serve on 127.0.0.1:$PORT (2 workers, queue 4, job limit 5 s)"
-QUAYPLAN_ADDR="127.0.0.1:$PORT" QUAYPLAN_WORKERS=2 QUAYPLAN_QUEUE=4 QUAYPLAN_JOB_TIMEOUT_S=5 \
-  QUAYPLAN_RESULT_TTL_S=60 QUAYPLAN_SHUTDOWN_GRACE_S=$grace QUAYPLAN_LOG=text \
-  "$bin" serve >"$log" 2>&1 </dev/null &
-pid=$!
-deadline=$((SECONDS + 30))
-until curl -fs --max-time 2 -o /dev/null "$BASE/healthz" 2>/dev/null; do
-  kill -0 "$pid" 2>/dev/null || { pid=; die "server exited before answering /healthz"; }
-  [ "$SECONDS" -lt "$deadline" ] || die "no answer from $BASE/healthz within 30 s"
-  sleep 0.2
-done
+server_start "$bin" "$BASE" "$log" QUAYPLAN_ADDR="127.0.0.1:$PORT" QUAYPLAN_WORKERS=2 \
+  QUAYPLAN_QUEUE=4 QUAYPLAN_JOB_TIMEOUT_S=5 QUAYPLAN_RESULT_TTL_S=60 \
+  QUAYPLAN_SHUTDOWN_GRACE_S=$grace QUAYPLAN_LOG=text
+pid=$CI_SERVER_PID
 say "server up (pid $pid)"
 
 if [ -n "${FUZZ_SEED:-}" ]; then
@@ -150,7 +132,7 @@ while kill -0 "$pid" 2>/dev/null; do
   [ "$SECONDS" -lt "$deadline" ] || die "server still running $((grace + 15))s after SIGTERM"
   sleep 0.2
 done
-rc=0; wait "$pid" || rc=$?; pid=
+rc=0; wait "$pid" || rc=$?; CI_SERVER_PID=
 [ "$rc" -eq 0 ] || die "server exited with status $rc after SIGTERM (expected 0)"
 ! grep -n 'panicked at' "$log" >&2 || die "the server log shows a panic (above)"
 say "fuzz: $total requests, no 5xx, no schema violation, server exited 0"

@@ -29,3 +29,41 @@ compose_bin() {
   [ -x "$path" ] || die "no Docker Compose binary at $path"
   printf '%s\n' "$path"
 }
+
+# The release server on 127.0.0.1, for the scripts that run a client against it (fuzz.sh,
+# clients.sh). CI_SERVER_PID is its pid while it runs.
+CI_SERVER_PID=
+# server_start BIN BASE LOG [VAR=VALUE...]: fail if something already answers on BASE, start
+# `BIN serve` with those variables (output to LOG), and wait up to 30 s for BASE/healthz.
+server_start() {
+  local bin=$1 base=$2 log=$3
+  shift 3
+  if curl -fs --max-time 2 -o /dev/null "$base/healthz" 2>/dev/null; then
+    die "something already answers on $base: stop it or choose another port"
+  fi
+  env "$@" "$bin" serve >"$log" 2>&1 </dev/null &
+  CI_SERVER_PID=$!
+  local deadline=$((SECONDS + 30))
+  until curl -fs --max-time 2 -o /dev/null "$base/healthz" 2>/dev/null; do
+    kill -0 "$CI_SERVER_PID" 2>/dev/null || { CI_SERVER_PID=; die "server exited before answering /healthz"; }
+    [ "$SECONDS" -lt "$deadline" ] || die "no answer from $base/healthz within 30 s"
+    sleep 0.2
+  done
+}
+# server_kill: for cleanup traps; SIGTERM, then SIGKILL after 5 s, if the server still runs.
+server_kill() {
+  local pid=$CI_SERVER_PID
+  if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then
+    kill -TERM "$pid" 2>/dev/null || true
+    for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL "$pid" 2>/dev/null || true
+  fi
+  CI_SERVER_PID=
+}
+# server_log_tail LOG N: after a failure, the server log's last N lines on stderr.
+server_log_tail() {
+  [ -s "$1" ] || return 0
+  printf '\n----- server log (last %s lines) -----\n' "$2" >&2
+  tail -n "$2" "$1" >&2
+  printf -- '----- end of server log -----\n' >&2
+}

@@ -56,6 +56,35 @@ def status_of(pid, key):
     return None
 
 
+def thread_times(pid):
+    """Per thread kind, seconds on a CPU and seconds runnable but waiting for one (schedstat).
+
+    The async runtime threads are the nice-0 `tokio-rt-worker`s; blocking-pool threads share the
+    name but run at nice 10 once they have parsed or formatted anything."""
+    out = {}
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return out
+    for tid in tids:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/comm") as f:
+                comm = f.read().strip()
+            with open(f"/proc/{pid}/task/{tid}/stat") as f:
+                nice = int(f.read().rsplit(")", 1)[1].split()[16])
+            with open(f"/proc/{pid}/task/{tid}/schedstat") as f:
+                run_ns, wait_ns = (int(v) for v in f.read().split()[:2])
+        except (OSError, ValueError, IndexError):
+            continue
+        kind = "runtime" if comm == "tokio-rt-worker" and nice == 0 else (
+            "blocking" if comm == "tokio-rt-worker" else comm)
+        k = out.setdefault(kind, {"threads": 0, "cpu_s": 0.0, "runqueue_wait_s": 0.0})
+        k["threads"] += 1
+        k["cpu_s"] = round(k["cpu_s"] + run_ns / 1e9, 2)
+        k["runqueue_wait_s"] = round(k["runqueue_wait_s"] + wait_ns / 1e9, 2)
+    return out
+
+
 def request(port, method, path, body=None, timeout=60.0, read=True):
     """(status, body bytes or None); status 0 on a connection error."""
     conn = http.client.HTTPConnection(HOST, port, timeout=timeout)
@@ -291,6 +320,11 @@ def main():
         for t in threads[:2]:
             t.join(timeout=30)
         out["attack_s"] = round(time.monotonic() - started, 1)
+        # Where the server's time went: CPU, and time runnable but waiting for a core (a busy
+        # machine shows as waiting, a busy server as CPU on the runtime threads).
+        out["threads"] = thread_times(server.pid)
+        with open("/proc/loadavg") as f:
+            out["loadavg"] = f.read().split()[:3]
 
         # Afterwards: the default scene still plans.
         st, data = request(port, "POST", "/v1/plans?wait=60", json.dumps({"method": "uqp"}))

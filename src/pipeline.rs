@@ -962,7 +962,7 @@ pub struct PreparedCompare {
 /// Checks a comparison request.
 pub fn prepare_compare(req: &CompareRequest) -> Result<PreparedCompare, PlanError> {
     let scene = resolve_scene(req.scene.as_ref())?;
-    let trials = req.trials.unwrap_or(5);
+    let trials = req.trials.unwrap_or(crate::request::limits::DEFAULT_TRIALS);
     if trials == 0 || trials > crate::request::limits::MAX_TRIALS {
         return Err(invalid(
             "/trials",

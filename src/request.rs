@@ -12,6 +12,8 @@ pub mod limits {
     pub const MAX_WAYPOINTS: usize = 2_000;
     pub const MAX_HISTOGRAM_BINS: usize = 64;
     pub const MAX_TRIALS: u32 = 20;
+    /// Trials per method when a comparison does not say.
+    pub const DEFAULT_TRIALS: u32 = 5;
     pub const MAX_DWELL: usize = 2_000;
     /// The largest seed: 2^53 - 1, the largest integer a JavaScript number holds exactly.
     pub const MAX_SEED: u64 = (1 << 53) - 1;

@@ -29,13 +29,12 @@ async fn waypoints_outside_the_volume_are_refused_at_the_post() {
         assert_eq!(pointers(&p), ["/waypoints/1"], "{bad}: {p}");
     }
     // A number JSON cannot hold as f64 is a 400, never a job.
-    let r = c
-        .post(s.url("/v1/plans"))
-        .header("content-type", "application/json")
-        .body(r#"{"waypoints": ["start", [1e400, 0, 0], "end"]}"#)
-        .send()
-        .await
-        .unwrap();
+    let r = post_body(
+        &c,
+        &s.url("/v1/plans"),
+        r#"{"waypoints": ["start", [1e400, 0, 0], "end"]}"#,
+    )
+    .await;
     assert_eq!(r.status(), 400);
     // An empty id is refused by name, like an unknown one.
     let p = problem(
@@ -202,13 +201,7 @@ async fn protocol_errors_carry_a_useful_problem() {
     let p = problem(c.get(s.url(&long)).send().await.unwrap(), 414).await;
     assert!(!p["detail"].as_str().unwrap().is_empty(), "{p}");
     // 400: the position once.
-    let r = c
-        .post(s.url("/v1/plans"))
-        .header("content-type", "application/json")
-        .body("{\"method\": }")
-        .send()
-        .await
-        .unwrap();
+    let r = post_body(&c, &s.url("/v1/plans"), "{\"method\": }").await;
     let p = problem(r, 400).await;
     let detail = p["detail"].as_str().unwrap();
     assert_eq!(detail.matches("line").count(), 1, "{detail}");

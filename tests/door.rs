@@ -513,3 +513,92 @@ fn the_document_declares_the_security_schemes_on_the_api() {
     assert!(api["paths"]["/"]["get"]["security"].is_null());
     assert_eq!(api["info"]["license"]["identifier"], "MIT OR Apache-2.0");
 }
+
+/// Sends `raw` on a fresh connection and reads the answer to the end (the server closes it).
+async fn raw_exchange(base: &str, raw: &[u8]) -> String {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let addr = base.trim_start_matches("http://");
+    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+    // hyper may answer before it has read all of a hostile head: a failed write is fine.
+    let _ = s.write_all(raw).await;
+    let mut out = Vec::new();
+    let _ = tokio::time::timeout(std::time::Duration::from_secs(30), s.read_to_end(&mut out)).await;
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn requests_hyper_refuses_itself_get_problem_bodies_too() {
+    let s = Server::start(small(1, 4)).await;
+    let long_target = format!("GET /{} HTTP/1.1\r\nHost: x\r\n\r\n", "a".repeat(70_000));
+    let big_head = format!(
+        "GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: {}\r\n\r\n",
+        "a".repeat(500_000)
+    );
+    let cases: [(&[u8], u16); 4] = [
+        (long_target.as_bytes(), 414),
+        (big_head.as_bytes(), 431),
+        (b"GET /he llo HTTP/1.1\r\nHost: x\r\n\r\n", 400),
+        (b"\x01\x02 not http\r\n\r\n", 400),
+    ];
+    for (raw, status) in cases {
+        let answer = raw_exchange(&s.base, raw).await;
+        let (head, body) = answer.split_once("\r\n\r\n").expect("a whole answer");
+        let head = head.to_ascii_lowercase();
+        assert!(
+            head.starts_with(&format!("http/1.1 {status} ")),
+            "{status}: {head}"
+        );
+        assert!(
+            head.contains("content-type: application/problem+json"),
+            "{head}"
+        );
+        assert!(head.contains("x-content-type-options: nosniff"), "{head}");
+        let v: Value = serde_json::from_str(body).expect("a problem body");
+        assert_eq!(v["status"], status, "{body}");
+        assert!(!v["detail"].as_str().unwrap_or("").is_empty(), "{body}");
+        assert!(
+            !body.contains("aaaa"),
+            "the answer echoes the request: {body}"
+        );
+    }
+    // Targets between our limit and hyper's get the application's own 414 problem, and the
+    // server still answers normally afterwards.
+    let r = client()
+        .get(s.url(&format!("/v1/plans/{}", "b".repeat(20_000))))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 414);
+    assert_eq!(header(&r, "content-type"), "application/problem+json");
+    let ok = raw_exchange(
+        &s.base,
+        b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n",
+    )
+    .await;
+    assert!(ok.starts_with("HTTP/1.1 200 OK\r\n"), "{ok}");
+    s.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_hostile_method_is_neither_echoed_nor_logged_whole() {
+    let logs = logs();
+    let s = Server::start(small(1, 4)).await;
+    let token = "Q".repeat(20_000);
+    let answer = raw_exchange(
+        &s.base,
+        format!("{token} /v1/plans HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").as_bytes(),
+    )
+    .await;
+    let (head, body) = answer.split_once("\r\n\r\n").expect("a whole answer");
+    assert!(head.starts_with("HTTP/1.1 405 "), "{head}");
+    let v: Value = serde_json::from_str(body).expect("a problem body");
+    assert!(
+        v["detail"].as_str().unwrap().contains("this method"),
+        "{body}"
+    );
+    assert!(!body.contains("QQQQ"), "the detail echoes the method");
+    s.shutdown().await.unwrap();
+    let text = String::from_utf8_lossy(&logs.lock().unwrap()).into_owned();
+    assert!(text.contains("\"status\":405"), "the 405 was not logged");
+    assert!(!text.contains("QQQQ"), "the method reached the logs");
+}

@@ -471,13 +471,7 @@ async fn expensive_requests_are_refused_or_time_limited() {
         r#"{{"scene":"default","pad":"{}"}}"#,
         "x".repeat(9 * 1024 * 1024)
     );
-    let r = c
-        .post(s.url("/v1/plans"))
-        .header("content-type", "application/json")
-        .body(big)
-        .send()
-        .await
-        .unwrap();
+    let r = post_body(&c, &s.url("/v1/plans"), big).await;
     assert_eq!(r.status(), 413);
 
     // 6. Work past the job time limit: a 20-trial comparison of every method (seconds of CPU on
@@ -730,14 +724,7 @@ async fn hostile_methods_never_become_metric_labels() {
             &head[..head.len().min(80)]
         );
     }
-    let text = c
-        .get(s.url("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let text = get_text(&c, &s.url("/metrics")).await;
     assert!(!text.contains("QQQQ"), "a method token became a label");
     assert!(!text.contains("/no/such"), "a raw path became a label");
     assert!(text.contains("route=\"/healthz\",method=\"other\""));

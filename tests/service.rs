@@ -163,13 +163,7 @@ async fn bad_requests_get_problem_json_with_pointers() {
     .await;
     let c = client();
     // 400: malformed, with line and column.
-    let r = c
-        .post(s.url("/v1/plans"))
-        .header("content-type", "application/json")
-        .body("{\n  \"method\": ")
-        .send()
-        .await
-        .unwrap();
+    let r = post_body(&c, &s.url("/v1/plans"), "{\n  \"method\": ").await;
     assert_eq!(r.status(), 400);
     assert_eq!(problem_type(&r), "application/problem+json");
     let p: Value = r.json().await.unwrap();
@@ -186,13 +180,7 @@ async fn bad_requests_get_problem_json_with_pointers() {
     assert_eq!(problem_type(&r), "application/problem+json");
     // 413: over the limit.
     let big = format!("{{\"scene\":\"{}\"}}", "x".repeat(300_000));
-    let r = c
-        .post(s.url("/v1/plans"))
-        .header("content-type", "application/json")
-        .body(big)
-        .send()
-        .await
-        .unwrap();
+    let r = post_body(&c, &s.url("/v1/plans"), big).await;
     assert_eq!(r.status(), 413);
     assert_eq!(problem_type(&r), "application/problem+json");
     // 422: an unknown field is named.
@@ -339,14 +327,7 @@ async fn metrics_count_what_happened() {
             .status(),
         404
     );
-    let text = c
-        .get(s.url("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let text = get_text(&c, &s.url("/metrics")).await;
     assert!(
         text.contains(
             r#"quayplan_http_requests_total{route="/v1/plans",method="POST",status="200"} 1"#

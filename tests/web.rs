@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{Server, client, get_json, poll_final, post_json, small};
+use common::{Server, client, get_json, get_text, poll_final, post_json, small};
 
 const PAGE_ASSETS: [&str; 7] = [
     "/",
@@ -31,14 +31,7 @@ async fn the_page_and_three_js_are_served_from_the_binary() {
         assert!(!body.is_empty(), "{path}");
     }
     // The page loads three from this server only, by path (the CSP allows no inline import map).
-    let html = c
-        .get(s.url("/"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let html = get_text(&c, &s.url("/")).await;
     assert!(!html.contains("importmap"));
     assert!(html.contains(r#"src="view3d.js""#));
     let view = c.get(s.url("/view3d.js")).send().await.unwrap();

@@ -100,6 +100,22 @@ pub fn parse_traceparent(v: &str) -> Option<TraceParent> {
     })
 }
 
+/// The most of a request path a log line carries.
+pub const LOG_PATH_BYTES: usize = 256;
+
+/// The path as logged: at most [`LOG_PATH_BYTES`] (a client may send 64 KiB of it, on every
+/// request; the log writes on the async threads, so an unbounded field costs every client).
+pub fn log_path(path: &str) -> &str {
+    if path.len() <= LOG_PATH_BYTES {
+        return path;
+    }
+    let mut end = LOG_PATH_BYTES;
+    while !path.is_char_boundary(end) {
+        end -= 1;
+    }
+    &path[..end]
+}
+
 /// Runs the request inside a span carrying its request id and, when given, the caller's trace.
 /// Sits inside the set-request-id layer, so the id is always there.
 pub async fn span(req: Request, next: Next) -> Response {
@@ -120,8 +136,8 @@ pub async fn span(req: Request, next: Next) -> Response {
         trace_id = tracing::field::Empty,
         parent_id = tracing::field::Empty,
         client = tracing::field::Empty,
-        method = %req.method(),
-        path = %req.uri().path(),
+        method = super::metrics::method_label(req.method()),
+        path = log_path(req.uri().path()),
     );
     if let Some(tp) = &tp {
         span.record("trace_id", tp.trace_id.as_str());
@@ -278,6 +294,207 @@ pub async fn catch_panic(req: Request, next: Next) -> Response {
     }
 }
 
+// ---- hyper's own error answers, as problems ------------------------------------------------
+// hyper answers some requests before any handler can: a request target over 65,534 bytes (414),
+// a head over its buffer or with too many headers (431), a request line or header it cannot parse
+// (400). Those answers have no body, so the contract's "every error is problem+json" would not
+// hold for them. The listener below wraps each connection's socket; when hyper writes one of its
+// bare error heads (status 4xx or 5xx, `content-length: 0`, no `content-type`: nothing the
+// application sends looks like that, because `problemize` gives every error a body), the head
+// is replaced by the same status with a problem+json body. hyper closes the connection after
+// these answers, so the rewritten answer is the last thing on it.
+
+/// [`axum::serve::Listener`] whose connections answer hyper's bare errors as problems.
+pub struct ProblemListener<L>(pub L);
+
+impl<L: axum::serve::Listener> axum::serve::Listener for ProblemListener<L> {
+    type Io = ProblemIo<L::Io>;
+    type Addr = L::Addr;
+
+    async fn accept(&mut self) -> (Self::Io, Self::Addr) {
+        let (io, addr) = self.0.accept().await;
+        (ProblemIo::new(io), addr)
+    }
+
+    fn local_addr(&self) -> std::io::Result<Self::Addr> {
+        self.0.local_addr()
+    }
+}
+
+/// A connection's socket that rewrites hyper's bare error heads (see [`ProblemListener`]).
+pub struct ProblemIo<I> {
+    inner: I,
+    /// A rewritten answer not yet all written, and how much of it is.
+    pending: Option<(Vec<u8>, usize)>,
+}
+
+impl<I> ProblemIo<I> {
+    pub fn new(inner: I) -> Self {
+        ProblemIo {
+            inner,
+            pending: None,
+        }
+    }
+}
+
+/// The status of a bare error head hyper wrote on its own, if `buf` starts with one.
+fn bare_error_status(buf: &[u8]) -> Option<axum::http::StatusCode> {
+    let rest = buf
+        .strip_prefix(b"HTTP/1.1 ")
+        .or_else(|| buf.strip_prefix(b"HTTP/1.0 "))?;
+    let code = std::str::from_utf8(rest.get(..3)?)
+        .ok()?
+        .parse::<u16>()
+        .ok()?;
+    let status = axum::http::StatusCode::from_u16(code).ok()?;
+    if !(status.is_client_error() || status.is_server_error()) {
+        return None;
+    }
+    let end = buf.windows(4).position(|w| w == b"\r\n\r\n")?;
+    // Only a whole head, and nothing after it: a bare answer is its head alone.
+    if end + 4 != buf.len() {
+        return None;
+    }
+    let head = std::str::from_utf8(&buf[..end]).ok()?.to_ascii_lowercase();
+    let mut lines = head.split("\r\n").skip(1);
+    let bare = lines.clone().any(|l| l == "content-length: 0")
+        && !lines.any(|l| l.starts_with("content-type:"));
+    bare.then_some(status)
+}
+
+/// The problem answer that replaces hyper's bare one.
+fn problem_answer(status: axum::http::StatusCode) -> Vec<u8> {
+    use super::error::Problem;
+    use axum::http::StatusCode;
+    let (kind, detail) = match status {
+        StatusCode::URI_TOO_LONG => (
+            "uri-too-long",
+            format!(
+                "the request target is longer than the limit of {} bytes",
+                super::MAX_URI_BYTES
+            ),
+        ),
+        StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE => (
+            "request-header-fields-too-large",
+            "the request head is too large or has too many header fields".to_string(),
+        ),
+        _ => (
+            "bad-request",
+            "the request is not valid HTTP/1.1: its request line or a header could not be parsed"
+                .to_string(),
+        ),
+    };
+    let title = status.canonical_reason().unwrap_or("Error");
+    let body = serde_json::to_vec(&Problem::new(status, kind, title, detail)).unwrap_or_default();
+    let mut out = format!(
+        "HTTP/1.1 {} {title}\r\nconnection: close\r\ncontent-type: application/problem+json\r\n\
+         content-length: {}\r\nx-content-type-options: nosniff\r\ncontent-security-policy: {CSP_API}\r\n\
+         cache-control: no-store\r\n\r\n",
+        status.as_u16(),
+        body.len()
+    )
+    .into_bytes();
+    out.extend_from_slice(&body);
+    out
+}
+
+impl<I: tokio::io::AsyncWrite + Unpin> ProblemIo<I> {
+    /// Writes what is left of a rewritten answer; Ready once it is all out.
+    fn poll_pending(
+        &mut self,
+        cx: &mut std::task::Context<'_>,
+    ) -> std::task::Poll<std::io::Result<()>> {
+        use std::task::Poll;
+        while let Some((bytes, done)) = self.pending.as_mut() {
+            if *done >= bytes.len() {
+                self.pending = None;
+                break;
+            }
+            match std::pin::Pin::new(&mut self.inner).poll_write(cx, &bytes[*done..]) {
+                Poll::Ready(Ok(0)) => {
+                    return Poll::Ready(Err(std::io::ErrorKind::WriteZero.into()));
+                }
+                Poll::Ready(Ok(n)) => *done += n,
+                Poll::Ready(Err(e)) => return Poll::Ready(Err(e)),
+                Poll::Pending => return Poll::Pending,
+            }
+        }
+        Poll::Ready(Ok(()))
+    }
+
+    /// Takes `buf` as written when it is a bare error head, queueing its replacement.
+    fn rewrite(&mut self, cx: &mut std::task::Context<'_>, buf: &[u8]) -> Option<usize> {
+        let status = bare_error_status(buf)?;
+        self.pending = Some((problem_answer(status), 0));
+        // Start writing now; what does not fit goes out on the flush or shutdown that follow.
+        if let std::task::Poll::Ready(Err(e)) = self.poll_pending(cx) {
+            tracing::debug!(error = %e, "could not write a problem answer");
+            self.pending = None;
+        }
+        Some(buf.len())
+    }
+}
+
+impl<I: tokio::io::AsyncRead + Unpin> tokio::io::AsyncRead for ProblemIo<I> {
+    fn poll_read(
+        mut self: std::pin::Pin<&mut Self>,
+        cx: &mut std::task::Context<'_>,
+        buf: &mut tokio::io::ReadBuf<'_>,
+    ) -> std::task::Poll<std::io::Result<()>> {
+        std::pin::Pin::new(&mut self.inner).poll_read(cx, buf)
+    }
+}
+
+impl<I: tokio::io::AsyncWrite + Unpin> tokio::io::AsyncWrite for ProblemIo<I> {
+    fn poll_write(
+        mut self: std::pin::Pin<&mut Self>,
+        cx: &mut std::task::Context<'_>,
+        buf: &[u8],
+    ) -> std::task::Poll<std::io::Result<usize>> {
+        std::task::ready!(self.poll_pending(cx))?;
+        if let Some(n) = self.rewrite(cx, buf) {
+            return std::task::Poll::Ready(Ok(n));
+        }
+        std::pin::Pin::new(&mut self.inner).poll_write(cx, buf)
+    }
+
+    fn poll_write_vectored(
+        mut self: std::pin::Pin<&mut Self>,
+        cx: &mut std::task::Context<'_>,
+        bufs: &[std::io::IoSlice<'_>],
+    ) -> std::task::Poll<std::io::Result<usize>> {
+        std::task::ready!(self.poll_pending(cx))?;
+        // hyper queues a head as its own slice, first in the write that carries it.
+        if let Some(first) = bufs.iter().find(|b| !b.is_empty())
+            && let Some(n) = self.rewrite(cx, first)
+        {
+            return std::task::Poll::Ready(Ok(n));
+        }
+        std::pin::Pin::new(&mut self.inner).poll_write_vectored(cx, bufs)
+    }
+
+    fn is_write_vectored(&self) -> bool {
+        self.inner.is_write_vectored()
+    }
+
+    fn poll_flush(
+        mut self: std::pin::Pin<&mut Self>,
+        cx: &mut std::task::Context<'_>,
+    ) -> std::task::Poll<std::io::Result<()>> {
+        std::task::ready!(self.poll_pending(cx))?;
+        std::pin::Pin::new(&mut self.inner).poll_flush(cx)
+    }
+
+    fn poll_shutdown(
+        mut self: std::pin::Pin<&mut Self>,
+        cx: &mut std::task::Context<'_>,
+    ) -> std::task::Poll<std::io::Result<()>> {
+        std::task::ready!(self.poll_pending(cx))?;
+        std::pin::Pin::new(&mut self.inner).poll_shutdown(cx)
+    }
+}
+// ---- end of hyper's own error answers. -----------------------------------------------------
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -385,6 +602,42 @@ mod tests {
             !text.contains("secret") && !text.contains("db.rs"),
             "{text}"
         );
+    }
+
+    #[test]
+    fn only_hypers_bare_error_heads_are_rewritten() {
+        let bare = b"HTTP/1.1 414 URI Too Long\r\nconnection: close\r\ncontent-length: 0\r\ndate: Wed, 16 Dec 2026 09:21:23 GMT\r\n\r\n";
+        assert_eq!(
+            bare_error_status(bare),
+            Some(axum::http::StatusCode::URI_TOO_LONG)
+        );
+        let ours = b"HTTP/1.1 414 URI Too Long\r\ncontent-type: application/problem+json\r\ncontent-length: 0\r\n\r\n";
+        assert_eq!(bare_error_status(ours), None);
+        let ok = b"HTTP/1.1 200 OK\r\ncontent-length: 0\r\n\r\n";
+        assert_eq!(bare_error_status(ok), None);
+        // A head followed by a body is not hyper's bare answer.
+        let with_body = b"HTTP/1.1 400 Bad Request\r\ncontent-length: 0\r\n\r\nxx";
+        assert_eq!(bare_error_status(with_body), None);
+        assert_eq!(bare_error_status(b"{\"status\": 400}"), None);
+        let answer =
+            String::from_utf8(problem_answer(axum::http::StatusCode::URI_TOO_LONG)).unwrap();
+        let (head, body) = answer.split_once("\r\n\r\n").unwrap();
+        assert!(head.starts_with("HTTP/1.1 414 URI Too Long\r\n"), "{head}");
+        assert!(
+            head.contains(&format!("content-length: {}", body.len())),
+            "{head}"
+        );
+        let v: serde_json::Value = serde_json::from_str(body).unwrap();
+        assert_eq!(v["status"], 414);
+        assert!(v["detail"].as_str().unwrap().contains("limit"));
+    }
+
+    #[test]
+    fn log_paths_are_bounded() {
+        assert_eq!(log_path("/v1/plans/x"), "/v1/plans/x");
+        let long = format!("/{}", "é".repeat(200));
+        let cut = log_path(&long);
+        assert!(cut.len() <= LOG_PATH_BYTES && long.starts_with(cut));
     }
 
     #[test]

@@ -85,7 +85,18 @@ impl Metrics {
     /// 60 KB of one), and the route is a matched route template (`/v1/plans/{id}`, never the raw
     /// path) or `other`; past [`MAX_ROUTE_LABELS`] templates the rest fold into `other` as well.
     pub fn request(&self, route: Option<&str>, method: &Method, status: u16, seconds: f64) {
-        let method = method_label(method);
+        self.request_labelled(route, method_label(method), status, seconds)
+    }
+
+    /// [`Metrics::request`] with the method already folded by [`method_label`] (the middleware
+    /// takes the label before the request moves on, rather than clone a method that may be 60 KB).
+    pub fn request_labelled(
+        &self,
+        route: Option<&str>,
+        method: &'static str,
+        status: u16,
+        seconds: f64,
+    ) {
         let mut m = self.inner.lock().unwrap();
         let route = match route {
             Some(r) if m.latency.contains_key(r) || m.latency.len() < MAX_ROUTE_LABELS => r,

@@ -249,18 +249,15 @@ async fn observe(State(state): State<AppState>, req: Request, next: Next) -> Res
     // Labels and log fields are bounded: a route template or "other", a known method or "other".
     let matched = req.extensions().get::<MatchedPath>().cloned();
     let route = matched.as_ref().map_or(metrics::OTHER, |m| m.as_str());
-    let http_method = req.method().clone();
-    let method = metrics::method_label(&http_method);
+    // The label, not a clone of the method: any token is a method, and a client may send 60 KB.
+    let method = metrics::method_label(req.method());
     let started = Instant::now();
     let res = next.run(req).await;
     let secs = started.elapsed().as_secs_f64();
     let status = res.status().as_u16();
-    state.metrics.request(
-        matched.as_ref().map(|m| m.as_str()),
-        &http_method,
-        status,
-        secs,
-    );
+    state
+        .metrics
+        .request_labelled(matched.as_ref().map(|m| m.as_str()), method, status, secs);
     if status >= 500 {
         tracing::error!(%route, %method, status, ms = secs * 1e3, "request failed");
     } else {
@@ -270,7 +267,8 @@ async fn observe(State(state): State<AppState>, req: Request, next: Next) -> Res
 }
 
 /// The longest request target answered normally (path and query, in bytes); longer ones get a 414
-/// problem here. (hyper itself answers a bare 414 past 65,534 bytes, before any handler runs.)
+/// problem here. (Past 65,534 bytes hyper answers 414 itself, before any handler runs;
+/// [`door::ProblemListener`] gives that answer its problem body.)
 pub const MAX_URI_BYTES: usize = 16 * 1024;
 
 /// Any error answer that is not problem+json yet (axum's 405, a bad path or query) becomes one.
@@ -288,7 +286,8 @@ async fn problemize(req: Request, next: Next) -> Response {
             ),
         ));
     }
-    let method = req.method().clone();
+    // Named in a 405's detail only when it is a standard method: the detail never echoes 60 KB.
+    let method = metrics::method_label(req.method());
     let res = next.run(req).await;
     let status = res.status();
     if !(status.is_client_error() || status.is_server_error()) {
@@ -314,6 +313,11 @@ async fn problemize(req: Request, next: Next) -> Response {
         detail
     } else if status == axum::http::StatusCode::METHOD_NOT_ALLOWED {
         // The router adds the `Allow` header after this layer, so name it rather than copy it.
+        let method = if method == metrics::OTHER {
+            "this method"
+        } else {
+            method
+        };
         format!(
             "this endpoint does not answer {method}; the Allow header lists the methods it does"
         )
@@ -345,7 +349,7 @@ pub async fn serve(addr: &str, cfg: ServiceConfig) -> std::io::Result<()> {
         Some(l) => {
             tracing::info!(addr = %l.local_addr()?, "metrics listening");
             Some(tokio::spawn(
-                axum::serve(l, metrics_app(state.clone())).into_future(),
+                axum::serve(door::ProblemListener(l), metrics_app(state.clone())).into_future(),
             ))
         }
         None => None,
@@ -374,7 +378,7 @@ pub async fn serve_on(
         let _ = tokio::task::spawn_blocking(move || jobs.drain(grace)).await;
         tracing::info!("drained");
     };
-    axum::serve(listener, app(state))
+    axum::serve(door::ProblemListener(listener), app(state))
         .with_graceful_shutdown(drained)
         .await
 }

@@ -1143,8 +1143,8 @@ pub struct Defaults {
     pub max_trials: u32,
 }
 
-/// Trials per method when a comparison does not say (`pipeline::compare` uses the same).
-pub const DEFAULT_TRIALS: u32 = 5;
+/// Trials per method when a comparison does not say (`pipeline::prepare_compare` uses the same).
+pub const DEFAULT_TRIALS: u32 = crate::request::limits::DEFAULT_TRIALS;
 
 /// The server's effective defaults, for forms that show them.
 #[utoipa::path(get, path = "/v1/defaults", tag = "scenes",

@@ -88,6 +88,25 @@ pub async fn post_json(
     c.post(url).json(body).send().await.unwrap()
 }
 
+/// POSTs raw bytes or text declared as JSON (bodies a `Value` cannot make: too big, broken).
+pub async fn post_body(
+    c: &reqwest::Client,
+    url: &str,
+    body: impl Into<reqwest::Body>,
+) -> reqwest::Response {
+    c.post(url)
+        .header("content-type", "application/json")
+        .body(body)
+        .send()
+        .await
+        .unwrap()
+}
+
+/// GETs `url` and answers its body as text, whatever the status.
+pub async fn get_text(c: &reqwest::Client, url: &str) -> String {
+    c.get(url).send().await.unwrap().text().await.unwrap()
+}
+
 /// GETs `url` and parses the answer as JSON, whatever the status.
 pub async fn get_json(c: &reqwest::Client, url: &str) -> serde_json::Value {
     c.get(url).send().await.unwrap().json().await.unwrap()
