@@ -386,20 +386,17 @@ fn infeasible_missions_name_the_cause() {
     req.fleet.push(req.fleet[0].clone());
     let e = mission::prepare(&req).err().unwrap();
     assert_eq!(pointer(e), ["/fleet/1/id"]);
-    // A point farther than the battery allows from every base: 40 s of endurance, 32 usable,
-    // and the boom tip's points are over 60 m from the start.
+    // A point farther than the battery allows from every base: 30 s of endurance, 24 usable,
+    // and [41, 95, 5] is 79 m from the start (over 30 s there and back at 6 m/s, 3 m/s^2).
     let mut req = crane_request(MissionOrder::Optimized);
-    req.fleet[0].endurance_s = 40.0;
-    req.points = Some(vec![
-        WaypointInput::Id("L1".into()),
-        WaypointInput::Point([60.0, 95.0, 40.0]),
-    ]);
+    req.fleet[0].endurance_s = 30.0;
+    req.points = Some(vec![WaypointInput::Point([41.0, 95.0, 5.0])]);
     let e = mission::prepare(&req).err().unwrap();
     match &e {
-        PlanError::Infeasible { message, .. } => assert!(message.contains("wp1"), "{message}"),
+        PlanError::Infeasible { message, .. } => assert!(message.contains("wp0"), "{message}"),
         other => panic!("{other:?}"),
     }
-    assert_eq!(pointer(e), ["/points/1"]);
+    assert_eq!(pointer(e), ["/points/0"]);
     // Unknown and repeated points.
     let mut req = crane_request(MissionOrder::Optimized);
     req.points = Some(vec![
