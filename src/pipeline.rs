@@ -681,7 +681,7 @@ fn run_legs(
         margin_m: margin,
         ..RouteOptions::default()
     };
-    let route = route::plan_route(&p.world, &p.scene.volume, &p.mission, &opts, cancel)
+    let route = route::plan_route(p.world, &p.scene.volume, p.mission, &opts, cancel)
         .map_err(|e| route_error(e, p))?;
     let (route_pts, route_labels) =
         route::preprocess::merge_duplicates(&route.waypoints, &route.labels, 1e-3);
@@ -694,7 +694,7 @@ fn run_legs(
         Method::Corridor => {
             let keep: Vec<bool> = route_labels.iter().map(is_dwell).collect();
             route::preprocess::preprocess(
-                &p.world,
+                p.world,
                 &route_pts,
                 &route_labels,
                 &keep,
@@ -725,7 +725,7 @@ fn run_legs(
             })
             .collect(),
     };
-    let mut yaws = waypoint_yaws(&p.scene, &wps, &labels);
+    let mut yaws = waypoint_yaws(p.scene, &wps, &labels);
     lap("preprocess", &mut timing);
 
     let mut collisions = 0u32;
@@ -776,7 +776,7 @@ fn run_legs(
             0.2 + 0.5 * ((round as f64 + 0.5) / (p.params.max_collision_rounds as f64 + 1.0)),
         );
         let dense = DenseSamples::new(&plan.trajectory, DENSE_SPACING_M);
-        let obstacle_hits = clearance_along(&p.world, &dense, margin).colliding_segments;
+        let obstacle_hits = clearance_along(p.world, &dense, margin).colliding_segments;
         // The floor and the walls are obstacles too: a segment that leaves the volume (proven per
         // axis polynomial, not sampled) is repaired like a hit.
         let vol = volume_clearance(&plan.trajectory, &p.scene.volume);
@@ -840,7 +840,7 @@ fn run_legs(
         &plan.trajectory,
         &dense,
         &route_pts,
-        &p.world,
+        p.world,
         margin,
         p.params.sample_dt_s,
         &p.params.histogram_edges_m,
@@ -923,15 +923,15 @@ fn route_error(e: route::RouteError, p: &Legs<'_>) -> PlanError {
     match e {
         R::Stopped(s) => PlanError::Stopped(s),
         R::PointInObstacle { id, clearance_m } => PlanError::Infeasible {
-            pointer: mission_pointer(p.waypoints_given, &p.scene, &p.mission, &id),
+            pointer: mission_pointer(p.waypoints_given, p.scene, p.mission, &id),
             message: format!("point {id} is inside an obstacle (clearance {clearance_m:.2} m)"),
         },
         R::OutOfVolume { id } => PlanError::Infeasible {
-            pointer: mission_pointer(p.waypoints_given, &p.scene, &p.mission, &id),
+            pointer: mission_pointer(p.waypoints_given, p.scene, p.mission, &id),
             message: format!("point {id} is outside the flight volume"),
         },
         R::Unreachable { from, to } => PlanError::Infeasible {
-            pointer: mission_pointer(p.waypoints_given, &p.scene, &p.mission, &to),
+            pointer: mission_pointer(p.waypoints_given, p.scene, p.mission, &to),
             message: format!("no collision-free path from {from} to {to}"),
         },
         R::InvalidOptions(message) => PlanError::Infeasible {
@@ -940,7 +940,7 @@ fn route_error(e: route::RouteError, p: &Legs<'_>) -> PlanError {
         },
         R::TooLarge { cells, max_cells } => PlanError::Infeasible {
             pointer: Some("/params/grid_resolution_m".into()),
-            message: grid_too_large(cells, max_cells, &p.scene),
+            message: grid_too_large(cells, max_cells, p.scene),
         },
     }
 }

@@ -100,13 +100,10 @@ pub fn schedule(
     let mut next = vec![0usize; per_drone.len()];
     let mut ready = vec![0i64; per_drone.len()];
     let step = ((STEP_S / dt).round() as i64).max(1);
-    loop {
-        let Some(d) = (0..per_drone.len())
-            .filter(|&d| next[d] < per_drone[d].len())
-            .min_by_key(|&d| (ready[d], d))
-        else {
-            break;
-        };
+    while let Some(d) = (0..per_drone.len())
+        .filter(|&d| next[d] < per_drone[d].len())
+        .min_by_key(|&d| (ready[d], d))
+    {
         cancel.check()?;
         let f = per_drone[d][next[d]];
         let last_end = scheduled

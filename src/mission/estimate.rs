@@ -24,6 +24,9 @@ fn clearance_bonus_m() -> f64 {
     crate::route::RouteOptions::default().clearance_bonus_m
 }
 
+/// A polyline and, for every node on it, the index of its vertex.
+pub type Polyline = (Vec<Vec3>, Vec<usize>);
+
 pub struct Paths<'w> {
     world: &'w CollisionWorld,
     volume: FlightVolume,
@@ -182,11 +185,7 @@ impl<'w> Paths<'w> {
 
     /// The polyline through `nodes` in order (paths between consecutive nodes expanded), and for
     /// every node the index of its vertex. `None` when some pair is unreachable.
-    pub fn polyline(
-        &mut self,
-        nodes: &[usize],
-        cancel: &Cancel,
-    ) -> Result<Option<(Vec<Vec3>, Vec<usize>)>, Stop> {
+    pub fn polyline(&mut self, nodes: &[usize], cancel: &Cancel) -> Result<Option<Polyline>, Stop> {
         let mut pts = Vec::new();
         let mut at = Vec::with_capacity(nodes.len());
         for (k, &n) in nodes.iter().enumerate() {
