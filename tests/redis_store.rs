@@ -129,6 +129,9 @@ impl Drop for RedisServer {
 
 #[derive(Clone, Copy)]
 struct Opts {
+    workers: usize,
+    /// Log the store's per-step timestamps (`quayplan::store::timing`).
+    timing: bool,
     job_timeout_s: f64,
     lease_margin_s: f64,
     queue: usize,
@@ -161,10 +164,14 @@ impl Replica {
             .append(true)
             .open(&self.log)
             .unwrap();
-        let child = Command::new(env!("CARGO_BIN_EXE_quayplan"))
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_quayplan"));
+        if !self.redis_url.is_empty() {
+            // An empty URL: the same binary on the memory store (the benchmark's comparison).
+            cmd.env("QUAYPLAN_REDIS_URL", &self.redis_url);
+        }
+        let child = cmd
             .args(["serve", "--addr", &format!("127.0.0.1:{}", self.port)])
-            .env("QUAYPLAN_REDIS_URL", &self.redis_url)
-            .env("QUAYPLAN_WORKERS", "1")
+            .env("QUAYPLAN_WORKERS", self.opts.workers.to_string())
             .env("QUAYPLAN_QUEUE", self.opts.queue.to_string())
             .env(
                 "QUAYPLAN_JOB_TIMEOUT_S",
@@ -175,7 +182,14 @@ impl Replica {
                 self.opts.lease_margin_s.to_string(),
             )
             .env("QUAYPLAN_SHUTDOWN_GRACE_S", "2")
-            .env("RUST_LOG", "info")
+            .env(
+                "RUST_LOG",
+                if self.opts.timing {
+                    "info,quayplan::store::timing=debug"
+                } else {
+                    "info"
+                },
+            )
             .stdout(Stdio::null())
             .stderr(log)
             .spawn()
@@ -240,6 +254,8 @@ async fn wait_ready(c: &reqwest::Client, r: &Replica) {
 
 fn opts() -> Opts {
     Opts {
+        workers: 1,
+        timing: false,
         job_timeout_s: 20.0,
         lease_margin_s: 1.0,
         queue: 64,
@@ -436,6 +452,8 @@ async fn kill_9_of_the_running_replica_finishes_the_job_elsewhere_once() {
     let dir = scratch("kill9");
     let redis = RedisServer::start(&dir);
     let o = Opts {
+        workers: 1,
+        timing: false,
         job_timeout_s: 20.0,
         lease_margin_s: 1.0,
         queue: 8,
@@ -668,6 +686,180 @@ async fn a_job_that_lost_its_worker_three_times_fails_as_worker_lost() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The consumer names of the workers' group.
+fn consumers(redis: &RedisServer) -> Vec<String> {
+    let v: redis::Value = redis::cmd("XINFO")
+        .arg("CONSUMERS")
+        .arg("quayplan:queue")
+        .arg("workers")
+        .query(&mut redis.conn())
+        .unwrap_or(redis::Value::Nil);
+    // Each consumer: a flat [field, value, ...] list (RESP2) or a map (RESP3).
+    let name = |c: &redis::Value| -> Option<String> {
+        let pairs: Vec<(redis::Value, redis::Value)> = match c {
+            redis::Value::Array(f) => f
+                .chunks(2)
+                .filter_map(|p| Some((p.first()?.clone(), p.get(1)?.clone())))
+                .collect(),
+            redis::Value::Map(m) => m.clone(),
+            _ => return None,
+        };
+        pairs.into_iter().find_map(|(k, v)| {
+            (redis::from_redis_value_ref::<String>(&k).ok()? == "name")
+                .then(|| redis::from_redis_value_ref::<String>(&v).ok())
+                .flatten()
+        })
+    };
+    let mut names: Vec<String> = match &v {
+        redis::Value::Array(list) => list.iter().filter_map(name).collect(),
+        _ => Vec::new(),
+    };
+    names.sort();
+    names
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_consumers_of_dead_replicas_are_deleted_and_live_ones_kept() {
+    let _g = SERIAL.lock().await;
+    if !redis_available() {
+        return;
+    }
+    let dir = scratch("consumers");
+    let redis = RedisServer::start(&dir);
+    // A lease of 4 s: a consumer idle longer than that with nothing pending is a dead one.
+    let o = Opts {
+        workers: 1,
+        timing: false,
+        job_timeout_s: 3.0,
+        lease_margin_s: 1.0,
+        queue: 8,
+    };
+    let c = common::client();
+    let mut r = start_ready(&c, &redis.url(), &dir, 0..2, o).await;
+    // Both workers read the queue (a read makes the consumer).
+    let until = Instant::now() + Duration::from_secs(20);
+    while consumers(&redis).len() < 2 {
+        assert!(
+            Instant::now() < until,
+            "two consumers: {:?}",
+            consumers(&redis)
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let both = consumers(&redis);
+    assert_eq!(both.len(), 2, "{both:?}");
+    r[0].kill9();
+    let until = Instant::now() + Duration::from_secs(40);
+    let left = loop {
+        let now = consumers(&redis);
+        if now.len() == 1 {
+            break now;
+        }
+        assert!(Instant::now() < until, "the dead consumer stays: {now:?}");
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    };
+    assert!(both.contains(&left[0]), "{both:?} -> {left:?}");
+    let m = c
+        .get(r[1].url("/metrics"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        m.contains("quayplan_store_consumers_deleted_total 1"),
+        "{m}"
+    );
+    // Two more sweeps later the live, idle worker is still there, and still works.
+    tokio::time::sleep(Duration::from_secs(11)).await;
+    assert_eq!(consumers(&redis), left);
+    let (s, v) = post(
+        &c,
+        &r[1].url("/v1/plans?wait=60"),
+        &json!({"method": "uqp"}),
+    )
+    .await;
+    assert_eq!(s, 200, "{v}");
+    assert_eq!(v["status"], "succeeded");
+    assert_eq!(consumers(&redis), left);
+    drop(r);
+    drop(redis);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_sse_stream_and_readyz_ride_out_a_redis_blip() {
+    let _g = SERIAL.lock().await;
+    if !redis_available() {
+        return;
+    }
+    let dir = scratch("blip");
+    let mut redis = RedisServer::start(&dir);
+    let c = common::client();
+    let r = start_ready(&c, &redis.url(), &dir, 0..2, opts()).await;
+    // A comparison of a few seconds, watched from the other replica.
+    let (s, acc) = post(&c, &r[0].url("/v1/comparisons"), &json!({"trials": 10})).await;
+    assert_eq!(s, 202, "{acc}");
+    let id = acc["id"].as_str().unwrap().to_string();
+    let mut sse = c
+        .get(r[1].url(&format!("/v1/comparisons/{id}/events")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(sse.status(), 200);
+    let first = sse.chunk().await.unwrap().unwrap_or_default();
+    let mut text = String::from_utf8_lossy(&first).into_owned();
+    assert!(text.contains("event: "), "{text}");
+    // The blip: Redis away for a second and back (its AOF keeps the job).
+    redis.kill();
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    assert_eq!(
+        c.get(r[1].url("/readyz")).send().await.unwrap().status(),
+        503
+    );
+    assert_eq!(
+        c.get(r[1].url("/healthz")).send().await.unwrap().status(),
+        200
+    );
+    redis.restart();
+    wait_ready(&c, &r[1]).await;
+    wait_ready(&c, &r[0]).await;
+    // The stream went on and ends with the job's result, not with an error.
+    let rest = tokio::time::timeout(Duration::from_secs(120), async {
+        let mut more = String::new();
+        while let Ok(Some(b)) = sse.chunk().await {
+            more.push_str(&String::from_utf8_lossy(&b));
+        }
+        more
+    })
+    .await
+    .expect("the stream ends");
+    text.push_str(&rest);
+    assert!(!text.contains("event: error"), "{text}");
+    let done = text
+        .split("event: done")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no done event: {text}"));
+    let data = done
+        .lines()
+        .find_map(|l| l.strip_prefix("data: "))
+        .expect("done data");
+    let v: Value = serde_json::from_str(data).unwrap();
+    assert_eq!(v["status"], "succeeded", "{v}");
+    // An unknown job's stream is refused up front; one that goes away mid-stream would end with
+    // an `error` event (the memory and Redis stores share that code path).
+    let res = c
+        .get(r[1].url("/v1/comparisons/0123456789abcdef0123456789abcdef/events"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 404);
+    drop(r);
+    drop(redis);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A small xorshift: the chaos schedule is random but reproducible.
 struct Rng(u64);
 impl Rng {
@@ -688,6 +880,8 @@ async fn chaos_replicas_killed_and_restarted_lose_no_job() {
     let dir = scratch("chaos");
     let redis = RedisServer::start(&dir);
     let o = Opts {
+        workers: 1,
+        timing: false,
         job_timeout_s: 3.0,
         lease_margin_s: 1.0,
         queue: 32,
@@ -810,16 +1004,69 @@ fn p50(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-/// Sequential `POST ?wait` plans: per-request milliseconds.
-async fn wait_latencies(c: &reqwest::Client, url: &str, n: usize) -> Vec<f64> {
+/// Sequential `POST ?wait` plans: per-request milliseconds (and the job ids, in `ids`).
+async fn wait_latencies_ids(
+    c: &reqwest::Client,
+    url: &str,
+    n: usize,
+    ids: &mut Vec<String>,
+) -> Vec<f64> {
     let mut out = Vec::new();
     for _ in 0..n {
         let t = Instant::now();
         let (s, v) = post(c, url, &json!({"method": "uqp"})).await;
         assert_eq!(s, 200, "{v}");
         out.push(t.elapsed().as_secs_f64() * 1e3);
+        ids.push(v["id"].as_str().unwrap_or_default().to_string());
     }
     out
+}
+
+async fn wait_latencies(c: &reqwest::Client, url: &str, n: usize) -> Vec<f64> {
+    wait_latencies_ids(c, url, n, &mut Vec::new()).await
+}
+
+/// The steps the Redis store logs for each job (`quayplan::store::timing`), in order.
+const STEPS: [&str; 8] = [
+    "accepted", "queued", "taken", "started", "prepared", "computed", "stored", "woken",
+];
+
+/// Per-step medians (ms from the previous step) over the jobs `ids`, from a replica's log.
+fn step_medians(log: &Path, ids: &[String]) -> String {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    let mut at: std::collections::HashMap<(String, String), f64> = Default::default();
+    for line in text
+        .lines()
+        .filter(|l| l.contains("quayplan::store::timing"))
+    {
+        let field = |name: &str| {
+            line.split_whitespace()
+                .find_map(|w| w.strip_prefix(name))
+                .map(|v| v.trim_matches('"').to_string())
+        };
+        if let (Some(job), Some(step), Some(t)) = (field("job="), field("step="), field("t_us="))
+            && let Ok(t) = t.parse::<f64>()
+        {
+            at.entry((job, step)).or_insert(t / 1e3);
+        }
+    }
+    let mut out = Vec::new();
+    for w in STEPS.windows(2) {
+        let mut d: Vec<f64> = ids
+            .iter()
+            .filter_map(|id| {
+                let a = at.get(&(id.clone(), w[0].to_string()))?;
+                let b = at.get(&(id.clone(), w[1].to_string()))?;
+                Some(b - a)
+            })
+            .collect();
+        if d.is_empty() {
+            out.push(format!("{}->{}: n/a", w[0], w[1]));
+        } else {
+            out.push(format!("{}->{} {:.2}", w[0], w[1], p50(&mut d)));
+        }
+    }
+    out.join(", ")
 }
 
 /// `jobs` plans with simulation (about 0.15 s of CPU each) posted at once, spread over `urls`,
@@ -845,8 +1092,30 @@ async fn throughput(c: &reqwest::Client, urls: &[String], jobs: usize) -> f64 {
     jobs as f64 / t.elapsed().as_secs_f64()
 }
 
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .unwrap_or_default()
+        .split_whitespace()
+        .take(3)
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn set_fsync(redis: &RedisServer, mode: &str) {
+    let _: () = redis::cmd("CONFIG")
+        .arg("SET")
+        .arg("appendfsync")
+        .arg(mode)
+        .query(&mut redis.conn())
+        .unwrap();
+}
+
 /// The figures of BENCHMARKS.md ("Job store: memory vs Redis"). Not a test: run it with
 /// `cargo test --release --test redis_store -- --ignored --nocapture store_benchmark`.
+///
+/// Both stores run as child processes of the same release binary (only `QUAYPLAN_REDIS_URL`
+/// differs). The Redis store is measured with the AOF fsynced on every write (`appendfsync
+/// always`, as the deployment runs it) and once a second (`everysec`), in interleaved rounds.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore]
 async fn store_benchmark() {
@@ -866,34 +1135,54 @@ async fn store_benchmark() {
     let dir = scratch("bench");
     let redis = RedisServer::start(&dir);
     let o = Opts {
+        workers: 1,
+        timing: false,
         job_timeout_s: 60.0,
         lease_margin_s: 10.0,
         queue: 256,
     };
+    println!("load average at start: {}", load_average());
     // Latency at low load: one replica, one worker, one request at a time; interleaved rounds so
-    // both stores see the same machine load.
-    let mem = common::Server::start(common::small(1, 256)).await;
-    let red = Replica::start(&redis.url(), &dir, 0, o);
+    // every configuration sees the same machine load.
+    let mem = Replica::start("", &dir, 10, o);
+    let red = Replica::start(&redis.url(), &dir, 0, Opts { timing: true, ..o });
+    wait_ready(&c, &mem).await;
     wait_ready(&c, &red).await;
-    let (mut lm, mut lr) = (Vec::new(), Vec::new());
+    let (mut lm, mut la, mut le) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut ia, mut ie) = (Vec::new(), Vec::new());
     let _ = wait_latencies(&c, &mem.url("/v1/plans?wait=60"), 3).await;
     let _ = wait_latencies(&c, &red.url("/v1/plans?wait=60"), 3).await;
     for _ in 0..n / 10 {
         lm.extend(wait_latencies(&c, &mem.url("/v1/plans?wait=60"), 10).await);
-        lr.extend(wait_latencies(&c, &red.url("/v1/plans?wait=60"), 10).await);
+        set_fsync(&redis, "always");
+        la.extend(wait_latencies_ids(&c, &red.url("/v1/plans?wait=60"), 10, &mut ia).await);
+        set_fsync(&redis, "everysec");
+        le.extend(wait_latencies_ids(&c, &red.url("/v1/plans?wait=60"), 10, &mut ie).await);
     }
-    let (pm, pr) = (p50(&mut lm), p50(&mut lr));
+    set_fsync(&redis, "always");
+    let (pm, pa, pe) = (p50(&mut lm), p50(&mut la), p50(&mut le));
     println!(
-        "latency ?wait plan, p50 over {} each: memory {pm:.2} ms, redis {pr:.2} ms, added {:.2} ms",
+        "latency ?wait plan, p50 over {} each: memory {pm:.2} ms, redis (fsync always) {pa:.2} ms, added {:.2} ms; redis (fsync everysec) {pe:.2} ms, added {:.2} ms",
         lm.len(),
-        pr - pm
+        pa - pm,
+        pe - pm
     );
-    mem.shutdown().await.unwrap();
+    println!(
+        "redis steps, p50 ms (fsync always): {}",
+        step_medians(&red.log, &ia)
+    );
+    println!(
+        "redis steps, p50 ms (fsync everysec): {}",
+        step_medians(&red.log, &ie)
+    );
+    println!("load average after the latency runs: {}", load_average());
+    drop(mem);
     drop(red);
     // Throughput: 2 replicas x 1 worker on Redis against 1 replica x 2 workers in memory.
-    let mem2 = common::Server::start(common::small(2, 256)).await;
-    let t_mem = throughput(&c, std::slice::from_ref(&mem2.base), jobs).await;
-    mem2.shutdown().await.unwrap();
+    let mem2 = Replica::start("", &dir, 11, Opts { workers: 2, ..o });
+    wait_ready(&c, &mem2).await;
+    let t_mem = throughput(&c, &[mem2.url("")], jobs).await;
+    drop(mem2);
     let r2 = start_ready(&c, &redis.url(), &dir, 1..3, o).await;
     let bases: Vec<String> = r2.iter().map(|x| x.url("")).collect();
     let t_red = throughput(&c, &bases, jobs).await;
@@ -901,6 +1190,7 @@ async fn store_benchmark() {
         "throughput over {jobs} plans: 1 replica x 2 workers (memory) {t_mem:.2} jobs/s, 2 replicas x 1 worker (redis) {t_red:.2} jobs/s, ratio {:.3}",
         t_red / t_mem
     );
+    println!("load average at the end: {}", load_average());
     drop(r2);
     drop(redis);
     let _ = std::fs::remove_dir_all(&dir);

@@ -110,6 +110,10 @@ impl AppState {
             max_finished: cfg.max_finished,
             max_retained_bytes: cfg.max_retained_bytes,
         };
+        let budget =
+            budget::Budget::new(cfg.budget_bytes.unwrap_or(
+                budget::Limits::derive(cfg.memory_limit_bytes, cfg.workers).budget_bytes,
+            ));
         let jobs: Arc<dyn JobStore> = match &cfg.redis_url {
             None => store::memory::MemoryStore::start(job_cfg, metrics.clone()),
             Some(url) => store::redis::RedisStore::start(
@@ -120,13 +124,10 @@ impl AppState {
                     lease_margin: cfg.lease_margin,
                 },
                 metrics.clone(),
+                budget.clone(),
             )?,
         };
         let openapi = Arc::new(openapi().to_pretty_json().unwrap_or_default());
-        let budget =
-            budget::Budget::new(cfg.budget_bytes.unwrap_or(
-                budget::Limits::derive(cfg.memory_limit_bytes, cfg.workers).budget_bytes,
-            ));
         Ok(AppState {
             jobs,
             metrics,

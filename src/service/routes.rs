@@ -549,6 +549,9 @@ pub async fn cancel_comparison(
     cancel(state, JobKind::Comparison, id).await
 }
 
+/// How long an SSE stream waits for an unreachable job store to come back before it ends.
+const SSE_STORE_PATIENCE: Duration = Duration::from_secs(30);
+
 async fn events(
     state: AppState,
     kind: JobKind,
@@ -565,8 +568,34 @@ async fn events(
                 if done {
                     return None;
                 }
+                let mut unreachable_since: Option<tokio::time::Instant> = None;
                 loop {
-                    let snap = state.jobs.fetch(&id).await.ok()??;
+                    // A store that is unreachable for a moment (a Redis blip) does not end the
+                    // stream: it looks again until SSE_STORE_PATIENCE has passed. The stream ends
+                    // early only with one clear `error` event (a problem): the job is unknown, or
+                    // the store stayed away.
+                    let snap = match state.jobs.fetch(&id).await {
+                        Ok(Some(s)) => s,
+                        Ok(None) => {
+                            let p = ApiError::NotFound(format!("the job {id} is gone")).problem();
+                            let ev = Event::default().event("error").json_data(p).ok()?;
+                            return Some((Ok(ev), (rx, last, true)));
+                        }
+                        Err(e) => {
+                            let since =
+                                *unreachable_since.get_or_insert_with(tokio::time::Instant::now);
+                            if since.elapsed() > SSE_STORE_PATIENCE {
+                                let ev = Event::default()
+                                    .event("error")
+                                    .json_data(unavailable(e).problem())
+                                    .ok()?;
+                                return Some((Ok(ev), (rx, last, true)));
+                            }
+                            tokio::time::sleep(Duration::from_millis(250)).await;
+                            continue;
+                        }
+                    };
+                    unreachable_since = None;
                     let key = (snap.status, format!("{:?}", snap.progress));
                     if snap.status.is_final() {
                         let ev = Event::default()
@@ -603,7 +632,7 @@ async fn events(
     responses(
         (status = 200, description = "A `text/event-stream` body (a string to generated clients): \
 events `progress` (data: JSON `{\"status\", \"progress\": {\"stage\", \"fraction\"}}`) on every stage change, \
-then one `done` whose data is the whole job as JSON, then the stream ends", content_type = "text/event-stream", body = String),
+then one `done` whose data is the whole job as JSON, then the stream ends. A stream that cannot go on ends instead with one `error` event whose data is a problem (the job is gone, or the job store stayed unreachable for 30 s; a shorter outage only pauses the stream)", content_type = "text/event-stream", body = String),
         (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn plan_events(
@@ -618,7 +647,7 @@ pub async fn plan_events(
     responses(
         (status = 200, description = "A `text/event-stream` body (a string to generated clients): \
 events `progress` (data: JSON `{\"status\", \"progress\": {\"stage\", \"fraction\"}}`) on every stage change, \
-then one `done` whose data is the whole job as JSON, then the stream ends", content_type = "text/event-stream", body = String),
+then one `done` whose data is the whole job as JSON, then the stream ends. A stream that cannot go on ends instead with one `error` event whose data is a problem (the job is gone, or the job store stayed unreachable for 30 s; a shorter outage only pauses the stream)", content_type = "text/event-stream", body = String),
         (status = 404, description = "Unknown job", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn comparison_events(

@@ -17,12 +17,22 @@
 //!
 //! Redis unreachable: new work is refused with 503 at once (a ping every 200 ms keeps the flag),
 //! `/readyz` fails, connections are re-made with backoff, and no call panics.
+//!
+//! The `?wait` path is kept to few round trips (see BENCHMARKS.md, "Job store: memory vs Redis"):
+//! one script queues the job; the worker, on its own blocking connection (no hop through the async
+//! runtime), takes the entry, then one script reads the job, counts the attempt and marks it
+//! running, and one script writes the result, acknowledges the entry and publishes the final
+//! record itself (`r:<id>:<record>`), so the waiting replica answers from the message without
+//! reading Redis again. A job queued and taken by the same replica runs on the work its handler
+//! already prepared (same request, same parser, so the same result as a re-parse elsewhere).
+//! Progress is written at most every [`PROGRESS_EVERY`] per replica (newest per job).
 
 use super::{BoxFut, JobStore, NewJob, Unavailable};
 use crate::cancel::Cancel;
 use crate::pipeline::{self, ComparisonResult, PlanError, PlanResult, Stage};
 use crate::request::{CompareRequest, PlanRequest};
 use crate::scene::Scene;
+use crate::service::budget::{self, Budget, Permit};
 use crate::service::error::Problem;
 use crate::service::jobs::{
     JobConfig, JobKind, JobStatus, Output, Progress, Snapshot, SubmitError, Work, outcome, run_work,
@@ -32,7 +42,7 @@ use axum::http::StatusCode;
 use redis::aio::{ConnectionManager, ConnectionManagerConfig};
 use redis::{Client, Value};
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
@@ -46,6 +56,23 @@ const GROUP: &str = "workers";
 const BLOCK_MS: u64 = 1000;
 const PING_EVERY: Duration = Duration::from_millis(200);
 const PING_TIMEOUT: Duration = Duration::from_millis(500);
+/// How often a worker looks for entries whose lease expired (`XAUTOCLAIM`), at most.
+const CLAIM_EVERY: Duration = Duration::from_secs(1);
+/// Progress reports of this replica's jobs reach Redis at most this often (the newest per job).
+pub const PROGRESS_EVERY: Duration = Duration::from_millis(100);
+/// A final record up to this size travels in the pub/sub message itself.
+const INLINE_RECORD_BYTES: usize = 512 * 1024;
+/// Final records received by pub/sub are kept this long for the local `?wait` and SSE readers.
+const FINAL_KEEP: Duration = Duration::from_secs(5);
+const FINALS_MAX: usize = 64;
+/// A job's prepared work kept for this replica's own worker at most this long.
+const LOCAL_KEEP: Duration = Duration::from_secs(10);
+/// Inputs above this are not kept locally (the worker parses the stored request instead).
+const LOCAL_MAX_BYTES: usize = 2 * budget::JOB_INPUT_FIXED_BYTES;
+/// A worker that had to hand a job back for want of memory waits this long before reading again.
+const BUSY_PAUSE: Duration = Duration::from_millis(250);
+/// How often the background sweep deletes consumers of dead replicas.
+const CONSUMER_SWEEP_TICKS: u64 = 25;
 
 /// Settings of the Redis store.
 #[derive(Clone, Debug)]
@@ -168,24 +195,96 @@ end
 return b
 "#;
 
-/// Writes a final record once, and in the same step counts it against the budget and marks the
-/// job hash final (a replica killed in between must not leave a record the sweep cannot see).
-/// KEYS: result, results, sizes, bytes, job hash. ARGV: record, ttl, now ms, id, status.
+/// Writes a final record once, and in the same step counts it against the budget, marks the job
+/// hash final (a replica killed in between must not leave a record the sweep cannot see),
+/// acknowledges and deletes the stream entry (if any) and tells every replica: `r:<id>:<record>`
+/// when this call wrote the record and it is small enough to travel, else `u:<id>`.
+/// KEYS: result, results, sizes, bytes, job hash, queue. ARGV: record, ttl, now ms, id, status,
+/// entry id ('' for none), group, channel, inline ('1' or '0').
 /// Answers 1 if this call wrote the record, 0 if one was there.
 const FINISH_LUA: &str = r#"
-if not redis.call('SET', KEYS[1], ARGV[1], 'NX', 'EX', tonumber(ARGV[2])) then return 0 end
-local n = string.len(ARGV[1])
-redis.call('ZADD', KEYS[2], tonumber(ARGV[3]), ARGV[4])
-redis.call('HSET', KEYS[3], ARGV[4], n)
-redis.call('INCRBY', KEYS[4], n)
-redis.call('HSET', KEYS[5], 'status', ARGV[5])
-redis.call('HDEL', KEYS[5], 'request')
-redis.call('EXPIRE', KEYS[5], tonumber(ARGV[2]))
-return 1
+local w = 0
+if redis.call('SET', KEYS[1], ARGV[1], 'NX', 'EX', tonumber(ARGV[2])) then
+  w = 1
+  local n = string.len(ARGV[1])
+  redis.call('ZADD', KEYS[2], tonumber(ARGV[3]), ARGV[4])
+  redis.call('HSET', KEYS[3], ARGV[4], n)
+  redis.call('INCRBY', KEYS[4], n)
+  redis.call('HSET', KEYS[5], 'status', ARGV[5])
+  redis.call('HDEL', KEYS[5], 'request')
+  redis.call('EXPIRE', KEYS[5], tonumber(ARGV[2]))
+end
+if ARGV[6] ~= '' then
+  pcall(redis.call, 'XACK', KEYS[6], ARGV[7], ARGV[6])
+  pcall(redis.call, 'XDEL', KEYS[6], ARGV[6])
+end
+if w == 1 and ARGV[9] == '1' then
+  redis.call('PUBLISH', ARGV[8], 'r:' .. ARGV[4] .. ':' .. ARGV[1])
+else
+  redis.call('PUBLISH', ARGV[8], 'u:' .. ARGV[4])
+end
+return w
+"#;
+
+/// A worker took an entry: reads the job, counts the attempt and, unless the job is over its
+/// attempts or cancelled, marks it running and tells every replica, in one step.
+/// KEYS: job hash, result, cancel. ARGV: id, max attempts, want the request ('1'/'0'), channel.
+/// Answers {run, kind, request, attempts, cancelled}; run = 0 when there is nothing to run (the
+/// job finished already, was cancelled while queued, or expired).
+const START_LUA: &str = r#"
+local f = redis.call('HMGET', KEYS[1], 'kind', 'request')
+if not f[1] or not f[2] or redis.call('EXISTS', KEYS[2]) == 1 then return {0, '', '', 0, 0} end
+local a = redis.call('HINCRBY', KEYS[1], 'attempts', 1)
+local c = redis.call('EXISTS', KEYS[3])
+if a <= tonumber(ARGV[2]) and c == 0 then
+  redis.call('HSET', KEYS[1], 'status', 'running')
+  redis.call('PUBLISH', ARGV[4], 'u:' .. ARGV[1])
+end
+local req = ''
+if ARGV[3] == '1' then req = f[2] end
+return {1, f[1], req, a, c}
+"#;
+
+/// Deletes the consumers of dead replicas: idle longer than the lease with no pending entries
+/// (a dead replica's pending entries are claimed first, by `XAUTOCLAIM`). Checked and deleted in
+/// one step, so an entry delivered in between cannot be lost with its consumer. A live worker
+/// reads at least every second, and one that is deleted anyway is made again by its next read.
+/// KEYS: queue. ARGV: group, min idle ms. Answers how many were deleted.
+const CONSUMERS_LUA: &str = r#"
+local ok, list = pcall(redis.call, 'XINFO', 'CONSUMERS', KEYS[1], ARGV[1])
+if not ok then return 0 end
+local n = 0
+for _, c in ipairs(list) do
+  local f = {}
+  for i = 1, #c, 2 do f[c[i]] = c[i + 1] end
+  if tonumber(f['pending']) == 0 and tonumber(f['idle']) > tonumber(ARGV[2]) then
+    redis.call('XGROUP', 'DELCONSUMER', KEYS[1], ARGV[1], f['name'])
+    n = n + 1
+  end
+end
+return n
 "#;
 
 /// One stream entry: (entry id, job id).
 type Entry = (String, String);
+
+/// The work a handler of this replica prepared for a job it queued, with its memory permit.
+struct LocalWork {
+    id: String,
+    work: Work,
+    hold: Option<Permit>,
+    at: Instant,
+}
+
+/// A final record received by pub/sub, with the budget it holds.
+struct Final {
+    snap: Snapshot,
+    at: Instant,
+    _hold: Permit,
+}
+
+/// A worker's own blocking connection, made again after an error.
+type SyncSlot = Option<redis::Connection>;
 
 /// The Redis store.
 pub struct RedisStore {
@@ -209,6 +308,14 @@ pub struct RedisStore {
     reconnects: AtomicU64,
     lost: AtomicU64,
     requeued: AtomicU64,
+    deferred: AtomicU64,
+    consumers_deleted: AtomicU64,
+    /// The process's memory budget: a worker parses a stored request under a permit.
+    budget: Arc<Budget>,
+    /// Work prepared by this replica's handlers, for its own workers (newest last).
+    local: Mutex<VecDeque<LocalWork>>,
+    /// Final records received by pub/sub for local watchers.
+    finals: Mutex<HashMap<String, Final>>,
     /// Local `?wait` / SSE watchers by job id.
     watchers: Mutex<HashMap<String, watch::Sender<u64>>>,
     /// Jobs running on this replica, so a `c:<id>` message cancels them.
@@ -343,6 +450,7 @@ impl RedisStore {
         cfg: JobConfig,
         rcfg: RedisConfig,
         metrics: Arc<Metrics>,
+        budget: Arc<Budget>,
     ) -> Result<Arc<RedisStore>, String> {
         // TCP_NODELAY: without it Nagle's algorithm holds a pipelined command back until the
         // previous reply's delayed ACK, tens of milliseconds per job.
@@ -379,6 +487,11 @@ impl RedisStore {
             reconnects: AtomicU64::new(0),
             lost: AtomicU64::new(0),
             requeued: AtomicU64::new(0),
+            deferred: AtomicU64::new(0),
+            consumers_deleted: AtomicU64::new(0),
+            budget,
+            local: Mutex::new(VecDeque::new()),
+            finals: Mutex::new(HashMap::new()),
             watchers: Mutex::new(HashMap::new()),
             tokens: Mutex::new(HashMap::new()),
             progress_tx,
@@ -470,6 +583,9 @@ impl RedisStore {
                 if tick.is_multiple_of(5) {
                     self.sweep_once(&mut conn).await;
                 }
+                if tick.is_multiple_of(CONSUMER_SWEEP_TICKS) {
+                    self.sweep_consumers(&mut conn).await;
+                }
             }
             tick += 1;
             tokio::time::sleep(PING_EVERY).await;
@@ -526,6 +642,26 @@ impl RedisStore {
         }
     }
 
+    /// Deletes the consumers of dead replicas ([`CONSUMERS_LUA`]).
+    async fn sweep_consumers(&self, conn: &mut ConnectionManager) {
+        let r: redis::RedisResult<u64> = redis::cmd("EVAL")
+            .arg(CONSUMERS_LUA)
+            .arg(1)
+            .arg(&self.keys.queue)
+            .arg(GROUP)
+            .arg(self.lease.as_millis() as u64)
+            .query_async(conn)
+            .await;
+        match r {
+            Ok(0) => {}
+            Ok(n) => {
+                tracing::info!(consumers = n, "deleted the consumers of dead replicas");
+                self.consumers_deleted.fetch_add(n, Ordering::Relaxed);
+            }
+            Err(e) => tracing::warn!(error = %e, "could not sweep the consumer group"),
+        }
+    }
+
     /// One subscription to the events channel, re-made with backoff when it drops.
     async fn pubsub_loop(self: Arc<Self>) {
         use futures_util::StreamExt;
@@ -552,12 +688,59 @@ impl RedisStore {
     }
 
     fn on_event(&self, payload: &[u8]) {
+        if let Some(rest) = payload.strip_prefix(b"r:")
+            && let Some(colon) = rest.iter().position(|&b| b == b':')
+        {
+            let (id, record) = (String::from_utf8_lossy(&rest[..colon]), &rest[colon + 1..]);
+            self.on_final(&id, record);
+            return;
+        }
         let s = String::from_utf8_lossy(payload);
         let (tag, id) = s.split_once(':').unwrap_or(("u", &s));
         if tag == "c"
             && let Some(t) = self.tokens.lock().unwrap().get(id)
         {
             t.cancel();
+        }
+        if let Some(tx) = self.watchers.lock().unwrap().get(id) {
+            tx.send_modify(|v| *v += 1);
+        }
+    }
+
+    /// A job's final record, published by the replica that wrote it: kept a moment for this
+    /// replica's watchers of the job (if it has any, and the budget has room), who are woken.
+    fn on_final(&self, id: &str, record: &[u8]) {
+        timing(id, "woken");
+        // Another replica ran it: this one's prepared copy is not needed any more.
+        let _ = self.take_local(id);
+        let watched = self
+            .watchers
+            .lock()
+            .unwrap()
+            .get(id)
+            .is_some_and(|tx| tx.receiver_count() > 0);
+        if !watched {
+            return;
+        }
+        // Parsed outside the watchers' lock; a record that does not parse is read from Redis.
+        if let Ok(hold) = self.budget.try_acquire(record.len().saturating_mul(2))
+            && let Ok(rec) = serde_json::from_slice::<Record>(record)
+        {
+            let mut f = self.finals.lock().unwrap();
+            f.retain(|_, f| f.at.elapsed() < FINAL_KEEP);
+            if f.len() >= FINALS_MAX
+                && let Some(oldest) = f.iter().min_by_key(|(_, f)| f.at).map(|(k, _)| k.clone())
+            {
+                f.remove(&oldest);
+            }
+            f.insert(
+                id.to_string(),
+                Final {
+                    snap: record_snapshot(id, rec),
+                    at: Instant::now(),
+                    _hold: hold,
+                },
+            );
         }
         if let Some(tx) = self.watchers.lock().unwrap().get(id) {
             tx.send_modify(|v| *v += 1);
@@ -572,14 +755,6 @@ impl RedisStore {
         }
     }
 
-    async fn publish(&self, conn: &mut ConnectionManager, msg: String) {
-        let _: redis::RedisResult<i64> = redis::cmd("PUBLISH")
-            .arg(&self.keys.channel)
-            .arg(msg)
-            .query_async(conn)
-            .await;
-    }
-
     /// Writes progress reports, keeping only the newest per job when they pile up.
     async fn progress_loop(self: Arc<Self>, mut rx: mpsc::UnboundedReceiver<(String, Progress)>) {
         while let Some((id, p)) = rx.recv().await {
@@ -588,6 +763,7 @@ impl RedisStore {
                 latest.insert(id, p);
             }
             let mut conn = self.conn();
+            let batch = tokio::time::Instant::now();
             for (id, p) in latest {
                 let json = serde_json::to_string(&p).unwrap_or_default();
                 let _: redis::RedisResult<Value> = redis::pipe()
@@ -603,10 +779,25 @@ impl RedisStore {
                     .query_async(&mut conn)
                     .await;
             }
+            // At most one write per job per PROGRESS_EVERY: what comes meanwhile is folded into
+            // the next batch (newest per job). Every write is fsynced when the AOF says
+            // `always`, and every write wakes each watcher's re-read.
+            tokio::time::sleep_until(batch + PROGRESS_EVERY).await;
         }
     }
 
+    /// A final record that came by pub/sub a moment ago (final records never change).
+    fn cached_final(&self, id: &str) -> Option<Snapshot> {
+        let f = self.finals.lock().unwrap();
+        f.get(id)
+            .filter(|f| f.at.elapsed() < FINAL_KEEP)
+            .map(|f| f.snap.clone())
+    }
+
     async fn fetch_async(&self, id: &str) -> Result<Option<Snapshot>, Unavailable> {
+        if let Some(s) = self.cached_final(id) {
+            return Ok(Some(s));
+        }
         if !self.up.load(Ordering::SeqCst) {
             return Err(Unavailable);
         }
@@ -678,34 +869,20 @@ impl RedisStore {
         }))
     }
 
-    /// Writes the final record once (`SET NX`); true if this call wrote it.
+    /// The final record as stored.
     #[allow(clippy::too_many_arguments)]
-    async fn finish(
-        &self,
-        conn: &mut ConnectionManager,
-        id: &str,
+    fn record_bytes(
         kind: JobKind,
         status: JobStatus,
+        progress: &Progress,
         output: Option<&Output>,
         error: Option<&Problem>,
         scene: Option<&Scene>,
-    ) -> redis::RedisResult<bool> {
-        let progress = if status == JobStatus::Succeeded {
-            done_progress()
-        } else {
-            // Keep the stage it reached, as the memory store does.
-            let p: Option<String> = redis::cmd("HGET")
-                .arg(self.keys.job(id))
-                .arg("progress")
-                .query_async(conn)
-                .await?;
-            p.and_then(|p| serde_json::from_str(&p).ok())
-                .unwrap_or_else(queued_progress)
-        };
+    ) -> redis::RedisResult<Vec<u8>> {
         let rec = RecordRef {
             kind,
             status,
-            progress: &progress,
+            progress,
             plan: match output {
                 Some(Output::Plan(p)) => Some(p),
                 _ => None,
@@ -721,87 +898,251 @@ impl RedisStore {
                 None
             },
         };
-        let bytes = serde_json::to_vec(&rec).map_err(|e| {
+        serde_json::to_vec(&rec).map_err(|e| {
             redis::RedisError::from((redis::ErrorKind::Client, "serialize", e.to_string()))
-        })?;
-        let written: i64 = redis::cmd("EVAL")
-            .arg(FINISH_LUA)
-            .arg(5)
+        })
+    }
+
+    /// The [`FINISH_LUA`] call for one record (`entry` empty: no stream entry to acknowledge).
+    fn finish_cmd(&self, id: &str, status: JobStatus, bytes: Vec<u8>, entry: &str) -> redis::Cmd {
+        let inline = bytes.len() <= INLINE_RECORD_BYTES;
+        let mut c = redis::cmd("EVAL");
+        c.arg(FINISH_LUA)
+            .arg(6)
             .arg(self.keys.result(id))
             .arg(&self.keys.results)
             .arg(&self.keys.sizes)
             .arg(&self.keys.bytes)
             .arg(self.keys.job(id))
+            .arg(&self.keys.queue)
             .arg(bytes)
             .arg(self.result_ttl_s())
             .arg(now_ms())
             .arg(id)
             .arg(status.as_str())
-            .query_async(conn)
-            .await?;
-        let written = written == 1;
-        if written {
-            self.metrics.job_finished(kind, status);
-        }
-        self.publish(conn, format!("u:{id}")).await;
-        Ok(written)
-    }
-
-    async fn ack(&self, conn: &mut ConnectionManager, entry: &str) -> redis::RedisResult<()> {
-        let _: Value = redis::pipe()
-            .cmd("XACK")
-            .arg(&self.keys.queue)
+            .arg(entry)
             .arg(GROUP)
-            .arg(entry)
-            .ignore()
-            .cmd("XDEL")
-            .arg(&self.keys.queue)
-            .arg(entry)
-            .ignore()
-            .query_async(conn)
-            .await?;
-        Ok(())
+            .arg(&self.keys.channel)
+            .arg(if inline { "1" } else { "0" });
+        c
     }
 
-    /// A job whose lease expired, else a new one (blocking up to a second).
-    async fn next_entry(
+    fn stored_progress(p: Option<String>) -> Progress {
+        p.and_then(|p| serde_json::from_str(&p).ok())
+            .unwrap_or_else(queued_progress)
+    }
+
+    /// Writes the final record once (`SET NX`) from an async caller (a cancel of a queued job);
+    /// true if this call wrote it.
+    async fn finish(
         &self,
         conn: &mut ConnectionManager,
-        consumer: &str,
-    ) -> redis::RedisResult<Option<(Entry, bool)>> {
-        let claimed: Value = redis::cmd("XAUTOCLAIM")
-            .arg(&self.keys.queue)
-            .arg(GROUP)
-            .arg(consumer)
-            .arg(self.lease.as_millis() as u64)
-            .arg("0-0")
-            .arg("COUNT")
-            .arg(1)
+        id: &str,
+        kind: JobKind,
+        status: JobStatus,
+    ) -> redis::RedisResult<bool> {
+        // Keep the stage it reached, as the memory store does.
+        let p: Option<String> = redis::cmd("HGET")
+            .arg(self.keys.job(id))
+            .arg("progress")
             .query_async(conn)
             .await?;
-        let mut found = Vec::new();
-        if let Value::Array(parts) = &claimed
-            && let Some(list) = parts.get(1)
+        let bytes = Self::record_bytes(kind, status, &Self::stored_progress(p), None, None, None)?;
+        let written: i64 = self
+            .finish_cmd(id, status, bytes, "")
+            .query_async(conn)
+            .await?;
+        if written == 1 {
+            self.metrics.job_finished(kind, status);
+        }
+        Ok(written == 1)
+    }
+
+    /// Runs `f` on the worker's own connection, connecting first if needed; a broken connection
+    /// is dropped so that the next call makes a new one.
+    fn sync_call<T>(
+        &self,
+        slot: &mut SyncSlot,
+        f: impl FnOnce(&mut redis::Connection) -> redis::RedisResult<T>,
+    ) -> redis::RedisResult<T> {
+        let conn = match slot {
+            Some(c) => c,
+            None => {
+                let c = self
+                    .client
+                    .get_connection_with_timeout(Duration::from_millis(500))?;
+                // Longer than a blocking read of the queue.
+                c.set_read_timeout(Some(
+                    Duration::from_millis(BLOCK_MS) + Duration::from_secs(2),
+                ))?;
+                c.set_write_timeout(Some(Duration::from_secs(2)))?;
+                slot.insert(c)
+            }
+        };
+        let r = f(conn);
+        if let Err(e) = &r
+            && (e.is_io_error()
+                || e.is_timeout()
+                || e.is_connection_dropped()
+                || e.is_unrecoverable_error())
         {
-            entries(list, &mut found);
+            *slot = None;
         }
-        if let Some(e) = found.pop() {
-            self.claims.fetch_add(1, Ordering::Relaxed);
-            return Ok(Some((e, true)));
+        r
+    }
+
+    fn ensure_group_sync(&self, slot: &mut SyncSlot) {
+        let r: redis::RedisResult<Value> = self.sync_call(slot, |c| {
+            redis::cmd("XGROUP")
+                .arg("CREATE")
+                .arg(&self.keys.queue)
+                .arg(GROUP)
+                .arg("0")
+                .arg("MKSTREAM")
+                .query(c)
+        });
+        if let Err(e) = r
+            && e.code() != Some("BUSYGROUP")
+        {
+            tracing::warn!(error = %e, "could not create the Redis consumer group");
         }
-        let read: Value = redis::cmd("XREADGROUP")
-            .arg("GROUP")
-            .arg(GROUP)
-            .arg(consumer)
-            .arg("COUNT")
-            .arg(1)
-            .arg("BLOCK")
-            .arg(BLOCK_MS)
-            .arg("STREAMS")
-            .arg(&self.keys.queue)
-            .arg(">")
-            .query_async(conn)
-            .await?;
+    }
+
+    /// Writes the final record and acknowledges the entry in one step (the worker's side); true if
+    /// this call wrote the record.
+    #[allow(clippy::too_many_arguments)]
+    fn finish_sync(
+        &self,
+        slot: &mut SyncSlot,
+        entry: &str,
+        (id, kind): (&str, JobKind),
+        status: JobStatus,
+        output: Option<&Output>,
+        error: Option<&Problem>,
+        scene: Option<&Scene>,
+    ) -> redis::RedisResult<bool> {
+        let progress = if status == JobStatus::Succeeded {
+            done_progress()
+        } else {
+            let p: Option<String> = self.sync_call(slot, |c| {
+                redis::cmd("HGET")
+                    .arg(self.keys.job(id))
+                    .arg("progress")
+                    .query(c)
+            })?;
+            Self::stored_progress(p)
+        };
+        let bytes = Self::record_bytes(kind, status, &progress, output, error, scene)?;
+        let cmd = self.finish_cmd(id, status, bytes, entry);
+        let written: i64 = self.sync_call(slot, |c| cmd.query(c))?;
+        if written == 1 {
+            self.metrics.job_finished(kind, status);
+        }
+        Ok(written == 1)
+    }
+
+    fn ack_sync(&self, slot: &mut SyncSlot, entry: &str) -> redis::RedisResult<()> {
+        self.sync_call(slot, |c| {
+            redis::pipe()
+                .cmd("XACK")
+                .arg(&self.keys.queue)
+                .arg(GROUP)
+                .arg(entry)
+                .ignore()
+                .cmd("XDEL")
+                .arg(&self.keys.queue)
+                .arg(entry)
+                .ignore()
+                .query::<()>(c)
+        })
+    }
+
+    /// Gives a job this worker took back to the queue at once (this replica is shutting down, or
+    /// has no memory for it now): a new entry, the attempt not counted.
+    fn hand_back(&self, slot: &mut SyncSlot, entry: &str, id: &str) -> bool {
+        let r: redis::RedisResult<()> = self.sync_call(slot, |c| {
+            redis::pipe()
+                .atomic()
+                .cmd("XADD")
+                .arg(&self.keys.queue)
+                .arg("*")
+                .arg("id")
+                .arg(id)
+                .ignore()
+                .cmd("HINCRBY")
+                .arg(self.keys.job(id))
+                .arg("attempts")
+                .arg(-1)
+                .ignore()
+                .cmd("HSET")
+                .arg(self.keys.job(id))
+                .arg("status")
+                .arg("queued")
+                .ignore()
+                .cmd("XACK")
+                .arg(&self.keys.queue)
+                .arg(GROUP)
+                .arg(entry)
+                .ignore()
+                .cmd("XDEL")
+                .arg(&self.keys.queue)
+                .arg(entry)
+                .ignore()
+                .cmd("PUBLISH")
+                .arg(&self.keys.channel)
+                .arg(format!("u:{id}"))
+                .ignore()
+                .query(c)
+        });
+        r.is_ok()
+    }
+
+    /// A job whose lease expired (looked for at most every [`CLAIM_EVERY`]), else a new one
+    /// (blocking up to a second).
+    fn next_entry(
+        &self,
+        slot: &mut SyncSlot,
+        consumer: &str,
+        last_claim: &mut Instant,
+    ) -> redis::RedisResult<Option<(Entry, bool)>> {
+        let mut found = Vec::new();
+        if last_claim.elapsed() >= CLAIM_EVERY {
+            *last_claim = Instant::now();
+            let claimed: Value = self.sync_call(slot, |c| {
+                redis::cmd("XAUTOCLAIM")
+                    .arg(&self.keys.queue)
+                    .arg(GROUP)
+                    .arg(consumer)
+                    .arg(self.lease.as_millis() as u64)
+                    .arg("0-0")
+                    .arg("COUNT")
+                    .arg(1)
+                    .query(c)
+            })?;
+            if let Value::Array(parts) = &claimed
+                && let Some(list) = parts.get(1)
+            {
+                entries(list, &mut found);
+            }
+            if let Some(e) = found.pop() {
+                self.claims.fetch_add(1, Ordering::Relaxed);
+                return Ok(Some((e, true)));
+            }
+        }
+        let read: Value = self.sync_call(slot, |c| {
+            redis::cmd("XREADGROUP")
+                .arg("GROUP")
+                .arg(GROUP)
+                .arg(consumer)
+                .arg("COUNT")
+                .arg(1)
+                .arg("BLOCK")
+                .arg(BLOCK_MS)
+                .arg("STREAMS")
+                .arg(&self.keys.queue)
+                .arg(">")
+                .query(c)
+        })?;
         entries(&read, &mut found);
         if found.len() > 1 {
             tracing::error!(
@@ -814,40 +1155,27 @@ impl RedisStore {
 
     fn worker(self: Arc<Self>, n: usize) {
         let consumer = format!("{}-w{n}", self.consumer);
-        let mut conn = {
-            let _g = self.rt.enter();
-            manager(
-                &self.client,
-                Duration::from_millis(BLOCK_MS) + Duration::from_secs(2),
-            )
-        };
+        let mut slot: SyncSlot = None;
         let mut backoff = Duration::from_millis(50);
+        let mut last_claim = Instant::now() - CLAIM_EVERY;
         while !self.draining.load(Ordering::SeqCst) {
-            let c = match &mut conn {
-                Ok(c) => c,
-                Err(_) => {
-                    std::thread::sleep(backoff);
-                    let _g = self.rt.enter();
-                    conn = manager(&self.client, Duration::from_secs(3));
-                    continue;
-                }
-            };
             if !self.up.load(Ordering::SeqCst) {
                 std::thread::sleep(PING_EVERY);
                 continue;
             }
-            match self.rt.block_on(self.next_entry(c, &consumer)) {
+            match self.next_entry(&mut slot, &consumer, &mut last_claim) {
                 Ok(Some((entry, claimed))) => {
                     backoff = Duration::from_millis(50);
                     if claimed {
                         tracing::warn!(job = %entry.1, "lease expired: taking the job over");
                     }
-                    self.run_entry(c, entry);
+                    timing(&entry.1, "taken");
+                    self.run_entry(&mut slot, entry);
                 }
                 Ok(None) => backoff = Duration::from_millis(50),
                 Err(e) => {
                     if e.code() == Some("NOGROUP") {
-                        self.rt.block_on(self.ensure_group(c));
+                        self.ensure_group_sync(&mut slot);
                     } else {
                         tracing::debug!(error = %e, "worker could not read the queue");
                     }
@@ -864,7 +1192,7 @@ impl RedisStore {
     #[allow(clippy::too_many_arguments)]
     fn finish_retrying(
         &self,
-        conn: &mut ConnectionManager,
+        slot: &mut SyncSlot,
         entry: &str,
         job: (&str, JobKind),
         status: JobStatus,
@@ -875,13 +1203,8 @@ impl RedisStore {
         let until = Instant::now() + self.lease;
         let mut wait = Duration::from_millis(50);
         loop {
-            let r = self.rt.block_on(async {
-                self.finish(conn, job.0, job.1, status, output, error, scene)
-                    .await?;
-                self.ack(conn, entry).await
-            });
-            match r {
-                Ok(()) => return,
+            match self.finish_sync(slot, entry, job, status, output, error, scene) {
+                Ok(_) => return,
                 Err(e) if Instant::now() < until => {
                     tracing::warn!(job = %job.0, error = %e, "could not store the result yet; retrying");
                     std::thread::sleep(wait);
@@ -895,148 +1218,162 @@ impl RedisStore {
         }
     }
 
-    fn run_entry(&self, conn: &mut ConnectionManager, (entry, id): Entry) {
-        type Pre = (Vec<Option<Vec<u8>>>, bool, bool);
-        let pre: redis::RedisResult<Pre> = self.rt.block_on(
-            redis::pipe()
-                .cmd("HMGET")
+    /// This replica's prepared work for `id`, if its handler queued the job (dropping stale ones).
+    fn take_local(&self, id: &str) -> Option<LocalWork> {
+        let mut l = self.local.lock().unwrap();
+        l.retain(|w| w.at.elapsed() < LOCAL_KEEP);
+        let i = l.iter().position(|w| w.id == id)?;
+        l.remove(i)
+    }
+
+    /// A permit for parsing and preparing a stored request of `len` bytes (its peak); `Err(true)`
+    /// if it could never fit.
+    fn parse_permit(&self, len: usize) -> Result<Permit, bool> {
+        self.budget
+            .try_acquire(len.saturating_mul(budget::PARSE_FACTOR))
+            .map_err(|e| e.never)
+    }
+
+    fn run_entry(&self, slot: &mut SyncSlot, (entry, id): Entry) {
+        let local = self.take_local(&id);
+        type Start = (i64, String, Vec<u8>, i64, i64);
+        let start: redis::RedisResult<Start> = self.sync_call(slot, |c| {
+            redis::cmd("EVAL")
+                .arg(START_LUA)
+                .arg(3)
                 .arg(self.keys.job(&id))
-                .arg("kind")
-                .arg("request")
-                .cmd("EXISTS")
                 .arg(self.keys.result(&id))
-                .cmd("EXISTS")
                 .arg(self.keys.cancel(&id))
-                .query_async(conn),
-        );
+                .arg(&id)
+                .arg(MAX_ATTEMPTS)
+                .arg(if local.is_some() { "0" } else { "1" })
+                .arg(&self.keys.channel)
+                .query(c)
+        });
         // Unreadable now: the entry stays pending and is claimed again after the lease.
-        let (fields, has_result, cancelled) = match pre {
+        let (run, kind, request, attempts, cancelled) = match start {
             Ok(p) => p,
             Err(e) => {
                 tracing::warn!(job = %id, error = %e, "could not read the job; it is retried after the lease");
                 return;
             }
         };
-        let kind = fields
-            .first()
-            .cloned()
-            .flatten()
-            .and_then(|k| parse_kind(&String::from_utf8_lossy(&k)));
-        let request = fields.get(1).cloned().flatten();
-        let (Some(kind), Some(request), false) = (kind, request, has_result) else {
+        timing(&id, "started");
+        let kind = parse_kind(&kind);
+        let (1, Some(kind)) = (run, kind) else {
             // Finished already (its worker died between the result and the ack), cancelled while
             // queued, or expired: nothing to run.
-            let _ = self.rt.block_on(self.ack(conn, &entry));
+            let _ = self.ack_sync(slot, &entry);
             return;
-        };
-        let attempts: i64 = match self.rt.block_on(
-            redis::cmd("HINCRBY")
-                .arg(self.keys.job(&id))
-                .arg("attempts")
-                .arg(1)
-                .query_async(conn),
-        ) {
-            Ok(a) => a,
-            Err(_) => return,
         };
         let job = (id.as_str(), kind);
         if attempts > MAX_ATTEMPTS {
             self.lost.fetch_add(1, Ordering::Relaxed);
             tracing::error!(job = %id, "job lost its worker {MAX_ATTEMPTS} times: failing it");
             let p = worker_lost_problem();
-            self.finish_retrying(conn, &entry, job, JobStatus::Failed, None, Some(&p), None);
+            self.finish_retrying(slot, &entry, job, JobStatus::Failed, None, Some(&p), None);
             return;
         }
-        if cancelled {
-            self.finish_retrying(conn, &entry, job, JobStatus::Cancelled, None, None, None);
+        if cancelled == 1 {
+            self.finish_retrying(slot, &entry, job, JobStatus::Cancelled, None, None, None);
             return;
         }
+        // The input's memory: this replica's handler holds it for its own job; a stored request
+        // is parsed and prepared under a permit of its own, and handed back to the queue when
+        // the budget is spent now.
+        let (local_work, mut hold) = match local {
+            Some(l) => (Some(l.work), l.hold),
+            None => match self.parse_permit(request.len()) {
+                Ok(p) => (None, Some(p)),
+                Err(false) => {
+                    self.defer(slot, &entry, &id);
+                    return;
+                }
+                Err(true) => {
+                    let p = Problem::new(
+                        StatusCode::SERVICE_UNAVAILABLE,
+                        "memory-budget",
+                        "The job does not fit this replica's memory budget",
+                        format!(
+                            "parsing the stored request of {} bytes needs more than this replica's whole memory budget",
+                            request.len()
+                        ),
+                    );
+                    self.finish_retrying(
+                        slot,
+                        &entry,
+                        job,
+                        JobStatus::Failed,
+                        None,
+                        Some(&p),
+                        None,
+                    );
+                    return;
+                }
+            },
+        };
         let token = Cancel::new();
         self.tokens
             .lock()
             .unwrap()
             .insert(id.clone(), token.clone());
         self.running.fetch_add(1, Ordering::SeqCst);
-        let _: redis::RedisResult<Value> = self.rt.block_on(
-            redis::pipe()
-                .cmd("HSET")
-                .arg(self.keys.job(&id))
-                .arg("status")
-                .arg("running")
-                .ignore()
-                .cmd("PUBLISH")
-                .arg(&self.keys.channel)
-                .arg(format!("u:{id}"))
-                .ignore()
-                .query_async(conn),
-        );
         let deadline = token.and_deadline(Instant::now() + self.cfg.job_timeout);
         let mut scene: Option<Scene> = None;
-        let result = catch_unwind(AssertUnwindSafe(|| {
-            let work = prepare(kind, &request)?;
-            scene = Some(match &work {
-                Work::Plan(p) => p.scene.clone(),
-                Work::Comparison(c) => c.scene.clone(),
-            });
-            let tx = self.progress_tx.clone();
-            let progress = |stage: Stage, fraction: f64| {
-                let _ = tx.send((id.clone(), Progress { stage, fraction }));
-            };
-            run_work(&work, &progress, &self.metrics, &deadline)
-        }));
+        let prepared = match local_work {
+            Some(w) => Ok(Ok(w)),
+            None => catch_unwind(AssertUnwindSafe(|| prepare(kind, &request))),
+        };
+        let result = match prepared {
+            Ok(Ok(work)) => {
+                let need = work_input_bytes(&work).saturating_add(request.len());
+                if let Some(h) = hold.as_mut()
+                    && h.bytes() < need
+                    && h.resize(need).is_err()
+                {
+                    drop(work);
+                    self.tokens.lock().unwrap().remove(&id);
+                    self.running.fetch_sub(1, Ordering::SeqCst);
+                    self.defer(slot, &entry, &id);
+                    return;
+                }
+                timing(&id, "prepared");
+                scene = Some(match &work {
+                    Work::Plan(p) => p.scene.clone(),
+                    Work::Comparison(c) => c.scene.clone(),
+                });
+                let tx = self.progress_tx.clone();
+                let progress = |stage: Stage, fraction: f64| {
+                    let _ = tx.send((id.clone(), Progress { stage, fraction }));
+                };
+                catch_unwind(AssertUnwindSafe(|| {
+                    run_work(&work, &progress, &self.metrics, &deadline)
+                }))
+            }
+            Ok(Err(e)) => Ok(Err(e)),
+            Err(panic) => Err(panic),
+        };
+        timing(&id, "computed");
         self.tokens.lock().unwrap().remove(&id);
         self.running.fetch_sub(1, Ordering::SeqCst);
         let (status, output, error) = outcome(&id, result);
         if status == JobStatus::Cancelled && self.draining.load(Ordering::SeqCst) {
             let user: bool = self
-                .rt
-                .block_on(
-                    redis::cmd("EXISTS")
-                        .arg(self.keys.cancel(&id))
-                        .query_async(conn),
-                )
+                .sync_call(slot, |c| {
+                    redis::cmd("EXISTS").arg(self.keys.cancel(&id)).query(c)
+                })
                 .unwrap_or(false);
             if !user {
                 // Stopped by this replica's shutdown, not by a client: hand the job back at once
                 // (a shutdown is not a lost worker).
-                let r: redis::RedisResult<Value> = self.rt.block_on(
-                    redis::pipe()
-                        .atomic()
-                        .cmd("XADD")
-                        .arg(&self.keys.queue)
-                        .arg("*")
-                        .arg("id")
-                        .arg(&id)
-                        .ignore()
-                        .cmd("HINCRBY")
-                        .arg(self.keys.job(&id))
-                        .arg("attempts")
-                        .arg(-1)
-                        .ignore()
-                        .cmd("HSET")
-                        .arg(self.keys.job(&id))
-                        .arg("status")
-                        .arg("queued")
-                        .ignore()
-                        .cmd("XACK")
-                        .arg(&self.keys.queue)
-                        .arg(GROUP)
-                        .arg(&entry)
-                        .ignore()
-                        .cmd("XDEL")
-                        .arg(&self.keys.queue)
-                        .arg(&entry)
-                        .ignore()
-                        .query_async(conn),
-                );
-                if r.is_ok() {
+                if self.hand_back(slot, &entry, &id) {
                     self.requeued.fetch_add(1, Ordering::Relaxed);
                 }
                 return;
             }
         }
         self.finish_retrying(
-            conn,
+            slot,
             &entry,
             job,
             status,
@@ -1044,7 +1381,19 @@ impl RedisStore {
             error.as_ref(),
             scene.as_ref(),
         );
+        timing(&id, "stored");
+        drop(hold);
         self.metrics.set_queue(self.queued(), self.running());
+    }
+
+    /// No memory for the job now: back to the queue, and a pause before this worker reads again
+    /// (another replica, or this one a moment later, takes it).
+    fn defer(&self, slot: &mut SyncSlot, entry: &str, id: &str) {
+        tracing::warn!(job = %id, "memory budget spent: handing the job back to the queue");
+        if self.hand_back(slot, entry, id) {
+            self.deferred.fetch_add(1, Ordering::Relaxed);
+        }
+        std::thread::sleep(BUSY_PAUSE);
     }
 
     async fn enqueue_async(&self, job: NewJob) -> Result<String, SubmitError> {
@@ -1059,7 +1408,27 @@ impl RedisStore {
             return Err(SubmitError::Unavailable);
         };
         let id = uuid::Uuid::new_v4().simple().to_string();
+        timing(&id, "accepted");
         let key = job.idempotency_key.unwrap_or_default();
+        // Kept for this replica's own worker, before the entry exists (the worker may take it
+        // before the script's answer is back here).
+        if job
+            .hold
+            .as_ref()
+            .is_none_or(|h| h.bytes() <= LOCAL_MAX_BYTES)
+        {
+            let mut l = self.local.lock().unwrap();
+            l.retain(|w| w.at.elapsed() < LOCAL_KEEP);
+            while l.len() >= self.cfg.workers.max(1) * 2 {
+                l.pop_front();
+            }
+            l.push_back(LocalWork {
+                id: id.clone(),
+                work: job.work,
+                hold: job.hold,
+                at: Instant::now(),
+            });
+        }
         let mut conn = self.conn();
         let r: redis::RedisResult<(i64, String)> = redis::cmd("EVAL")
             .arg(SUBMIT_LUA)
@@ -1077,9 +1446,14 @@ impl RedisStore {
             .arg(self.result_ttl_s())
             .query_async(&mut conn)
             .await;
+        if !matches!(r, Ok((1, _))) {
+            // Not queued, or an existing job answered: no worker will ask for it.
+            let _ = self.take_local(&id);
+        }
         match r {
             Ok((0, _)) => Err(SubmitError::QueueFull),
             Ok((_, id)) => {
+                timing(&id, "queued");
                 self.waiting.fetch_add(1, Ordering::Relaxed);
                 Ok(id)
             }
@@ -1117,17 +1491,9 @@ impl RedisStore {
         r.map_err(|_| Unavailable)?;
         if snap.status == JobStatus::Queued {
             // Final at once, as with the memory store; the worker that takes the entry skips it.
-            self.finish(
-                &mut conn,
-                id,
-                snap.kind,
-                JobStatus::Cancelled,
-                None,
-                None,
-                None,
-            )
-            .await
-            .map_err(|_| Unavailable)?;
+            self.finish(&mut conn, id, snap.kind, JobStatus::Cancelled)
+                .await
+                .map_err(|_| Unavailable)?;
             return match self.fetch_async(id).await? {
                 Some(s) if s.status == JobStatus::Cancelled => Ok(Some(Ok(s))),
                 Some(s) if s.status.is_final() => Ok(Some(Err(s.status))),
@@ -1166,6 +1532,31 @@ fn prepare(kind: JobKind, body: &[u8]) -> Result<Work, PlanError> {
             Work::Comparison(Box::new(pipeline::prepare_compare(&req)?))
         }
     })
+}
+
+/// The memory a prepared job's input holds (as the handler counts it; the default scene's own
+/// share is counted too, a slight over-estimate).
+fn work_input_bytes(work: &Work) -> usize {
+    if let Work::Comparison(c) = work {
+        budget::job_input_bytes(Some(&c.scene), c.runs.len())
+    } else if let Work::Plan(p) = work {
+        budget::job_input_bytes(Some(&p.scene), 1)
+    } else {
+        budget::JOB_INPUT_FIXED_BYTES
+    }
+}
+
+/// A step of a job on its way through the store, for the per-step latency figures of
+/// BENCHMARKS.md (`RUST_LOG=quayplan::store::timing=debug`): wall-clock microseconds, so that
+/// steps logged by different threads line up.
+fn timing(id: &str, step: &'static str) {
+    tracing::debug!(target: "quayplan::store::timing", job = %id, step, t_us = now_us());
+}
+
+fn now_us() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
 }
 
 impl JobStore for RedisStore {
@@ -1296,6 +1687,18 @@ impl JobStore for RedisStore {
             "Jobs this replica handed back to the queue when shutting down.",
             "counter",
             self.requeued.load(Ordering::Relaxed),
+        );
+        o += &g(
+            "quayplan_store_deferred_total",
+            "Jobs this replica's workers handed back to the queue for want of memory budget.",
+            "counter",
+            self.deferred.load(Ordering::Relaxed),
+        );
+        o += &g(
+            "quayplan_store_consumers_deleted_total",
+            "Consumers of dead replicas this replica deleted from the group.",
+            "counter",
+            self.consumers_deleted.load(Ordering::Relaxed),
         );
         o
     }
