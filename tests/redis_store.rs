@@ -719,7 +719,7 @@ fn consumers(redis: &RedisServer) -> Vec<String> {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_consumers_of_dead_replicas_are_deleted_and_live_ones_kept() {
+async fn the_consumers_of_dead_replicas_are_deleted_once_nothing_is_pending() {
     let _g = SERIAL.lock().await;
     if !redis_available() {
         return;
@@ -735,32 +735,58 @@ async fn the_consumers_of_dead_replicas_are_deleted_and_live_ones_kept() {
         queue: 8,
     };
     let c = common::client();
-    let mut r = start_ready(&c, &redis.url(), &dir, 0..2, o).await;
-    // Both workers read the queue (a read makes the consumer).
-    let until = Instant::now() + Duration::from_secs(20);
-    while consumers(&redis).len() < 2 {
+    let r = start_ready(&c, &redis.url(), &dir, 0..1, o).await;
+    let mut rc = redis.conn();
+    // Two consumers of replicas that died: one idle with nothing pending, one that took an entry
+    // (of a job that no longer exists) and never acknowledged it.
+    let _: () = redis::cmd("XGROUP")
+        .arg("CREATECONSUMER")
+        .arg("quayplan:queue")
+        .arg("workers")
+        .arg("ghost-idle")
+        .query(&mut rc)
+        .unwrap();
+    let _: String = redis::cmd("XADD")
+        .arg("quayplan:queue")
+        .arg("*")
+        .arg("id")
+        .arg("0123456789abcdef0123456789abcdee")
+        .query(&mut rc)
+        .unwrap();
+    let _: redis::Value = redis::cmd("XREADGROUP")
+        .arg("GROUP")
+        .arg("workers")
+        .arg("ghost-pending")
+        .arg("COUNT")
+        .arg(1)
+        .arg("STREAMS")
+        .arg("quayplan:queue")
+        .arg(">")
+        .query(&mut rc)
+        .unwrap();
+    let ghosts = ["ghost-idle".to_string(), "ghost-pending".to_string()];
+    assert!(ghosts.iter().all(|g| consumers(&redis).contains(g)));
+    // Both go: the idle one after the lease, the other once its entry was claimed (after the
+    // lease) and dealt with. Had it been deleted with its pending entry, the entry would stay in
+    // the stream for ever (nobody would be delivered it again).
+    let until = Instant::now() + Duration::from_secs(40);
+    loop {
+        let now = consumers(&redis);
+        let len: usize = redis::cmd("XLEN")
+            .arg("quayplan:queue")
+            .query(&mut rc)
+            .unwrap();
+        if !now.iter().any(|n| ghosts.contains(n)) && len == 0 {
+            break;
+        }
         assert!(
             Instant::now() < until,
-            "two consumers: {:?}",
-            consumers(&redis)
+            "consumers {now:?}, stream length {len}"
         );
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
-    let both = consumers(&redis);
-    assert_eq!(both.len(), 2, "{both:?}");
-    r[0].kill9();
-    let until = Instant::now() + Duration::from_secs(40);
-    let left = loop {
-        let now = consumers(&redis);
-        if now.len() == 1 {
-            break now;
-        }
-        assert!(Instant::now() < until, "the dead consumer stays: {now:?}");
         tokio::time::sleep(Duration::from_millis(200)).await;
-    };
-    assert!(both.contains(&left[0]), "{both:?} -> {left:?}");
+    }
     let m = c
-        .get(r[1].url("/metrics"))
+        .get(r[0].url("/metrics"))
         .send()
         .await
         .unwrap()
@@ -768,21 +794,20 @@ async fn the_consumers_of_dead_replicas_are_deleted_and_live_ones_kept() {
         .await
         .unwrap();
     assert!(
-        m.contains("quayplan_store_consumers_deleted_total 1"),
+        m.contains("quayplan_store_consumers_deleted_total 2"),
         "{m}"
     );
-    // Two more sweeps later the live, idle worker is still there, and still works.
-    tokio::time::sleep(Duration::from_secs(11)).await;
-    assert_eq!(consumers(&redis), left);
+    assert!(m.contains("quayplan_store_claims_total 1"), "{m}");
+    // The live replica still works (a worker whose consumer was swept is made again by its
+    // next read).
     let (s, v) = post(
         &c,
-        &r[1].url("/v1/plans?wait=60"),
+        &r[0].url("/v1/plans?wait=60"),
         &json!({"method": "uqp"}),
     )
     .await;
     assert_eq!(s, 200, "{v}");
     assert_eq!(v["status"], "succeeded");
-    assert_eq!(consumers(&redis), left);
     drop(r);
     drop(redis);
     let _ = std::fs::remove_dir_all(&dir);
