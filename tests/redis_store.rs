@@ -182,6 +182,7 @@ impl Replica {
                 self.opts.lease_margin_s.to_string(),
             )
             .env("QUAYPLAN_SHUTDOWN_GRACE_S", "2")
+            .env("NO_COLOR", "1")
             .env(
                 "RUST_LOG",
                 if self.opts.timing {
@@ -1053,17 +1054,28 @@ async fn wait_latencies(c: &reqwest::Client, url: &str, n: usize) -> Vec<f64> {
 
 /// The steps the Redis store logs for each job (`quayplan::store::timing`), in order.
 const STEPS: [&str; 8] = [
-    "accepted", "queued", "taken", "started", "prepared", "computed", "stored", "woken",
+    "accepted", "queued", "taken", "started", "prepared", "computed", "woken", "stored",
 ];
 
 /// Per-step medians (ms from the previous step) over the jobs `ids`, from a replica's log.
 fn step_medians(log: &Path, ids: &[String]) -> String {
     let text = std::fs::read_to_string(log).unwrap_or_default();
     let mut at: std::collections::HashMap<(String, String), f64> = Default::default();
-    for line in text
+    for raw in text
         .lines()
         .filter(|l| l.contains("quayplan::store::timing"))
     {
+        // Without colour escapes, should the log have them.
+        let mut line = String::new();
+        let mut esc = false;
+        for ch in raw.chars() {
+            match (esc, ch) {
+                (false, '\u{1b}') => esc = true,
+                (true, 'm') => esc = false,
+                (true, _) => {}
+                (false, c) => line.push(c),
+            }
+        }
         let field = |name: &str| {
             line.split_whitespace()
                 .find_map(|w| w.strip_prefix(name))

@@ -1154,6 +1154,9 @@ impl RedisStore {
     }
 
     fn worker(self: Arc<Self>, n: usize) {
+        // As the memory store's workers: planning yields the cores to the async threads (probes,
+        // small requests) when they need them.
+        budget::lower_thread_priority();
         let consumer = format!("{}-w{n}", self.consumer);
         let mut slot: SyncSlot = None;
         let mut backoff = Duration::from_millis(50);
