@@ -3,8 +3,9 @@
 //! allocation quayplan had before, which stays available), on the default crane, other cranes, a
 //! quay of three cranes and random scenes.
 //!
-//! The issue asks for 1.12x the reference on the default crane; per-segment re-timing reaches
-//! 1.235x (216.2 s against 175.1 s, from 1.30x). The bounds below are what the engine does today,
+//! The issue asks for 1.12x the reference on the default crane; per-segment re-timing of the
+//! minimum-jerk corridor QP reaches 1.199x (209.8 s against 175.1 s, from 1.30x; minimum snap
+//! reached 1.235x). The bounds below are what the engine does today,
 //! so a regression fails; BENCHMARKS.md ("Flight time against the time-optimal reference") says
 //! what was tried and where the rest of the time goes.
 
@@ -79,7 +80,7 @@ fn the_default_crane_flies_faster_and_closer_to_the_reference() {
     let m = &fast.metrics;
     assert_eq!(fast.params.objective, Objective::Fastest, "the default");
     assert!(
-        ratio(&fast) <= 1.24,
+        ratio(&fast) <= 1.21,
         "{} s over {} s",
         m.duration_s,
         m.reference_duration_s
@@ -149,8 +150,8 @@ fn other_cranes_fly_faster_than_balanced_and_near_the_reference() {
         );
         ratios.push(ratio(&fast));
     }
-    // The issue's target is 1.2 in the median; measured 1.24 (small 1.26, big 1.24, three 1.24).
-    assert!(median(ratios.clone()) <= 1.25, "{ratios:?}");
+    // The issue's target is 1.2 in the median; measured 1.197 (small 1.222, big 1.186, three 1.197).
+    assert!(median(ratios.clone()) <= 1.2, "{ratios:?}");
 }
 
 /// A 60 x 60 x 30 m volume with a few random boxes and a random mission through the free space.

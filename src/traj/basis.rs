@@ -27,6 +27,9 @@ pub struct Basis {
     pub b: M8,
     /// Q_b = B^T Q B: snap cost in terms of the control values.
     pub qb: M8,
+    /// `qb_order[r]` = B^T Q_r B with Q_r[i][j] = integral_0^1 (tau^i)^(r) (tau^j)^(r) dtau: the cost
+    /// of the r-th derivative (r = 0..4) in terms of the control values (`qb_order[4]` is `qb`).
+    pub qb_order: [M8; 5],
 }
 
 /// An exact rational (small numbers only: the 8x8 unit-interval matrices).
@@ -181,7 +184,24 @@ fn build() -> Basis {
     }
     let b = to_f64(&bq);
     let qb = to_f64(&q_mul(&q_transpose(&bq), &q_mul(&qq, &bq)));
-    Basis { q, h, k, dk, b, qb }
+    let qb_order = [0, 1, 2, 3, 4].map(|r| {
+        let mut qr = q_zero();
+        for i in r..n {
+            for j in r..n {
+                qr[i][j] = Q128::new(fall(i, r) * fall(j, r), (i + j + 1 - 2 * r) as i128);
+            }
+        }
+        to_f64(&q_mul(&q_transpose(&bq), &q_mul(&qr, &bq)))
+    });
+    Basis {
+        q,
+        h,
+        k,
+        dk,
+        b,
+        qb,
+        qb_order,
+    }
 }
 
 /// The shared constant matrices.
@@ -206,6 +226,23 @@ mod tests {
                 let want1 = if col == 4 + r { 1.0 } else { 0.0 };
                 assert!((at0 - want0).abs() < 1e-10 && (at1 - want1).abs() < 1e-10);
             }
+        }
+    }
+
+    #[test]
+    fn the_order_four_cost_is_the_snap_cost_and_lower_orders_integrate_exactly() {
+        let bs = basis();
+        assert_eq!(bs.qb_order[4], bs.qb);
+        // p(tau) = tau^2 (control values of tau^2 in degree 7: m (m - 1) / 42): integral of
+        // p'' ^2 = 4, of p'^2 = 4 / 3, of p^2 = 1 / 5, and no jerk.
+        let ctrl: Vec<f64> = (0..8).map(|m| (m * (m.max(1) - 1)) as f64 / 42.0).collect();
+        let quad = |q: &M8| -> f64 {
+            (0..8)
+                .map(|i| (0..8).map(|j| ctrl[i] * q[i][j] * ctrl[j]).sum::<f64>())
+                .sum()
+        };
+        for (r, want) in [(0, 0.2), (1, 4.0 / 3.0), (2, 4.0), (3, 0.0)] {
+            assert!((quad(&bs.qb_order[r]) - want).abs() < 1e-10, "order {r}");
         }
     }
 

@@ -214,7 +214,13 @@ fn check_corridor(c: &Corridor, legs: usize) -> Result<(), TrajError> {
     Ok(())
 }
 
-/// Solves the corridor QP at given durations.
+/// Weights w_r of the QP objective sum_i sum_r w_r integral |p_i^(r)|^2 dt over the derivative
+/// orders r = 0..4 (a segment's term is w_r T_i^(1 - 2r) b^T Q_r b in its control values b).
+pub type CostWeights = [f64; 5];
+/// Minimum snap: the paper's objective (and `balanced`'s).
+pub const SNAP: CostWeights = [0.0, 0.0, 0.0, 0.0, 1.0];
+
+/// Solves the minimum-snap corridor QP at given durations.
 pub fn solve(
     waypoints: &[Vec3],
     durations: &[f64],
@@ -222,6 +228,25 @@ pub fn solve(
     dwell: &[usize],
     corridor: &Corridor,
 ) -> Result<TrajPlan, TrajError> {
+    solve_weighted(waypoints, durations, boundary, dwell, corridor, &SNAP)
+}
+
+/// Solves the corridor QP at given durations with the objective `weights` (same constraints as
+/// [`solve`]; the report's `cost` is still the snap cost).
+pub fn solve_weighted(
+    waypoints: &[Vec3],
+    durations: &[f64],
+    boundary: &Boundary,
+    dwell: &[usize],
+    corridor: &Corridor,
+    weights: &CostWeights,
+) -> Result<TrajPlan, TrajError> {
+    if weights.iter().any(|w| !w.is_finite() || *w < 0.0) || weights.iter().all(|w| *w == 0.0) {
+        return Err(TrajError::BadParameter {
+            name: "cost weights",
+            detail: format!("{weights:?}: finite, non-negative and not all zero"),
+        });
+    }
     let dwell = minsnap::check_problem(waypoints, durations, dwell)?;
     let m = durations.len();
     check_corridor(corridor, m)?;
@@ -255,19 +280,70 @@ pub fn solve(
         }
     }
 
+    // Per segment, the cost matrix over its control values, sum_r w_r T^(1 - 2r) Q_r, divided by the
+    // reference cost so that the solver's tolerances are relative: for minimum snap the UQP optimum's
+    // cost, otherwise the weighted cost of that same UQP optimum.
+    let seg_q: Vec<[[f64; NCOEF]; NCOEF]> = if *weights == SNAP {
+        Vec::new()
+    } else {
+        durations
+            .iter()
+            .map(|&t| {
+                let mut mq = [[0.0; NCOEF]; NCOEF];
+                for (r, &w) in weights.iter().enumerate() {
+                    if w == 0.0 {
+                        continue;
+                    }
+                    let f = w * t.powi(1 - 2 * r as i32);
+                    for (row, qrow) in mq.iter_mut().zip(&bs.qb_order[r]) {
+                        for (v, qv) in row.iter_mut().zip(qrow) {
+                            *v += f * qv;
+                        }
+                    }
+                }
+                mq
+            })
+            .collect()
+    };
+    let jref = if *weights == SNAP {
+        jref
+    } else {
+        let mut j = 0.0;
+        for i in 0..m {
+            for a in 0..3 {
+                let mut b = [0.0; NCOEF];
+                for mm in 1..=NI {
+                    b[mm] = xref[var(i, a, mm)];
+                }
+                b[DEGREE] = rel[i][a];
+                for r in 0..NCOEF {
+                    for c in 0..NCOEF {
+                        j += b[r] * seg_q[i][r][c] * b[c];
+                    }
+                }
+            }
+        }
+        if j.is_finite() && j > 1e-12 { j } else { 1.0 }
+    };
+
     // Objective: 1/2 y^T P y + q^T y, upper triangle of P.
     let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
     let mut q = vec![0.0; nvar];
     for i in 0..m {
-        let w = durations[i].powi(-7) / jref;
+        // Minimum snap keeps its original arithmetic (bit for bit); other weights their sum.
+        let (w, qs) = if *weights == SNAP {
+            (durations[i].powi(-7) / jref, &bs.qb)
+        } else {
+            (1.0 / jref, &seg_q[i])
+        };
         for a in 0..3 {
             for r in 1..=NI {
                 for c in r..=NI {
                     pi.push(var(i, a, r));
                     pj.push(var(i, a, c));
-                    pv.push(2.0 * w * bs.qb[r][c]);
+                    pv.push(2.0 * w * qs[r][c]);
                 }
-                q[var(i, a, r)] += 2.0 * w * bs.qb[r][DEGREE] * rel[i][a];
+                q[var(i, a, r)] += 2.0 * w * qs[r][DEGREE] * rel[i][a];
             }
         }
     }
@@ -822,6 +898,61 @@ mod tests {
             let plan = solve(&w, &t, &Boundary::default(), &[], &corridor(mode, 8, 1e4)).unwrap();
             let rel = (plan.report.cost - uqp.cost).abs() / uqp.cost;
             assert!(rel < 1e-5, "{mode:?}: {} vs {}", plan.report.cost, uqp.cost);
+        }
+    }
+
+    /// integral |p^(r)|^2 dt of a trajectory, from its control values.
+    fn order_cost(tr: &Trajectory, r: usize) -> f64 {
+        let q = &basis().qb_order[r];
+        tr.segments
+            .iter()
+            .map(|s| {
+                [&s.coeffs.x, &s.coeffs.y, &s.coeffs.z]
+                    .iter()
+                    .map(|c| {
+                        let b = power_to_bernstein(&unit_coeffs(c, s.duration_s));
+                        let quad: f64 = (0..NCOEF)
+                            .map(|i| (0..NCOEF).map(|j| b[i] * q[i][j] * b[j]).sum::<f64>())
+                            .sum();
+                        quad * s.duration_s.powi(1 - 2 * r as i32)
+                    })
+                    .sum::<f64>()
+            })
+            .sum()
+    }
+
+    #[test]
+    fn weighted_objectives_minimise_their_own_cost_under_the_same_constraints() {
+        let (w, t) = random_case(10, 25);
+        let c = corridor(CorridorMode::Exact, 10, 1.0);
+        let b = Boundary::default();
+        let snap = solve(&w, &t, &b, &[3], &c).unwrap();
+        let jerk = solve_weighted(&w, &t, &b, &[3], &c, &[0.0, 0.0, 0.0, 1.0, 0.0]).unwrap();
+        // Each is (to solver tolerance) the minimiser of its own objective over the same set.
+        assert!(order_cost(&jerk.trajectory, 3) < order_cost(&snap.trajectory, 3));
+        assert!(order_cost(&snap.trajectory, 4) < order_cost(&jerk.trajectory, 4));
+        assert!(jerk.report.residual < 1e-6, "{:?}", jerk.report);
+        for k in 0..=3 {
+            assert!(jerk.trajectory.continuity_jump(k) < 1e-6, "order {k}");
+        }
+        for leg in 0..10 {
+            assert!(deviation(&jerk.trajectory, &w, leg, 400).0 <= 1.0 + 1e-6);
+        }
+        // The report's cost is the snap cost whatever the objective.
+        assert!(
+            (jerk.report.cost - minsnap::snap_cost(&jerk.trajectory)).abs()
+                <= 1e-9 * jerk.report.cost
+        );
+        // Bad weights are a typed error.
+        for bad in [
+            [0.0; 5],
+            [0.0, 0.0, -1.0, 1.0, 0.0],
+            [f64::NAN, 0.0, 0.0, 1.0, 0.0],
+        ] {
+            assert!(matches!(
+                solve_weighted(&w, &t, &b, &[3], &c, &bad),
+                Err(TrajError::BadParameter { .. })
+            ));
         }
     }
 

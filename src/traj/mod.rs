@@ -50,7 +50,8 @@ pub enum Objective {
     Balanced,
     /// Minimum time: durations from the time-optimal reference profile, then per-segment re-timing
     /// against the proven vmax / amax bounds until the flight stops getting shorter
-    /// ([`timing::fastest`]), then the uniform rescale.
+    /// ([`timing::fastest`]), then the uniform rescale. The corridor QP minimises jerk instead of
+    /// snap ([`timing::FASTEST_COST`]); the UQP (no corridor) stays minimum snap.
     Fastest,
 }
 
@@ -345,7 +346,14 @@ pub fn solve_at(
                 },
             }
         }
-        Some(c) => corridor::solve(waypoints, durations, &opts.boundary, &dwell, c)?,
+        Some(c) => corridor::solve_weighted(
+            waypoints,
+            durations,
+            &opts.boundary,
+            &dwell,
+            c,
+            &timing::cost_weights(opts.objective),
+        )?,
     };
     let yaw = yaw::solve(yaws, durations, &dwell)?;
     for (s, y) in plan.trajectory.segments.iter_mut().zip(yaw) {

@@ -190,8 +190,9 @@ pub fn limit_ratios(traj: &Trajectory, vmax: f64, amax: f64) -> Vec<f64> {
 /// 0.8 / 1.0), so the start matters little; 0.6 gave the shortest.
 pub const FASTEST_ACCEL_SHARE: f64 = 0.6;
 /// At most this many re-timing solves for `fastest` (each one more QP). On the default crane the
-/// flight after 2 / 3 / 6 rounds is 217.0 / 216.2 / 216.2 s, so 3 keeps the plan as cheap as
-/// `balanced` (whose descent it skips).
+/// flight after 2 / 3 / 6 rounds was 217.0 / 216.2 / 216.2 s with minimum snap, and with minimum
+/// jerk 3 / 4 / 6 rounds fly 209.8 / 209.4 / 208.2 s, so 3 keeps the plan as cheap as `balanced`
+/// (whose descent it skips).
 pub const FASTEST_MAX_ROUNDS: usize = 3;
 /// Stop when a round shortens the flight by less than this fraction.
 pub const FASTEST_REL_TOL: f64 = 2e-3;
@@ -242,6 +243,23 @@ pub fn allocate_fastest(waypoints: &[Vec3], opts: &TrajOptions, dwell: &[usize])
             }
         })
         .collect()
+}
+
+/// The corridor QP's objective for `fastest`: minimum jerk (with the same continuity and
+/// corridor). At fixed durations, minimum snap turns every speed change into a bell-shaped
+/// acceleration pulse; penalising jerk instead lets the acceleration stay flatter, so the same
+/// re-timing ends at a shorter flight. On the default crane (3 rounds) snap / jerk / acceleration
+/// fly 216.2 / 209.8 / 217.1 s (acceleration: max deviation 0.53 m, it cuts the corners), and
+/// jerk mixed with 0.3 snap, 0.3 acceleration, 0.1 or 1 velocity 211.6 / 210.4 / 209.1 / 212.7 s.
+pub const FASTEST_COST: super::corridor::CostWeights = [0.0, 0.0, 0.0, 1.0, 0.0];
+
+/// The corridor QP's objective per [`Objective`]: minimum snap for `balanced` (unchanged),
+/// [`FASTEST_COST`] for `fastest`.
+pub fn cost_weights(objective: super::Objective) -> super::corridor::CostWeights {
+    match objective {
+        super::Objective::Balanced => super::corridor::SNAP,
+        super::Objective::Fastest => FASTEST_COST,
+    }
 }
 
 /// What [`fastest`] found.
