@@ -4,11 +4,8 @@
 // timeline of sorties to scrub). Run by .ci/browser.sh, which starts the server and installs the
 // tools; screenshots go to OUT_DIR (target/).
 //
-// The mission: when the server has no POST /v1/missions (404), the page's requests to it are
-// answered here (page.route) with a mission built from real plans of this server: three
-// POST /v1/plans on subsets of the default crane's points, wrapped as the sorties of two drones
-// in the MissionResult shape. When the server has the endpoint, the page uses it (default crane,
-// 2 drones, endurance 300 s).
+// The mission goes through the server's own POST /v1/missions (default crane, 2 drones,
+// endurance 300 s).
 //
 // usage: node .ci/browser.mjs BASE_URL OUT_DIR   (env CHROMIUM: the browser binary)
 import { createRequire } from "node:module";
@@ -280,53 +277,6 @@ async function comparisonAt(browser, width) {
 }
 
 
-// Real plans of this server as the sorties of a two-drone mission (MissionResult's shape).
-async function mockMission(request) {
-  const legs = [
-    { drone: "uav-1", base: "start", points: ["L1", "L2", "L3", "L4", "L5"] },
-    { drone: "uav-2", base: "end", points: ["R1", "R2", "R3", "R4", "R5"] },
-    { drone: "uav-1", base: "start", points: ["L6", "L7", "L8", "L9", "L10"] },
-  ];
-  const scene = await (await request.get(base + "/v1/scenes/default")).json();
-  const dwell = 2;
-  const swap = 60;
-  const ready = new Map();
-  const sorties = [];
-  for (const leg of legs) {
-    const res = await request.post(base + "/v1/plans?wait=60", { data: { scene: "default", waypoints: [leg.base, ...leg.points, leg.base] } });
-    const job = await res.json();
-    if (job.status !== "succeeded") throw new Error("a plan for the mock mission did not succeed: " + JSON.stringify(job).slice(0, 300));
-    const plan = job.result;
-    const depart = ready.get(leg.drone) || 0;
-    const duration = plan.metrics.duration_s + dwell * leg.points.length;
-    const index = sorties.filter((o) => o.drone === leg.drone).length;
-    sorties.push({ drone: leg.drone, index, depart_s: depart, land_s: depart + duration, duration_s: duration, base: scene[leg.base], points: leg.points, plan });
-    ready.set(leg.drone, depart + duration + swap);
-  }
-  sorties.sort((a, b) => a.depart_s - b.depart_s);
-  const total = sorties.reduce((a, o) => a + o.duration_s, 0);
-  const makespan = Math.max(...sorties.map((o) => o.land_s));
-  const inspected = sorties.reduce((a, o) => a + o.plan.metrics.points_inspected, 0);
-  return {
-    order: "expert",
-    sorties,
-    metrics: {
-      makespan_s: makespan,
-      total_flight_s: total,
-      sorties: sorties.length,
-      max_sortie_s: Math.max(...sorties.map((o) => o.duration_s)),
-      usable_endurance_s: 240,
-      balanced_bound_s: (total + swap) / 2,
-      min_separation_m: null,
-      points_total: 15,
-      points_inspected: inspected,
-      points_missed: 15 - inspected,
-    },
-    timing_ms: {},
-  };
-}
-
-// Pixels of the screenshot within a small distance of a colour ("#rrggbb").
 function pixelsOf(png, colour) {
   const c = [1, 3, 5].map((i) => parseInt(colour.slice(i, i + 2), 16));
   let n = 0;
@@ -341,36 +291,12 @@ async function missionAt(browser, width) {
   const page = await browser.newPage({ viewport: { width, height: 1000 } });
   const errors = [];
   page.on("pageerror", (e) => errors.push(String(e)));
-  const probe = await page.request.post(base + "/v1/missions", { data: {} });
-  const mocked = probe.status() === 404;
   let posted = null;
   let expectSorties = null;
   let expectDrones = 2;
-  if (mocked) {
-    console.log("  info the server has no POST /v1/missions: answering it from three real plans");
-    const mission = await mockMission(page.request);
-    expectSorties = mission.sorties.length;
-    let polls = 0;
-    await page.route(/\/v1\/missions(\/|\?|$)/, async (route) => {
-      const req = route.request();
-      const job = (status) => ({ id: "mock-mission", status, progress: { stage: status, fraction: status === "succeeded" ? 1 : 0.5 }, links: { self: "/v1/missions/mock-mission" } });
-      if (req.method() === "POST") {
-        posted = req.postDataJSON();
-        await route.fulfill({ status: 202, contentType: "application/json", body: JSON.stringify(job("running")) });
-      } else if (req.method() === "GET" && req.url().includes("/v1/missions/mock-mission")) {
-        polls += 1;
-        const body = polls < 2 ? job("running") : Object.assign(job("succeeded"), { result: mission });
-        await route.fulfill({ status: 200, contentType: "application/json", body: JSON.stringify(body) });
-      } else {
-        await route.fulfill({ status: 404, contentType: "application/problem+json", body: JSON.stringify({ title: "Not Found", status: 404 }) });
-      }
-    });
-  } else {
-    console.log("  info the server has POST /v1/missions (answered " + probe.status() + " to an empty body): using it");
-    page.on("request", (req) => {
-      if (req.method() === "POST" && /\/v1\/missions(\?|$)/.test(req.url())) posted = req.postDataJSON();
-    });
-  }
+  page.on("request", (req) => {
+    if (req.method() === "POST" && /\/v1\/missions(\?|$)/.test(req.url())) posted = req.postDataJSON();
+  });
   await page.goto(base + "/");
   await page.waitForSelector('#view3d[data-ready="true"]', { timeout: 60_000 });
   // The form: mission mode by keyboard-reachable controls, 2 drones, 300 s batteries.
@@ -393,7 +319,7 @@ async function missionAt(browser, width) {
     fleet.length === 2 && fleet.every((d) => d.endurance_s === 300) && fleet[0].base === "start" && fleet[1].base === "end",
     "the page posted a fleet of 2 drones, 300 s each, on pads start and end (" + JSON.stringify(fleet) + ")"
   );
-  if (!mocked) {
+  {
     const id = await page.evaluate(() => document.body.dataset.missionId);
     const job = await (await page.request.get(base + "/v1/missions/" + id)).json();
     expectSorties = job.result.sorties.length;
