@@ -736,10 +736,18 @@ async fn the_consumers_of_dead_replicas_are_deleted_once_nothing_is_pending() {
         queue: 8,
     };
     let c = common::client();
-    let r = start_ready(&c, &redis.url(), &dir, 0..1, o).await;
     let mut rc = redis.conn();
     // Two consumers of replicas that died: one idle with nothing pending, one that took an entry
-    // (of a job that no longer exists) and never acknowledged it.
+    // (of a job that no longer exists) and never acknowledged it. Made before the live replica
+    // starts, so that its worker cannot take the entry first.
+    let _: () = redis::cmd("XGROUP")
+        .arg("CREATE")
+        .arg("quayplan:queue")
+        .arg("workers")
+        .arg("0")
+        .arg("MKSTREAM")
+        .query(&mut rc)
+        .unwrap();
     let _: () = redis::cmd("XGROUP")
         .arg("CREATECONSUMER")
         .arg("quayplan:queue")
@@ -767,6 +775,7 @@ async fn the_consumers_of_dead_replicas_are_deleted_once_nothing_is_pending() {
         .unwrap();
     let ghosts = ["ghost-idle".to_string(), "ghost-pending".to_string()];
     assert!(ghosts.iter().all(|g| consumers(&redis).contains(g)));
+    let r = start_ready(&c, &redis.url(), &dir, 0..1, o).await;
     // Both go: the idle one after the lease, the other once its entry was claimed (after the
     // lease) and dealt with. Had it been deleted with its pending entry, the entry would stay in
     // the stream for ever (nobody would be delivered it again).
