@@ -88,6 +88,44 @@ impl PreparedMission {
     pub fn scene(&self) -> &Scene {
         &self.scene
     }
+
+    /// The estimator `run` starts from (nodes: points in the given order, then distinct bases),
+    /// with the point labels, the dwell, and per drone (base node, usable endurance s, swap s,
+    /// vmax, amax). For comparisons against other solvers (tests/mission_vrp_compare.rs).
+    #[allow(clippy::type_complexity)]
+    pub fn estimator(
+        &self,
+    ) -> (
+        estimate::Paths<'_>,
+        Vec<String>,
+        f64,
+        Vec<(usize, f64, f64, f64, f64)>,
+    ) {
+        let mut pos: Vec<Vec3> = self.points.iter().map(|(_, q)| *q).collect();
+        pos.extend(self.bases.iter().copied());
+        let paths = estimate::Paths::new(
+            &self.world,
+            &self.scene.volume,
+            self.params.safety_margin_m,
+            self.params.grid_resolution_m,
+            pos,
+        );
+        let labels = self.points.iter().map(|(l, _)| l.clone()).collect();
+        let drones = self
+            .drones
+            .iter()
+            .map(|d| {
+                (
+                    d.base_node,
+                    d.usable_s,
+                    d.swap_s,
+                    d.params.vmax_mps,
+                    d.params.amax_mps2,
+                )
+            })
+            .collect();
+        (paths, labels, self.dwell_s, drones)
+    }
 }
 
 fn invalid(pointer: impl Into<String>, message: impl Into<String>) -> PlanError {
