@@ -26,7 +26,9 @@ use quayplan::request::SceneInput;
 use quayplan::scene::quay_crane::{QuayCraneParams, quay};
 use std::sync::Arc;
 use std::time::Instant;
-use vrp_core::construction::features::create_travel_limit_feature;
+use vrp_core::construction::features::{
+    create_duration_balanced_feature, create_travel_limit_feature,
+};
 use vrp_core::models::problem::Actor;
 use vrp_core::prelude::*;
 
@@ -101,6 +103,9 @@ impl Instance {
     }
 }
 
+/// Trips, each with its drone and its points in order.
+type Schedule = Vec<(usize, Vec<usize>)>;
+
 /// Figures of one schedule (trips with their drone), priced on the instance.
 struct Figures {
     total_s: f64,
@@ -135,8 +140,9 @@ fn figures(inst: &Instance, trips: &[(usize, Vec<usize>)]) -> Figures {
 fn solve_vrp(
     inst: &Instance,
     trips_per_drone: usize,
+    balanced: bool,
     quota_s: usize,
-) -> GenericResult<Vec<(usize, Vec<usize>)>> {
+) -> GenericResult<Option<Schedule>> {
     let transport: Arc<dyn TransportCost> = Arc::new(SimpleTransportCost::new(
         inst.time_s.clone(),
         inst.time_s.clone(),
@@ -185,8 +191,13 @@ fn solve_vrp(
     let min_duration = TransportFeatureBuilder::new("min-duration")
         .set_transport_cost(transport.clone())
         .build_minimize_duration()?;
-    let goal = GoalContextBuilder::with_features(&[min_unassigned, min_duration, travel_limit])?
-        .build()?;
+    let features = if balanced {
+        let balance = create_duration_balanced_feature("balance")?;
+        vec![min_unassigned, balance, min_duration, travel_limit]
+    } else {
+        vec![min_unassigned, min_duration, travel_limit]
+    };
+    let goal = GoalContextBuilder::with_features(&features)?.build()?;
     let problem = Arc::new(
         ProblemBuilder::default()
             .add_jobs(jobs.into_iter())
@@ -200,11 +211,13 @@ fn solve_vrp(
         .with_max_time(Some(quota_s))
         .build()?;
     let solution = Solver::new(problem, config).solve()?;
-    assert!(
-        solution.unassigned.is_empty(),
-        "vrp-core left {} points unassigned",
-        solution.unassigned.len()
-    );
+    if !solution.unassigned.is_empty() {
+        println!(
+            "  vrp-core left {} points unassigned with {trips_per_drone} trips per drone",
+            solution.unassigned.len()
+        );
+        return Ok(None);
+    }
     let mut trips = Vec::new();
     for locs in solution.get_locations() {
         let locs: Vec<usize> = locs.collect();
@@ -218,7 +231,7 @@ fn solve_vrp(
             trips.push((d, pts));
         }
     }
-    Ok(trips)
+    Ok(Some(trips))
 }
 
 fn compare(name: &str, req: &MissionRequest, trips_per_drone: usize) {
@@ -263,7 +276,7 @@ fn compare(name: &str, req: &MissionRequest, trips_per_drone: usize) {
 
     // Our schedule, re-priced on the matrix.
     let drone_ids: Vec<&str> = req.fleet.iter().map(|d| d.id.as_str()).collect();
-    let ours: Vec<(usize, Vec<usize>)> = result
+    let ours: Schedule = result
         .sorties
         .iter()
         .map(|s| {
@@ -277,21 +290,6 @@ fn compare(name: &str, req: &MissionRequest, trips_per_drone: usize) {
         })
         .collect();
     let fo = figures(&inst, &ours);
-
-    let t0 = Instant::now();
-    let theirs = solve_vrp(&inst, trips_per_drone, 5).unwrap();
-    let vrp_wall_s = t0.elapsed().as_secs_f64();
-    let fv = figures(&inst, &theirs);
-    let mut served: Vec<usize> = theirs.iter().flat_map(|t| t.1.clone()).collect();
-    served.sort_unstable();
-    assert_eq!(
-        served,
-        (0..n).collect::<Vec<_>>(),
-        "every point exactly once"
-    );
-    for (d, pts) in &theirs {
-        assert!(inst.trip_s(*d, pts) <= inst.drones[*d].1 + 1e-6);
-    }
 
     println!(
         "{name}: {n} points, {} drones, matrix {nodes}x{nodes} built in {matrix_s:.2} s",
@@ -310,16 +308,58 @@ fn compare(name: &str, req: &MissionRequest, trips_per_drone: usize) {
         result.metrics.total_flight_s,
         result.metrics.makespan_s
     );
-    println!(
-        "  vrp-core (on matrix, {trips_per_drone} virtual vehicles per drone, 5 s quota): total \
-         {:.1} s, makespan {:.1} s, {} trips, max trip {:.1} s; solve wall {:.2} s",
-        fv.total_s, fv.makespan_s, fv.trips, fv.max_trip_s, vrp_wall_s
-    );
-    println!(
-        "  ratio vrp-core / ours: total {:.3}, makespan {:.3}",
-        fv.total_s / fo.total_s,
-        fv.makespan_s / fo.makespan_s
-    );
+    // Variant A: total duration, `trips_per_drone` virtual vehicles per drone. Variant B: tour
+    // durations balanced first, with the fewest virtual vehicles per drone that variant A's total
+    // allows (one more while points stay unassigned).
+    let nd = inst.drones.len();
+    let usable = inst
+        .drones
+        .iter()
+        .map(|d| d.1)
+        .fold(f64::INFINITY, f64::min);
+    let mut total_a: Option<f64> = None;
+    for (variant, balanced) in [("min-duration", false), ("balanced", true)] {
+        let mut k = match total_a {
+            Some(t) if balanced => ((t / (nd as f64 * usable)).ceil() as usize).max(1),
+            _ => trips_per_drone,
+        };
+        let (theirs, wall_s) = loop {
+            let t0 = Instant::now();
+            let r = solve_vrp(&inst, k, balanced, 5).unwrap();
+            let wall_s = t0.elapsed().as_secs_f64();
+            match r {
+                Some(t) => break (t, wall_s),
+                None => {
+                    assert!(k < 8, "vrp-core found no complete answer");
+                    k += 1;
+                }
+            }
+        };
+        let fv = figures(&inst, &theirs);
+        total_a.get_or_insert(fv.total_s);
+        let mut served: Vec<usize> = theirs.iter().flat_map(|t| t.1.clone()).collect();
+        served.sort_unstable();
+        assert_eq!(
+            served,
+            (0..n).collect::<Vec<_>>(),
+            "every point exactly once"
+        );
+        for (d, pts) in &theirs {
+            assert!(inst.trip_s(*d, pts) <= inst.drones[*d].1 + 1e-6);
+        }
+        println!(
+            "  vrp-core {variant} (on matrix, {k} virtual vehicles per drone, 5 s quota): total \
+             {:.1} s, makespan {:.1} s, {} trips, max trip {:.1} s; solve wall {:.2} s; \
+             vrp-core / ours: total {:.3}, makespan {:.3}",
+            fv.total_s,
+            fv.makespan_s,
+            fv.trips,
+            fv.max_trip_s,
+            wall_s,
+            fv.total_s / fo.total_s,
+            fv.makespan_s / fo.makespan_s
+        );
+    }
 }
 
 #[test]
