@@ -530,9 +530,13 @@ async fn raw_exchange(base: &str, raw: &[u8]) -> String {
 async fn requests_hyper_refuses_itself_get_problem_bodies_too() {
     let s = Server::start(small(1, 4)).await;
     let long_target = format!("GET /{} HTTP/1.1\r\nHost: x\r\n\r\n", "a".repeat(70_000));
+    // Too many header fields (hyper allows 100). A head over hyper's buffer size is not used:
+    // when it arrives in one read, hyper parses it whole and answers 200 (seen under load).
     let big_head = format!(
-        "GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: {}\r\n\r\n",
-        "a".repeat(500_000)
+        "GET /healthz HTTP/1.1\r\nHost: x\r\n{}\r\n",
+        (0..200)
+            .map(|i| format!("X-F{i}: aaaa\r\n"))
+            .collect::<String>()
     );
     let cases: [(&[u8], u16); 4] = [
         (long_target.as_bytes(), 414),

@@ -326,13 +326,30 @@ pub struct ProblemIo<I> {
     inner: I,
     /// A rewritten answer not yet all written, and how much of it is.
     pending: Option<(Vec<u8>, usize)>,
+    /// After a rewritten answer: on shutdown, what is left of the client's request is read and
+    /// dropped (up to [`LINGER_BYTES`], for at most [`LINGER`]) before the socket closes. A socket
+    /// closed with unread input sends a reset, and the client's stack may then drop the answer
+    /// it had already received (seen under load with a 500 KB head).
+    linger: Option<Linger>,
 }
+
+struct Linger {
+    deadline: std::pin::Pin<Box<tokio::time::Sleep>>,
+    read: usize,
+    write_shut: bool,
+}
+
+/// Most bytes read and dropped after a rewritten answer.
+const LINGER_BYTES: usize = 2 << 20;
+/// Longest wait for the client to finish sending after a rewritten answer.
+const LINGER: std::time::Duration = std::time::Duration::from_secs(1);
 
 impl<I> ProblemIo<I> {
     pub fn new(inner: I) -> Self {
         ProblemIo {
             inner,
             pending: None,
+            linger: None,
         }
     }
 }
@@ -426,6 +443,11 @@ impl<I: tokio::io::AsyncWrite + Unpin> ProblemIo<I> {
     fn rewrite(&mut self, cx: &mut std::task::Context<'_>, buf: &[u8]) -> Option<usize> {
         let status = bare_error_status(buf)?;
         self.pending = Some((problem_answer(status), 0));
+        self.linger = Some(Linger {
+            deadline: Box::pin(tokio::time::sleep(LINGER)),
+            read: 0,
+            write_shut: false,
+        });
         // Start writing now; what does not fit goes out on the flush or shutdown that follow.
         if let std::task::Poll::Ready(Err(e)) = self.poll_pending(cx) {
             tracing::debug!(error = %e, "could not write a problem answer");
@@ -445,7 +467,9 @@ impl<I: tokio::io::AsyncRead + Unpin> tokio::io::AsyncRead for ProblemIo<I> {
     }
 }
 
-impl<I: tokio::io::AsyncWrite + Unpin> tokio::io::AsyncWrite for ProblemIo<I> {
+impl<I: tokio::io::AsyncRead + tokio::io::AsyncWrite + Unpin> tokio::io::AsyncWrite
+    for ProblemIo<I>
+{
     fn poll_write(
         mut self: std::pin::Pin<&mut Self>,
         cx: &mut std::task::Context<'_>,
@@ -489,8 +513,32 @@ impl<I: tokio::io::AsyncWrite + Unpin> tokio::io::AsyncWrite for ProblemIo<I> {
         mut self: std::pin::Pin<&mut Self>,
         cx: &mut std::task::Context<'_>,
     ) -> std::task::Poll<std::io::Result<()>> {
+        use std::task::Poll;
         std::task::ready!(self.poll_pending(cx))?;
-        std::pin::Pin::new(&mut self.inner).poll_shutdown(cx)
+        let this = &mut *self;
+        let Some(l) = this.linger.as_mut() else {
+            return std::pin::Pin::new(&mut this.inner).poll_shutdown(cx);
+        };
+        if !l.write_shut {
+            // The answer and a FIN go out first, so the client can read the whole answer.
+            std::task::ready!(std::pin::Pin::new(&mut this.inner).poll_shutdown(cx))?;
+            l.write_shut = true;
+        }
+        let mut scratch = [0u8; 8192];
+        loop {
+            if l.read >= LINGER_BYTES || l.deadline.as_mut().poll(cx).is_ready() {
+                break;
+            }
+            let mut rb = tokio::io::ReadBuf::new(&mut scratch);
+            match std::pin::Pin::new(&mut this.inner).poll_read(cx, &mut rb) {
+                Poll::Ready(Ok(())) if rb.filled().is_empty() => break,
+                Poll::Ready(Ok(())) => l.read += rb.filled().len(),
+                Poll::Ready(Err(_)) => break,
+                Poll::Pending => return Poll::Pending,
+            }
+        }
+        this.linger = None;
+        Poll::Ready(Ok(()))
     }
 }
 // ---- end of hyper's own error answers. -----------------------------------------------------
