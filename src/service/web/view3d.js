@@ -712,7 +712,8 @@ function showMission(scene, mission) {
     sw.className = "swatch";
     sw.style.background = hex(colourOf.get(id));
     const name = document.createElement("span");
-    name.textContent = id + " (" + prepared.filter((o) => o.drone === id).length + " sorties)";
+    const n = prepared.filter((o) => o.drone === id).length;
+    name.textContent = id + " (" + n + (n === 1 ? " sortie)" : " sorties)");
     row.append(sw, name);
     legend.append(row);
   }
