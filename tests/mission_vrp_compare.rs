@@ -18,12 +18,12 @@
 //! test asserts only what holds for any valid answer (every point served, every trip within budget
 //! on the matrix).
 
+#[path = "common/missions.rs"]
+mod instances;
+
+use instances::{crane_request, quay8_request};
 use quayplan::cancel::Cancel;
-use quayplan::mission::{
-    self, BaseInput, DroneInput, ESTIMATE_FACTOR, MissionOrder, MissionRequest,
-};
-use quayplan::request::SceneInput;
-use quayplan::scene::quay_crane::{QuayCraneParams, quay};
+use quayplan::mission::{self, ESTIMATE_FACTOR, MissionOrder, MissionRequest};
 use std::sync::Arc;
 use std::time::Instant;
 use vrp_core::construction::features::{
@@ -31,45 +31,6 @@ use vrp_core::construction::features::{
 };
 use vrp_core::models::problem::Actor;
 use vrp_core::prelude::*;
-
-fn drone(id: &str, base: BaseInput, endurance_s: f64) -> DroneInput {
-    DroneInput {
-        id: id.into(),
-        base,
-        endurance_s,
-        reserve_fraction: Some(0.2),
-        swap_s: Some(180.0),
-        vmax_mps: None,
-        amax_mps2: None,
-    }
-}
-
-fn crane_request() -> MissionRequest {
-    MissionRequest {
-        order: Some(MissionOrder::Optimized),
-        fleet: vec![drone("uav-1", BaseInput::Named("start".into()), 300.0)],
-        ..Default::default()
-    }
-}
-
-fn quay8_request() -> MissionRequest {
-    MissionRequest {
-        scene: Some(SceneInput::Full(Box::new(quay(
-            &QuayCraneParams::default().row(8, 40.0),
-        )))),
-        order: Some(MissionOrder::Optimized),
-        fleet: (0..4)
-            .map(|k| {
-                drone(
-                    &format!("uav-{}", k + 1),
-                    BaseInput::Point([135.5, 115.0 + 80.0 * k as f64, 0.0]),
-                    1200.0,
-                )
-            })
-            .collect(),
-        ..Default::default()
-    }
-}
 
 /// The common instance: matrix and fleet.
 struct Instance {
@@ -367,8 +328,12 @@ fn compare(name: &str, req: &MissionRequest, trips_per_drone: usize) {
 fn compare_against_vrp_core() {
     compare(
         "default crane, 1 drone at start, 300 s",
-        &crane_request(),
+        &crane_request(MissionOrder::Optimized),
         4,
     );
-    compare("8-crane quay, 4 drones, 1200 s", &quay8_request(), 3);
+    compare(
+        "8-crane quay, 4 drones, 1200 s",
+        &quay8_request(MissionOrder::Optimized),
+        3,
+    );
 }

@@ -6,67 +6,22 @@
 //! grid with the trajectories' own speed bounds), makespan within 1.25 x the balanced bound;
 //! `optimized` never flying longer than `expert`; the same request giving the same result.
 
+#[path = "common/missions.rs"]
+mod instances;
+
+use instances::{crane_request, drone, quay8, quay8_request};
 use quayplan::cancel::Cancel;
 use quayplan::math::Vec3;
-use quayplan::mission::{
-    self, BaseInput, DroneInput, MissionOrder, MissionRequest, MissionResult, Sortie,
-};
+use quayplan::mission::{self, BaseInput, MissionOrder, MissionRequest, MissionResult, Sortie};
 use quayplan::pipeline::PlanError;
 use quayplan::request::{SceneInput, WaypointInput};
 use quayplan::scene::Scene;
-use quayplan::scene::quay_crane::{QuayCraneParams, default_scene, quay};
+use quayplan::scene::quay_crane::default_scene;
 use std::collections::BTreeMap;
-
-fn drone(id: &str, base: BaseInput, endurance_s: f64) -> DroneInput {
-    DroneInput {
-        id: id.into(),
-        base,
-        endurance_s,
-        reserve_fraction: Some(0.2),
-        swap_s: Some(180.0),
-        vmax_mps: None,
-        amax_mps2: None,
-    }
-}
 
 fn run(req: &MissionRequest) -> Result<MissionResult, PlanError> {
     let p = mission::prepare(req)?;
     mission::run(&p, &|_, _| {}, &Cancel::new())
-}
-
-/// The 8-crane quay of `POST /v1/scenes/quay` (cranes 40 m apart along y from 95 m).
-fn quay8() -> Scene {
-    quay(&QuayCraneParams::default().row(8, 40.0))
-}
-
-/// Four pads on the deck between cranes 1-2, 3-4, 5-6 and 7-8, between the rails.
-fn quay8_fleet() -> Vec<DroneInput> {
-    (0..4)
-        .map(|k| {
-            drone(
-                &format!("uav-{}", k + 1),
-                BaseInput::Point([135.5, 115.0 + 80.0 * k as f64, 0.0]),
-                1200.0,
-            )
-        })
-        .collect()
-}
-
-fn quay8_request(order: MissionOrder) -> MissionRequest {
-    MissionRequest {
-        scene: Some(SceneInput::Full(Box::new(quay8()))),
-        order: Some(order),
-        fleet: quay8_fleet(),
-        ..Default::default()
-    }
-}
-
-fn crane_request(order: MissionOrder) -> MissionRequest {
-    MissionRequest {
-        order: Some(order),
-        fleet: vec![drone("uav-1", BaseInput::Named("start".into()), 300.0)],
-        ..Default::default()
-    }
 }
 
 /// The checks a plan passes (tests/properties.rs): continuity, clearance, containment, limits,
