@@ -245,22 +245,80 @@ impl PolylineIndex {
     /// Distance from `p` to the nearest point of the polyline.
     pub fn distance(&self, p: &Vec3) -> f64 {
         match self.pts.len() {
-            0 => return f64::INFINITY,
-            1 => return (p - self.pts[0]).norm(),
-            _ => {}
+            0 => f64::INFINITY,
+            1 => (p - self.pts[0]).norm(),
+            _ => self.nearest(p).0,
         }
+    }
+
+    fn leg_distance(&self, p: &Vec3, k: usize) -> f64 {
+        point_segment_distance(p, &self.pts[k], &self.pts[k + 1]).0
+    }
+
+    /// [`Self::distance`] of every point of `pts`, which are consecutive samples of a path: each
+    /// query starts from the distance r to the leg nearest the previous point, and only the cells
+    /// that meet the cube of half-width r around the point can hold a nearer leg (a leg nearer than r
+    /// has its nearest point, hence part of its box, inside that cube). The values are the same
+    /// minima over the same leg distances as `distance` gives, with a search of a few cells instead
+    /// of a cube of at least 3 x 3 x 3 cells.
+    pub fn distances(&self, pts: &[Vec3]) -> Vec<f64> {
+        if self.pts.len() < 2 {
+            return pts.iter().map(|p| self.distance(p)).collect();
+        }
+        let mut hint: Option<usize> = None;
+        pts.iter()
+            .map(|p| {
+                let Some(h) = hint else {
+                    let (d, k) = self.nearest(p);
+                    hint = Some(k);
+                    return d;
+                };
+                let (mut best, mut bk) = (self.leg_distance(p, h), h);
+                // Widened a little so that round-off at the cube's faces cannot hide a leg.
+                let r = best * (1.0 + 1e-9) + 1e-9;
+                if !r.is_finite() {
+                    let (d, k) = self.nearest(p);
+                    hint = Some(k);
+                    return d;
+                }
+                let lo = self.cell_of(&(p - Vec3::repeat(r)));
+                let hi = self.cell_of(&(p + Vec3::repeat(r)));
+                for i in lo[0]..=hi[0] {
+                    for j in lo[1]..=hi[1] {
+                        for l in lo[2]..=hi[2] {
+                            for &k in &self.cells[self.flat([i, j, l])] {
+                                let d = self.leg_distance(p, k as usize);
+                                if d < best {
+                                    best = d;
+                                    bk = k as usize;
+                                }
+                            }
+                        }
+                    }
+                }
+                hint = Some(bk);
+                best
+            })
+            .collect()
+    }
+
+    /// The nearest leg of a polyline of at least two points: (distance, leg index).
+    fn nearest(&self, p: &Vec3) -> (f64, usize) {
         let mut r = self.cell;
         loop {
             let lo = self.cell_of(&(p - Vec3::repeat(r)));
             let hi = self.cell_of(&(p + Vec3::repeat(r)));
             let mut best = f64::INFINITY;
+            let mut best_k = 0;
             for i in lo[0]..=hi[0] {
                 for j in lo[1]..=hi[1] {
                     for l in lo[2]..=hi[2] {
                         for &k in &self.cells[self.flat([i, j, l])] {
-                            let k = k as usize;
-                            best = best
-                                .min(point_segment_distance(p, &self.pts[k], &self.pts[k + 1]).0);
+                            let d = self.leg_distance(p, k as usize);
+                            if d < best {
+                                best = d;
+                                best_k = k as usize;
+                            }
                         }
                     }
                 }
@@ -274,7 +332,7 @@ impl PolylineIndex {
                         && p[i] + r >= self.origin[i] + self.cell * self.dims[i] as f64
                 });
             if best <= r || covers_all {
-                return best;
+                return (best, best_k);
             }
             r *= 2.0;
         }
@@ -520,53 +578,134 @@ pub fn volume_clearance(traj: &Trajectory, volume: &FlightVolume) -> VolumeRepor
 /// their spacing; every sample that could hold the minimum is then refined by golden-section search
 /// on the polynomial between its neighbours.
 pub fn closest_approach(traj: &Trajectory, dense: &DenseSamples, p: &Vec3) -> (f64, f64) {
+    closest_approach_in(traj, dense, &SampleRuns::new(dense), p)
+}
+
+/// The dense samples grouped by segment, with each group's bounding box: a box's distance to a
+/// point is a lower bound on the distance of each of its samples, so [`closest_approach_in`] only
+/// measures the samples of the few segments near the point.
+struct SampleRuns {
+    /// Sample index range [start, end) of each run.
+    range: Vec<(usize, usize)>,
+    lo: Vec<Vec3>,
+    hi: Vec<Vec3>,
+    /// The largest step bound of all samples.
+    step: f64,
+}
+
+impl SampleRuns {
+    fn new(dense: &DenseSamples) -> Self {
+        let mut runs = SampleRuns {
+            range: Vec::new(),
+            lo: Vec::new(),
+            hi: Vec::new(),
+            step: dense.step_bound_m.iter().cloned().fold(0.0, f64::max),
+        };
+        let mut k = 0;
+        while k < dense.len() {
+            let seg = dense.segment[k];
+            let start = k;
+            let (mut lo, mut hi) = (dense.pos[k], dense.pos[k]);
+            while k < dense.len() && dense.segment[k] == seg {
+                lo = lo.inf(&dense.pos[k]);
+                hi = hi.sup(&dense.pos[k]);
+                k += 1;
+            }
+            runs.range.push((start, k));
+            runs.lo.push(lo);
+            runs.hi.push(hi);
+        }
+        runs
+    }
+
+    /// A lower bound on |q - p| over the samples q of run `r` (the same subtractions, squares and
+    /// sums as the norm, each monotone, on per-axis gaps no larger than the samples' own).
+    fn lower_bound(&self, r: usize, p: &Vec3) -> f64 {
+        let g = |a: usize| (self.lo[r][a] - p[a]).max(p[a] - self.hi[r][a]).max(0.0);
+        let (x, y, z) = (g(0), g(1), g(2));
+        (x * x + y * y + z * z).sqrt() * (1.0 - 1e-12)
+    }
+}
+
+/// [`closest_approach`] with the samples' runs already built. The same result as measuring every
+/// sample: the samples it skips are provably farther than `best + step`, so they could neither be
+/// the nearest sample nor a candidate for refinement, and the candidates are refined in the same
+/// order.
+fn closest_approach_in(
+    traj: &Trajectory,
+    dense: &DenseSamples,
+    runs: &SampleRuns,
+    p: &Vec3,
+) -> (f64, f64) {
     if dense.is_empty() {
         return (f64::INFINITY, 0.0);
     }
-    let d: Vec<f64> = dense.pos.iter().map(|q| (q - p).norm()).collect();
-    let (mut best_k, mut best) = (0, f64::INFINITY);
-    for (k, &v) in d.iter().enumerate() {
-        if v < best {
-            best = v;
-            best_k = k;
+    let n = dense.len();
+    let d = |k: usize| (dense.pos[k] - p).norm();
+    let bounds: Vec<f64> = (0..runs.range.len())
+        .map(|r| runs.lower_bound(r, p))
+        .collect();
+    let mut order: Vec<usize> = (0..runs.range.len()).collect();
+    order.sort_by(|&a, &b| bounds[a].total_cmp(&bounds[b]).then(a.cmp(&b)));
+    // The nearest sample (the first one on ties), from the runs nearest first.
+    let (mut best, mut best_k) = (f64::INFINITY, 0);
+    for &r in &order {
+        if bounds[r] > best {
+            break;
+        }
+        for k in runs.range[r].0..runs.range[r].1 {
+            let v = d(k);
+            if v < best || (v == best && k < best_k) {
+                best = v;
+                best_k = k;
+            }
         }
     }
-    let step = dense.step_bound_m.iter().cloned().fold(0.0, f64::max);
+    let step = runs.step;
     let mut out = (best, dense.t[best_k]);
-    let n = d.len();
     let dist = |t: f64| (traj.position(t) - p).norm();
-    for k in 0..n {
-        // The true minimum is within step / 2 of some sample, so only samples this close can hold it;
-        // and only local minima of the samples (a minimum between k and k + 1 shows at one of them).
-        let local = (k == 0 || d[k] <= d[k - 1]) && (k + 1 == n || d[k] <= d[k + 1]);
-        if !local || d[k] > best + step {
+    for r in 0..runs.range.len() {
+        if bounds[r] > best + step {
             continue;
         }
-        let (mut lo, mut hi) = (dense.t[k.saturating_sub(1)], dense.t[(k + 1).min(n - 1)]);
-        let g = 0.5 * (5f64.sqrt() - 1.0);
-        let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
-        let (mut f1, mut f2) = (dist(x1), dist(x2));
-        for _ in 0..60 {
-            if hi - lo <= 1e-9 {
-                break;
+        for k in runs.range[r].0..runs.range[r].1 {
+            // The true minimum is within step / 2 of some sample, so only samples this close can
+            // hold it; and only local minima of the samples (a minimum between k and k + 1 shows at
+            // one of them).
+            let dk = d(k);
+            if dk > best + step {
+                continue;
             }
-            if f1 <= f2 {
-                hi = x2;
-                x2 = x1;
-                f2 = f1;
-                x1 = hi - g * (hi - lo);
-                f1 = dist(x1);
-            } else {
-                lo = x1;
-                x1 = x2;
-                f1 = f2;
-                x2 = lo + g * (hi - lo);
-                f2 = dist(x2);
+            let local = (k == 0 || dk <= d(k - 1)) && (k + 1 == n || dk <= d(k + 1));
+            if !local {
+                continue;
             }
-        }
-        let (t, v) = if f1 <= f2 { (x1, f1) } else { (x2, f2) };
-        if v < out.0 {
-            out = (v, t);
+            let (mut lo, mut hi) = (dense.t[k.saturating_sub(1)], dense.t[(k + 1).min(n - 1)]);
+            let g = 0.5 * (5f64.sqrt() - 1.0);
+            let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+            let (mut f1, mut f2) = (dist(x1), dist(x2));
+            for _ in 0..60 {
+                if hi - lo <= 1e-9 {
+                    break;
+                }
+                if f1 <= f2 {
+                    hi = x2;
+                    x2 = x1;
+                    f2 = f1;
+                    x1 = hi - g * (hi - lo);
+                    f1 = dist(x1);
+                } else {
+                    lo = x1;
+                    x1 = x2;
+                    f1 = f2;
+                    x2 = lo + g * (hi - lo);
+                    f2 = dist(x2);
+                }
+            }
+            let (t, v) = if f1 <= f2 { (x1, f1) } else { (x2, f2) };
+            if v < out.0 {
+                out = (v, t);
+            }
         }
     }
     out
@@ -583,11 +722,12 @@ pub fn inspections(
     tolerance_m: f64,
 ) -> (Vec<Inspection>, u32, u32) {
     let mut out = Vec::new();
+    let runs = SampleRuns::new(dense);
     for (p, l) in route.iter().zip(labels) {
         let Some(id) = l.as_deref().filter(|id| is_point(id)) else {
             continue;
         };
-        let (d, t) = closest_approach(traj, dense, p);
+        let (d, t) = closest_approach_in(traj, dense, &runs, p);
         out.push(Inspection {
             id: id.to_string(),
             position: [p.x, p.y, p.z],
@@ -619,7 +759,7 @@ pub fn evaluate_with(
     collisions_detected: u32,
 ) -> Metrics {
     let index = PolylineIndex::new(route);
-    let perp: Vec<f64> = dense.pos.iter().map(|p| index.distance(p)).collect();
+    let perp = index.distances(&dense.pos);
     let max_dev = perp.iter().cloned().fold(0.0, f64::max);
     let mean_perp = arc_length_mean(&dense.pos, &perp);
     let duration = traj.duration_s();
@@ -753,6 +893,121 @@ mod tests {
             }
         }
         assert!(r.min_clearance_m <= scan + 1e-12 && scan - r.min_clearance_m < 1e-6);
+    }
+
+    /// A wiggly trajectory through random points (cubic pieces), for the pruned searches below.
+    fn wiggly(seed: u64, pieces: usize) -> (Trajectory, Vec<Vec3>) {
+        let mut rng = crate::rng::SplitMix64::new(seed);
+        let pts: Vec<Vec3> = (0..=pieces)
+            .map(|_| {
+                Vec3::new(
+                    rng.uniform(0.0, 120.0),
+                    rng.uniform(0.0, 40.0),
+                    rng.uniform(0.0, 50.0),
+                )
+            })
+            .collect();
+        let segs: Vec<([[f64; 8]; 3], f64)> = pts
+            .windows(2)
+            .map(|w| {
+                let mut c = [[0.0; 8]; 3];
+                for a in 0..3 {
+                    // p(t) = w0 + (w1 - w0) t / T + a wiggle that vanishes at both ends.
+                    let t = 5.0;
+                    c[a][0] = w[0][a];
+                    c[a][1] = (w[1][a] - w[0][a]) / t + 0.8;
+                    c[a][2] = -0.8 / t;
+                }
+                (c, 5.0)
+            })
+            .collect();
+        (traj(&segs), pts)
+    }
+
+    #[test]
+    fn batched_distances_are_the_single_queries_bit_for_bit() {
+        let (t, pts) = wiggly(11, 25);
+        let dense = DenseSamples::new(&t, 0.05);
+        let idx = PolylineIndex::new(&pts);
+        let batch = idx.distances(&dense.pos);
+        assert_eq!(batch.len(), dense.len());
+        for (p, d) in dense.pos.iter().zip(&batch) {
+            assert_eq!(d.to_bits(), idx.distance(p).to_bits(), "{p:?}");
+        }
+    }
+
+    /// The search of `closest_approach` over every sample, without pruning.
+    fn closest_approach_brute(traj: &Trajectory, dense: &DenseSamples, p: &Vec3) -> (f64, f64) {
+        let d: Vec<f64> = dense.pos.iter().map(|q| (q - p).norm()).collect();
+        let (mut best_k, mut best) = (0, f64::INFINITY);
+        for (k, &v) in d.iter().enumerate() {
+            if v < best {
+                best = v;
+                best_k = k;
+            }
+        }
+        let step = dense.step_bound_m.iter().cloned().fold(0.0, f64::max);
+        let mut out = (best, dense.t[best_k]);
+        let n = d.len();
+        let dist = |t: f64| (traj.position(t) - p).norm();
+        for k in 0..n {
+            let local = (k == 0 || d[k] <= d[k - 1]) && (k + 1 == n || d[k] <= d[k + 1]);
+            if !local || d[k] > best + step {
+                continue;
+            }
+            let (mut lo, mut hi) = (dense.t[k.saturating_sub(1)], dense.t[(k + 1).min(n - 1)]);
+            let g = 0.5 * (5f64.sqrt() - 1.0);
+            let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+            let (mut f1, mut f2) = (dist(x1), dist(x2));
+            for _ in 0..60 {
+                if hi - lo <= 1e-9 {
+                    break;
+                }
+                if f1 <= f2 {
+                    hi = x2;
+                    x2 = x1;
+                    f2 = f1;
+                    x1 = hi - g * (hi - lo);
+                    f1 = dist(x1);
+                } else {
+                    lo = x1;
+                    x1 = x2;
+                    f1 = f2;
+                    x2 = lo + g * (hi - lo);
+                    f2 = dist(x2);
+                }
+            }
+            let (t, v) = if f1 <= f2 { (x1, f1) } else { (x2, f2) };
+            if v < out.0 {
+                out = (v, t);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn pruned_closest_approach_is_the_full_search_bit_for_bit() {
+        let (t, pts) = wiggly(12, 20);
+        let dense = DenseSamples::new(&t, 0.05);
+        let mut rng = crate::rng::SplitMix64::new(13);
+        // The waypoints themselves (approach ~0), and points around the path.
+        let mut queries = pts.clone();
+        queries.extend((0..40).map(|_| {
+            Vec3::new(
+                rng.uniform(-10.0, 130.0),
+                rng.uniform(-10.0, 50.0),
+                rng.uniform(-10.0, 60.0),
+            )
+        }));
+        for p in &queries {
+            let (d, at) = closest_approach(&t, &dense, p);
+            let (bd, bat) = closest_approach_brute(&t, &dense, p);
+            assert_eq!(
+                (d.to_bits(), at.to_bits()),
+                (bd.to_bits(), bat.to_bits()),
+                "{p:?}"
+            );
+        }
     }
 
     #[test]

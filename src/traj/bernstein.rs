@@ -95,6 +95,7 @@ pub struct MaxBound {
 
 /// Maximum of the power-form polynomial `c` over t in [0, duration], by Bernstein branch and bound.
 /// Stops when `upper - lower <= rel_tol * max(1, |lower|)`.
+#[allow(clippy::needless_range_loop)] // de Casteljau reads best with indices
 pub fn max_on_interval(c: &[f64], duration: f64, rel_tol: f64) -> MaxBound {
     let unit = to_unit_time(c, duration);
     let b0 = power_to_bernstein(&unit);
@@ -107,8 +108,10 @@ pub fn max_on_interval(c: &[f64], duration: f64, rel_tol: f64) -> MaxBound {
         };
     }
     let eval_unit = |tau: f64| unit.iter().rev().fold(0.0, |acc, &k| acc * tau + k);
-    // (upper bound, lo, hi, control values) on a max-heap by upper bound.
-    struct Item(f64, f64, f64, Vec<f64>);
+    // (upper bound, lo, hi, offset of the control values in `arena`) on a max-heap by upper bound.
+    // The control values of every piece live in one growing arena instead of a `Vec` each (two
+    // allocations per subdivision before); the arithmetic and the heap order are unchanged.
+    struct Item(f64, f64, f64, usize);
     impl PartialEq for Item {
         fn eq(&self, o: &Self) -> bool {
             self.0.total_cmp(&o.0).is_eq()
@@ -132,10 +135,12 @@ pub fn max_on_interval(c: &[f64], duration: f64, rel_tol: f64) -> MaxBound {
         (b0[n - 1], 1.0)
     };
     let mut heap = std::collections::BinaryHeap::new();
-    heap.push(Item(ub(&b0), 0.0, 1.0, b0));
+    heap.push(Item(ub(&b0), 0.0, 1.0, 0));
+    let mut arena = b0;
+    let mut work = vec![0.0; n];
     let mut upper = best;
     for _ in 0..20_000 {
-        let Some(Item(u, lo, hi, b)) = heap.pop() else {
+        let Some(Item(u, lo, hi, off)) = heap.pop() else {
             break;
         };
         upper = u;
@@ -148,13 +153,29 @@ pub fn max_on_interval(c: &[f64], duration: f64, rel_tol: f64) -> MaxBound {
             best = fm;
             best_at = mid;
         }
-        let (l, r) = subdivide_half(&b);
-        let (ul, ur) = (ub(&l), ub(&r));
+        // The halves at `l_off` and `l_off + n`, as `subdivide_half` computes them.
+        work.copy_from_slice(&arena[off..off + n]);
+        let l_off = arena.len();
+        arena.resize(l_off + 2 * n, 0.0);
+        {
+            let (left, right) = arena[l_off..].split_at_mut(n);
+            for r in 0..n {
+                left[r] = work[0];
+                right[n - 1 - r] = work[n - 1 - r];
+                for i in 0..n - 1 - r {
+                    work[i] = 0.5 * (work[i] + work[i + 1]);
+                }
+            }
+        }
+        let r_off = l_off + n;
+        let (ul, ur) = (ub(&arena[l_off..r_off]), ub(&arena[r_off..r_off + n]));
         if ul > best {
-            heap.push(Item(ul, lo, mid, l));
+            heap.push(Item(ul, lo, mid, l_off));
         }
         if ur > best {
-            heap.push(Item(ur, mid, hi, r));
+            heap.push(Item(ur, mid, hi, r_off));
+        } else if ul <= best {
+            arena.truncate(l_off);
         }
         upper = heap.peek().map_or(best, |i| i.0.max(best));
     }

@@ -56,7 +56,8 @@ use super::{Boundary, Corridor, CorridorMode, SolveReport, Solver, TrajError, Tr
 use crate::math::Vec3;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT,
+    SolverStatus, SupportedConeT, ZeroConeT,
 };
 
 /// Largest measured constraint residual (metres, or the derivative's unit) at which an
@@ -433,6 +434,12 @@ pub fn solve_weighted(
             CorridorMode::Exact => {
                 for mm in 1..=NI {
                     for a in 0..3 {
+                        // On a leg along a world axis the perpendicular offset has no component
+                        // on that axis: its rows would be the empty 0 <= delta, which only
+                        // enlarge the KKT system (360 of 4,941 rows on the default crane).
+                        if (0..3).all(|bax| perp[(a, bax)] == 0.0) {
+                            continue;
+                        }
                         for sign in [1.0, -1.0] {
                             let row = all.next_row();
                             for bax in 0..3 {
@@ -496,6 +503,10 @@ pub fn solve_weighted(
                 for s in 1..=nc {
                     let bern = bernstein_at(s as f64 / (nc + 1) as f64);
                     for a in 0..3 {
+                        // As in `Exact`: no row for the axis a leg runs along (it would be empty).
+                        if (0..3).all(|bax| perp[(a, bax)] == 0.0) {
+                            continue;
+                        }
                         // d_a = sum_b perp[a][b] sum_m B_m x_{m,b}; the m = 7 term is fixed.
                         let fixed: f64 = (0..3)
                             .map(|bax| perp[(a, bax)] * bern[DEGREE] * rel[i][bax])
@@ -526,33 +537,167 @@ pub fn solve_weighted(
     }
     let a_mat = CscMatrix::new_from_triplets(all.b.len(), nvar, all.i, all.j, all.v);
     let cones = [ZeroConeT(n_eq), NonnegativeConeT(n_ineq)];
-    // First without iterative refinement (about a third faster here); if that does not end cleanly,
-    // once more with clarabel's defaults.
-    let run = |refine: bool| -> Result<DefaultSolver<f64>, TrajError> {
+    // First the fast settings on the thread's cached solver (see `solve_qp`); if that does not end
+    // cleanly, or its answer fails the accuracy checks below, once more from scratch with
+    // clarabel's defaults (equilibration and iterative refinement on).
+    let mut answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, true)?;
+    if !matches!(
+        answer.status,
+        SolverStatus::Solved | SolverStatus::PrimalInfeasible
+    ) {
+        answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, false)?;
+    }
+    let mut finished = finish_plan(
+        &answer, &xref, &rel, waypoints, durations, boundary, &dwell, corridor, m,
+    );
+    if answer.fast
+        && finished
+            .as_ref()
+            .is_err_and(|e| matches!(e, TrajError::Solver { .. }))
+    {
+        answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, false)?;
+        finished = finish_plan(
+            &answer, &xref, &rel, waypoints, durations, boundary, &dwell, corridor, m,
+        );
+    }
+    finished
+}
+
+/// What one clarabel run returned.
+struct QpAnswer {
+    status: SolverStatus,
+    x: Vec<f64>,
+    iterations: u32,
+    /// Solved with the fast settings (so a failed accuracy check may retry with the defaults).
+    fast: bool,
+}
+
+/// The fast settings: no equilibration, no presolve, no iterative refinement, and a relative and
+/// absolute duality gap of 1e-7 instead of 1e-8.
+///
+/// Why each is safe here. The problem is scaled by construction (variables are metres of offset
+/// from the UQP optimum, the objective is divided by the UQP cost, every constraint row has entries
+/// of at most 1 in magnitude), so equilibration only moved the iterates; on the default crane the
+/// four `fastest` QPs took 14/14/14/13 iterations with it and 13/14/13/13 without. Presolve only
+/// removes rows with infinite bounds, and there are none. The gap tolerance is on an objective of
+/// order 1, where 1e-7 changes the optimum's cost by about 1e-8 relative (measured 3e-9 to 6e-9) and
+/// saves about one iteration in 13; feasibility (`tol_feas`, the corridor and continuity rows) keeps
+/// clarabel's 1e-8, and the result is still checked below (residual, continuity jump).
+///
+/// Without equilibration and presolve clarabel accepts new data for the same sparsity pattern, and
+/// a solve after `update_data` is then bit for bit the solve of a fresh solver (the scaling is the
+/// identity, and every iterate starts from the data; checked by a test): the AMD ordering, the
+/// symbolic factorisation and the KKT assembly (about 15 % of a solve) are done once per pattern.
+fn fast_settings() -> Result<DefaultSettings<f64>, TrajError> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .equilibrate_enable(false)
+        .presolve_enable(false)
+        .iterative_refinement_enable(false)
+        .tol_gap_abs(1e-7)
+        .tol_gap_rel(1e-7)
+        .build()
+        .map_err(|e| TrajError::Solver {
+            detail: format!("settings: {e}"),
+        })
+}
+
+/// A solver kept for the next QP of the same sparsity pattern and cones on this thread (the
+/// re-timing rounds solve the same pattern with new durations).
+struct CachedSolver {
+    p_colptr: Vec<usize>,
+    p_rowval: Vec<usize>,
+    a_colptr: Vec<usize>,
+    a_rowval: Vec<usize>,
+    cones: Vec<SupportedConeT<f64>>,
+    solver: DefaultSolver<f64>,
+}
+
+impl CachedSolver {
+    fn fits(&self, p: &CscMatrix<f64>, a: &CscMatrix<f64>, cones: &[SupportedConeT<f64>]) -> bool {
+        self.p_colptr == p.colptr
+            && self.p_rowval == p.rowval
+            && self.a_colptr == a.colptr
+            && self.a_rowval == a.rowval
+            && self.cones == cones
+    }
+}
+
+thread_local! {
+    static CACHED: std::cell::RefCell<Option<CachedSolver>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Runs clarabel on 1/2 y^T P y + q^T y subject to A y + s = b, s in `cones`: with the fast settings
+/// on the thread's cached solver (`fast`), or on a fresh solver with clarabel's defaults.
+fn solve_qp(
+    p: &CscMatrix<f64>,
+    q: &[f64],
+    a: &CscMatrix<f64>,
+    b: &[f64],
+    cones: &[SupportedConeT<f64>],
+    fast: bool,
+) -> Result<QpAnswer, TrajError> {
+    let answer = |s: &DefaultSolver<f64>| QpAnswer {
+        status: s.solution.status,
+        x: s.solution.x.clone(),
+        iterations: s.solution.iterations,
+        fast,
+    };
+    let setup = |e: clarabel::solver::SolverError| TrajError::Solver {
+        detail: format!("setup: {e:?}"),
+    };
+    if !fast {
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
-            .iterative_refinement_enable(refine)
             .build()
             .map_err(|e| TrajError::Solver {
                 detail: format!("settings: {e}"),
             })?;
-        let mut solver =
-            DefaultSolver::new(&p, &q, &a_mat, &all.b, &cones, settings).map_err(|e| {
-                TrajError::Solver {
-                    detail: format!("setup: {e:?}"),
-                }
-            })?;
+        let mut solver = DefaultSolver::new(p, q, a, b, cones, settings).map_err(setup)?;
         solver.solve();
-        Ok(solver)
-    };
-    let mut solver = run(false)?;
-    if !matches!(
-        solver.solution.status,
-        SolverStatus::Solved | SolverStatus::PrimalInfeasible
-    ) {
-        solver = run(true)?;
+        return Ok(answer(&solver));
     }
-    let sol = &solver.solution;
+    CACHED.with(|cell| {
+        let mut slot = cell.borrow_mut();
+        // Reuse the cached solver when the pattern matches and clarabel takes the new data.
+        let reused = match slot.as_mut() {
+            Some(c) if c.fits(p, a, cones) => {
+                c.solver.update_data(p, &q.to_vec(), a, &b.to_vec()).is_ok()
+            }
+            _ => false,
+        };
+        if !reused {
+            *slot = None;
+            let solver = DefaultSolver::new(p, q, a, b, cones, fast_settings()?).map_err(setup)?;
+            *slot = Some(CachedSolver {
+                p_colptr: p.colptr.clone(),
+                p_rowval: p.rowval.clone(),
+                a_colptr: a.colptr.clone(),
+                a_rowval: a.rowval.clone(),
+                cones: cones.to_vec(),
+                solver,
+            });
+        }
+        let c = slot.as_mut().expect("just filled");
+        c.solver.solve();
+        Ok(answer(&c.solver))
+    })
+}
+
+/// Turns clarabel's answer (offsets from `xref`) into the plan, and judges its accuracy.
+#[allow(clippy::too_many_arguments)]
+fn finish_plan(
+    sol: &QpAnswer,
+    xref: &[f64],
+    rel: &[Vec3],
+    waypoints: &[Vec3],
+    durations: &[f64],
+    boundary: &Boundary,
+    dwell: &[usize],
+    corridor: &Corridor,
+    m: usize,
+) -> Result<TrajPlan, TrajError> {
+    let bs = basis();
     let status = match sol.status {
         SolverStatus::Solved => "solved",
         SolverStatus::AlmostSolved => "almost_solved",
@@ -606,7 +751,7 @@ pub fn solve_weighted(
         });
     }
     let trajectory = Trajectory { segments };
-    let residual = residual(&trajectory, waypoints, boundary, &dwell, Some(corridor));
+    let residual = residual(&trajectory, waypoints, boundary, dwell, Some(corridor));
     // An inaccurate solution is not a plan: clarabel's "almost solved" is accepted only when the
     // constraints measured on the result still hold to a tight tolerance.
     if status != "solved" && (residual.is_nan() || residual > ALMOST_SOLVED_MAX_RESIDUAL) {
@@ -808,6 +953,36 @@ mod tests {
             dist = dist.max(crate::math::point_segment_distance(&p, &r0, &r1).0);
         }
         (dinf, dist)
+    }
+
+    #[test]
+    fn the_cached_solver_answers_bit_for_bit_like_a_fresh_one() {
+        // Same pattern, new data (the re-timing rounds), a different pattern in between: every
+        // answer must be the one a fresh solver gives, whatever this thread solved before.
+        let (w, t) = random_case(10, 23);
+        let c = corridor(CorridorMode::Exact, 10, 1.0);
+        let t2: Vec<f64> = t
+            .iter()
+            .enumerate()
+            .map(|(i, x)| x * (1.0 + 0.05 * (i % 3) as f64))
+            .collect();
+        let (w3, t3) = random_case(6, 24);
+        let c3 = corridor(CorridorMode::Exact, 6, 1.0);
+        let fresh = |w: &[Vec3], t: &[f64], c: &Corridor| {
+            CACHED.with(|s| *s.borrow_mut() = None);
+            solve_weighted(w, t, &Boundary::default(), &[], c, &SNAP).unwrap()
+        };
+        let (a, b, d) = (fresh(&w, &t, &c), fresh(&w, &t2, &c), fresh(&w3, &t3, &c3));
+        CACHED.with(|s| *s.borrow_mut() = None);
+        let run = |w: &[Vec3], t: &[f64], c: &Corridor| {
+            solve_weighted(w, t, &Boundary::default(), &[], c, &SNAP).unwrap()
+        };
+        assert_eq!(run(&w, &t, &c), a);
+        assert_eq!(run(&w, &t2, &c), b);
+        assert_eq!(run(&w3, &t3, &c3), d);
+        assert_eq!(run(&w, &t2, &c), b);
+        assert_eq!(run(&w, &t, &c), a);
+        assert_ne!(a.trajectory, b.trajectory);
     }
 
     #[test]
