@@ -155,9 +155,16 @@ pub struct ClearanceReport {
 /// only the samples that could matter are queried exactly.
 pub fn clearance_along(world: &CollisionWorld, s: &DenseSamples, margin_m: f64) -> ClearanceReport {
     let mut best = f64::INFINITY;
+    // Consecutive samples mostly share their nearest obstacle: each query starts from the last one's.
+    let mut hint = 0;
+    let mut clearance = |p: &Vec3| {
+        let (c, h) = world.clearance_from(p, hint);
+        hint = h;
+        c
+    };
     // A coarse first pass bounds the minimum from above, so the skipping below bites early.
     for p in s.pos.iter().step_by(COARSE_STRIDE) {
-        best = best.min(world.clearance(p));
+        best = best.min(clearance(p));
     }
     let mut colliding = Vec::new();
     let mut last_c = f64::NEG_INFINITY;
@@ -168,7 +175,7 @@ pub fn clearance_along(world: &CollisionWorld, s: &DenseSamples, margin_m: f64) 
         if lower > best.max(margin_m) {
             continue;
         }
-        let c = world.clearance(&s.pos[k]);
+        let c = clearance(&s.pos[k]);
         last_c = c;
         since = 0.0;
         best = best.min(c);

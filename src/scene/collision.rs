@@ -532,6 +532,37 @@ impl CollisionWorld {
         arg.map(|i| (best, i))
     }
 
+    /// [`Self::clearance`] for one of consecutive queries along a path: obstacle `hint` (the
+    /// nearest to the previous query) is measured first, so the bounding-box test prunes from the
+    /// first obstacle on. Returns the same minimum distance and the obstacle found nearest (on
+    /// exact ties not necessarily the lowest index), to pass as the next hint.
+    pub fn clearance_from(&self, p: &Vec3, hint: usize) -> (f64, usize) {
+        let Some(h) = self.bodies.get(hint) else {
+            return self.nearest_obstacle(p).unwrap_or((f64::INFINITY, 0));
+        };
+        let mut best = h.point_distance(p);
+        let mut best2 = best * best;
+        let mut arg = hint;
+        if best == 0.0 {
+            return (0.0, hint);
+        }
+        for (i, b) in self.bodies.iter().enumerate() {
+            if i == hint || aabb_dist2(p, &b.lo, &b.hi) >= best2 {
+                continue;
+            }
+            let d = b.point_distance(p);
+            if d < best {
+                best = d;
+                best2 = d * d;
+                arg = i;
+                if d == 0.0 {
+                    break;
+                }
+            }
+        }
+        (best, arg)
+    }
+
     /// Whether `p` is at least `r` from every obstacle (faster than `clearance(p) >= r`).
     pub fn clearance_at_least(&self, p: &Vec3, r: f64) -> bool {
         let r2 = r * r;
@@ -611,6 +642,25 @@ mod tests {
 
     fn world(obstacles: Vec<Obstacle>) -> CollisionWorld {
         CollisionWorld::from_obstacles(&obstacles).unwrap()
+    }
+
+    #[test]
+    fn clearance_from_any_hint_is_the_clearance() {
+        let scene = crate::scene::quay_crane::default_scene();
+        let w = CollisionWorld::new(&scene).unwrap();
+        let mut rng = crate::rng::SplitMix64::new(3);
+        let (lo, hi) = w.bounds().unwrap();
+        for k in 0..400 {
+            let p = Vec3::new(
+                rng.uniform(lo.x - 5.0, hi.x + 5.0),
+                rng.uniform(lo.y - 5.0, hi.y + 5.0),
+                rng.uniform(lo.z - 5.0, hi.z + 5.0),
+            );
+            let hint = k % (w.len() + 1);
+            let (d, i) = w.clearance_from(&p, hint);
+            assert_eq!(d.to_bits(), w.clearance(&p).to_bits(), "{p:?} hint {hint}");
+            assert!(i < w.len());
+        }
     }
 
     fn bx(center: [f64; 3], half: [f64; 3], yaw: Option<f64>) -> Obstacle {

@@ -355,7 +355,7 @@ pub fn solve_weighted(
             q[c] += v * xref[r];
         }
     }
-    let p = CscMatrix::new_from_triplets(nvar, nvar, pi, pj, pv);
+    let p = csc_from_row_ordered(nvar, nvar, pi, pj, pv);
 
     // Equalities.
     let mut eq = Rows::default();
@@ -535,7 +535,7 @@ pub fn solve_weighted(
     for ((&r, &c), &v) in all.i.iter().zip(&all.j).zip(&all.v) {
         all.b[r] -= v * xref[c];
     }
-    let a_mat = CscMatrix::new_from_triplets(all.b.len(), nvar, all.i, all.j, all.v);
+    let a_mat = csc_from_row_ordered(all.b.len(), nvar, all.i, all.j, all.v);
     let cones = [ZeroConeT(n_eq), NonnegativeConeT(n_ineq)];
     // First the fast settings on the thread's cached solver (see `solve_qp`); if that does not end
     // cleanly, or its answer fails the accuracy checks below, once more from scratch with
@@ -561,6 +561,48 @@ pub fn solve_weighted(
         );
     }
     finished
+}
+
+/// The CSC matrix of triplets pushed in ascending row order with no repeated (row, column), as the
+/// assembly pushes them: a counting sort by column keeps each column's rows ascending, so the result
+/// is the matrix `CscMatrix::new_from_triplets` builds, in O(nnz) instead of a comparison sort of
+/// all the triplets (3 % of a whole plan). Triplets out of that order fall back to
+/// `new_from_triplets`.
+fn csc_from_row_ordered(
+    m: usize,
+    n: usize,
+    i: Vec<usize>,
+    j: Vec<usize>,
+    v: Vec<f64>,
+) -> CscMatrix<f64> {
+    let mut last_row = vec![usize::MAX; n];
+    let mut ordered = i.windows(2).all(|w| w[0] <= w[1]);
+    let mut colptr = vec![0usize; n + 1];
+    if ordered {
+        for (&r, &c) in i.iter().zip(&j) {
+            if c >= n || r >= m || last_row[c] == r {
+                ordered = false;
+                break;
+            }
+            last_row[c] = r;
+            colptr[c + 1] += 1;
+        }
+    }
+    if !ordered {
+        return CscMatrix::new_from_triplets(m, n, i, j, v);
+    }
+    for c in 0..n {
+        colptr[c + 1] += colptr[c];
+    }
+    let mut next = colptr.clone();
+    let mut rowval = vec![0usize; v.len()];
+    let mut nzval = vec![0.0; v.len()];
+    for ((&r, &c), &x) in i.iter().zip(&j).zip(&v) {
+        rowval[next[c]] = r;
+        nzval[next[c]] = x;
+        next[c] += 1;
+    }
+    CscMatrix::new(m, n, colptr, rowval, nzval)
 }
 
 /// What one clarabel run returned.
@@ -953,6 +995,43 @@ mod tests {
             dist = dist.max(crate::math::point_segment_distance(&p, &r0, &r1).0);
         }
         (dinf, dist)
+    }
+
+    #[test]
+    fn the_counting_sort_builds_the_triplet_matrix() {
+        let mut rng = crate::rng::SplitMix64::new(5);
+        let (m, n) = (40, 25);
+        let (mut i, mut j, mut v) = (Vec::new(), Vec::new(), Vec::new());
+        for r in 0..m {
+            // A few distinct columns per row, in no particular order.
+            let mut cols: Vec<usize> = (0..n).filter(|_| rng.uniform(0.0, 1.0) < 0.2).collect();
+            cols.reverse();
+            for c in cols {
+                i.push(r);
+                j.push(c);
+                v.push(rng.uniform(-1.0, 1.0));
+            }
+        }
+        let fast = csc_from_row_ordered(m, n, i.clone(), j.clone(), v.clone());
+        let slow = CscMatrix::new_from_triplets(m, n, i.clone(), j.clone(), v.clone());
+        assert_eq!(
+            (&fast.colptr, &fast.rowval, &fast.nzval),
+            (&slow.colptr, &slow.rowval, &slow.nzval)
+        );
+        // Out of order or repeated: the same as the triplet constructor (which sums repeats).
+        let (mut i2, mut j2, mut v2) = (i.clone(), j.clone(), v.clone());
+        i2.push(0);
+        j2.push(0);
+        v2.push(2.0);
+        i2.push(0);
+        j2.push(0);
+        v2.push(3.0);
+        let fast = csc_from_row_ordered(m, n, i2.clone(), j2.clone(), v2.clone());
+        let slow = CscMatrix::new_from_triplets(m, n, i2, j2, v2);
+        assert_eq!(
+            (&fast.colptr, &fast.rowval, &fast.nzval),
+            (&slow.colptr, &slow.rowval, &slow.nzval)
+        );
     }
 
     #[test]
