@@ -671,11 +671,11 @@ fn closest_approach_in(
     let step = runs.step;
     let mut out = (best, dense.t[best_k]);
     let dist = |t: f64| (traj.position(t) - p).norm();
-    for r in 0..runs.range.len() {
-        if bounds[r] > best + step {
+    for (&(start, end), &bound) in runs.range.iter().zip(&bounds) {
+        if bound > best + step {
             continue;
         }
-        for k in runs.range[r].0..runs.range[r].1 {
+        for k in start..end {
             // The true minimum is within step / 2 of some sample, so only samples this close can
             // hold it; and only local minima of the samples (a minimum between k and k + 1 shows at
             // one of them).
