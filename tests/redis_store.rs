@@ -113,6 +113,10 @@ impl RedisServer {
         }
     }
 
+    fn pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
+    }
+
     fn conn(&self) -> redis::Connection {
         redis::Client::open(self.url())
             .unwrap()
@@ -164,7 +168,10 @@ impl Replica {
             .append(true)
             .open(&self.log)
             .unwrap();
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_quayplan"));
+        // `QUAYPLAN_BENCH_BIN`: another build (the benchmark's before/after runs).
+        let bin = std::env::var("QUAYPLAN_BENCH_BIN")
+            .unwrap_or_else(|_| env!("CARGO_BIN_EXE_quayplan").to_string());
+        let mut cmd = Command::new(bin);
         if !self.redis_url.is_empty() {
             // An empty URL: the same binary on the memory store (the benchmark's comparison).
             cmd.env("QUAYPLAN_REDIS_URL", &self.redis_url);
@@ -211,6 +218,10 @@ impl Replica {
 
     fn alive(&self) -> bool {
         self.child.is_some()
+    }
+
+    fn pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
     }
 }
 
@@ -1036,7 +1047,7 @@ async fn chaos_replicas_killed_and_restarted_lose_no_job() {
 
 fn p50(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 /// Sequential `POST ?wait` plans: per-request milliseconds (and the job ids, in `ids`).
@@ -1138,6 +1149,28 @@ async fn throughput(c: &reqwest::Client, urls: &[String], jobs: usize) -> f64 {
     jobs as f64 / t.elapsed().as_secs_f64()
 }
 
+/// Jobs each replica has finished (its `quayplan_jobs_finished_total`, all kinds and statuses).
+async fn finished_counts(c: &reqwest::Client, r: &[Replica]) -> Vec<u64> {
+    let mut out = Vec::new();
+    for x in r {
+        let m = c
+            .get(x.url("/metrics"))
+            .send()
+            .await
+            .unwrap()
+            .text()
+            .await
+            .unwrap();
+        out.push(
+            m.lines()
+                .filter(|l| l.starts_with("quayplan_jobs_finished_total{"))
+                .filter_map(|l| l.rsplit(' ').next()?.parse::<u64>().ok())
+                .sum(),
+        );
+    }
+    out
+}
+
 fn load_average() -> String {
     std::fs::read_to_string("/proc/loadavg")
         .unwrap_or_default()
@@ -1145,6 +1178,63 @@ fn load_average() -> String {
         .take(3)
         .collect::<Vec<_>>()
         .join(" ")
+}
+
+/// CPU seconds (user + system) of each thread of process `pid`, summed by thread name (as
+/// `/proc` keeps it: 15 characters), read from `/proc/PID/task/*/stat`.
+/// The whole process (threads that ended included) is the entry "".
+fn cpu_by_thread(pid: u32) -> std::collections::BTreeMap<String, f64> {
+    // pid (comm) state ...: comm may hold spaces, the fields after ')' do not; utime and stime
+    // are fields 14 and 15 of the line, 12 and 13 after the comm (clock ticks of 10 ms).
+    fn parse(stat: &str) -> Option<(String, f64)> {
+        let (open, close) = (stat.find('(')?, stat.rfind(')')?);
+        let f: Vec<&str> = stat.get(close + 2..)?.split_whitespace().collect();
+        let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+        Some((
+            stat[open + 1..close].to_string(),
+            (ticks(11) + ticks(12)) / 100.0,
+        ))
+    }
+    let mut out = std::collections::BTreeMap::new();
+    if let Some((_, s)) = std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .as_deref()
+        .and_then(parse)
+    {
+        out.insert(String::new(), s);
+    }
+    for t in std::fs::read_dir(format!("/proc/{pid}/task"))
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        if let Some((name, s)) = std::fs::read_to_string(t.path().join("stat"))
+            .ok()
+            .as_deref()
+            .and_then(parse)
+        {
+            *out.entry(name).or_insert(0.0) += s;
+        }
+    }
+    out
+}
+
+/// CPU milliseconds per job spent between two `cpu_by_thread` readings, by thread name.
+fn cpu_per_job(
+    before: &std::collections::BTreeMap<String, f64>,
+    after: &std::collections::BTreeMap<String, f64>,
+    jobs: usize,
+) -> String {
+    let per_job = |name: &str| {
+        (after.get(name).copied().unwrap_or(0.0) - before.get(name).copied().unwrap_or(0.0)) * 1e3
+            / jobs as f64
+    };
+    let parts: Vec<String> = after
+        .keys()
+        .filter(|n| !n.is_empty() && per_job(n) > 0.0)
+        .map(|n| format!("{n} {:.1}", per_job(n)))
+        .collect();
+    format!("{:.1} ({})", per_job(""), parts.join(", "))
 }
 
 fn set_fsync(redis: &RedisServer, mode: &str) {
@@ -1225,13 +1315,42 @@ async fn store_benchmark() {
     drop(mem);
     drop(red);
     // Throughput: 2 replicas x 1 worker on Redis against 1 replica x 2 workers in memory.
+    // CPU per job of each process (and of this one, the client that posts and polls).
+    let me = std::process::id();
     let mem2 = Replica::start("", &dir, 11, Opts { workers: 2, ..o });
     wait_ready(&c, &mem2).await;
+    let (b_srv, b_me) = (cpu_by_thread(mem2.pid()), cpu_by_thread(me));
     let t_mem = throughput(&c, &[mem2.url("")], jobs).await;
+    println!(
+        "cpu ms per job, memory 1x2: replica {}; client {}",
+        cpu_per_job(&b_srv, &cpu_by_thread(mem2.pid()), jobs),
+        cpu_per_job(&b_me, &cpu_by_thread(me), jobs)
+    );
     drop(mem2);
     let r2 = start_ready(&c, &redis.url(), &dir, 1..3, o).await;
     let bases: Vec<String> = r2.iter().map(|x| x.url("")).collect();
+    let before: Vec<_> = r2.iter().map(|x| cpu_by_thread(x.pid())).collect();
+    let (b_redis, b_me) = (cpu_by_thread(redis.pid()), cpu_by_thread(me));
+    let ran_before = finished_counts(&c, &r2).await;
     let t_red = throughput(&c, &bases, jobs).await;
+    let ran: Vec<u64> = finished_counts(&c, &r2)
+        .await
+        .iter()
+        .zip(&ran_before)
+        .map(|(a, b)| a - b)
+        .collect();
+    for (k, x) in r2.iter().enumerate() {
+        println!(
+            "cpu ms per job (of all {jobs}), redis replica {k} (ran {} jobs): {}",
+            ran[k],
+            cpu_per_job(&before[k], &cpu_by_thread(x.pid()), jobs)
+        );
+    }
+    println!(
+        "cpu ms per job, redis-server {}; client {}",
+        cpu_per_job(&b_redis, &cpu_by_thread(redis.pid()), jobs),
+        cpu_per_job(&b_me, &cpu_by_thread(me), jobs)
+    );
     println!(
         "throughput over {jobs} plans: 1 replica x 2 workers (memory) {t_mem:.2} jobs/s, 2 replicas x 1 worker (redis) {t_red:.2} jobs/s, ratio {:.3}",
         t_red / t_mem

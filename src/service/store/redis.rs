@@ -65,6 +65,10 @@ const INLINE_RECORD_BYTES: usize = 512 * 1024;
 /// Final records received by pub/sub are kept this long for the local `?wait` and SSE readers.
 const FINAL_KEEP: Duration = Duration::from_secs(5);
 const FINALS_MAX: usize = 64;
+/// A queued or running job's state read from Redis answers the next reads here for at most this
+/// long, unless a message about the job arrives first (see [`Live`]).
+const LIVE_KEEP: Duration = Duration::from_secs(1);
+const LIVE_MAX: usize = 4096;
 /// A job's prepared work kept for this replica's own worker at most this long.
 const LOCAL_KEEP: Duration = Duration::from_secs(10);
 /// Inputs above this are not kept locally (the worker parses the stored request instead).
@@ -272,6 +276,9 @@ return n
 /// One stream entry: (entry id, job id).
 type Entry = (String, String);
 
+/// What [`START_LUA`] answers: run, kind, request, attempts, cancelled.
+type Start = (i64, String, Vec<u8>, i64, i64);
+
 /// The work a handler of this replica prepared for a job it queued, with its memory permit.
 struct LocalWork {
     id: String,
@@ -280,11 +287,34 @@ struct LocalWork {
     at: Instant,
 }
 
+impl LocalWork {
+    fn work_kind(&self) -> JobKind {
+        match self.work {
+            Work::Plan(_) => JobKind::Plan,
+            Work::Comparison(_) => JobKind::Comparison,
+            Work::Mission(_) => JobKind::Mission,
+        }
+    }
+}
+
 /// A final record received by pub/sub, with the budget it holds.
 struct Final {
     snap: Snapshot,
     at: Instant,
     _hold: Permit,
+}
+
+/// Queued and running jobs' states as last read from Redis, so that a client polling a job that
+/// has not changed is answered without a round trip. Every change of a job's hash is followed by
+/// a message on the events channel, which drops the job's entry here before its watchers are
+/// woken; the entries are used only while the subscription is up. A read that was under way
+/// while any message arrived (`epoch` moved) is not kept, so a message that overtakes the reply
+/// of the read it makes stale cannot leave that stale reply behind.
+#[derive(Default)]
+struct Live {
+    epoch: u64,
+    subscribed: bool,
+    map: HashMap<String, (Snapshot, Instant)>,
 }
 
 /// A worker's own blocking connection, made again after an error.
@@ -320,6 +350,8 @@ pub struct RedisStore {
     local: Mutex<VecDeque<LocalWork>>,
     /// Final records received by pub/sub for local watchers.
     finals: Mutex<HashMap<String, Final>>,
+    /// Non-final states for repeated reads ([`Live`]).
+    live: Mutex<Live>,
     /// Local `?wait` / SSE watchers by job id.
     watchers: Mutex<HashMap<String, watch::Sender<u64>>>,
     /// Jobs running on this replica, so a `c:<id>` message cancels them.
@@ -499,6 +531,7 @@ impl RedisStore {
             budget,
             local: Mutex::new(VecDeque::new()),
             finals: Mutex::new(HashMap::new()),
+            live: Mutex::new(Live::default()),
             watchers: Mutex::new(HashMap::new()),
             tokens: Mutex::new(HashMap::new()),
             progress_tx,
@@ -680,12 +713,14 @@ impl RedisStore {
                 && ps.subscribe(&self.keys.channel).await.is_ok()
             {
                 backoff = Duration::from_millis(50);
+                self.live_reset(true);
                 // Anything missed while unsubscribed: let every watcher look again.
                 self.wake_all();
                 let mut msgs = ps.on_message();
                 while let Some(m) = msgs.next().await {
                     self.on_event(m.get_payload_bytes());
                 }
+                self.live_reset(false);
                 tracing::warn!("Redis subscription dropped; re-subscribing");
                 self.reconnects.fetch_add(1, Ordering::Relaxed);
             }
@@ -699,11 +734,14 @@ impl RedisStore {
             && let Some(colon) = rest.iter().position(|&b| b == b':')
         {
             let (id, record) = (String::from_utf8_lossy(&rest[..colon]), &rest[colon + 1..]);
+            self.live_forget(&id);
             self.on_final(&id, record);
             return;
         }
         let s = String::from_utf8_lossy(payload);
         let (tag, id) = s.split_once(':').unwrap_or(("u", &s));
+        // Before the watchers are woken: their re-read must reach Redis.
+        self.live_forget(id);
         if tag == "c"
             && let Some(t) = self.tokens.lock().unwrap().get(id)
         {
@@ -729,32 +767,112 @@ impl RedisStore {
         if !watched {
             return;
         }
-        // Parsed outside the watchers' lock; a record that does not parse is read from Redis.
-        if let Ok(hold) = self.budget.try_acquire(record.len().saturating_mul(2))
+        // Kept already when this replica's worker stored it (`keep_final`); else parsed outside
+        // the watchers' lock (a record that does not parse is read from Redis).
+        let kept = self.finals.lock().unwrap().contains_key(id);
+        if !kept
+            && let Ok(hold) = self.budget.try_acquire(record.len().saturating_mul(2))
             && let Ok(rec) = serde_json::from_slice::<Record>(record)
         {
-            let mut f = self.finals.lock().unwrap();
-            f.retain(|_, f| f.at.elapsed() < FINAL_KEEP);
-            if f.len() >= FINALS_MAX
-                && let Some(oldest) = f.iter().min_by_key(|(_, f)| f.at).map(|(k, _)| k.clone())
-            {
-                f.remove(&oldest);
-            }
-            f.insert(
-                id.to_string(),
-                Final {
-                    snap: record_snapshot(id, rec),
-                    at: Instant::now(),
-                    _hold: hold,
-                },
-            );
+            self.insert_final(id, record_snapshot(id, rec), hold);
         }
         if let Some(tx) = self.watchers.lock().unwrap().get(id) {
             tx.send_modify(|v| *v += 1);
         }
     }
 
+    fn insert_final(&self, id: &str, snap: Snapshot, hold: Permit) {
+        let mut f = self.finals.lock().unwrap();
+        f.retain(|_, f| f.at.elapsed() < FINAL_KEEP);
+        if f.len() >= FINALS_MAX
+            && let Some(oldest) = f.iter().min_by_key(|(_, f)| f.at).map(|(k, _)| k.clone())
+        {
+            f.remove(&oldest);
+        }
+        f.insert(
+            id.to_string(),
+            Final {
+                snap,
+                at: Instant::now(),
+                _hold: hold,
+            },
+        );
+    }
+
+    /// A final record this replica's worker has just stored (`len` bytes as JSON): kept for its
+    /// local watchers, if it has any, who are woken at once.
+    fn keep_final(&self, id: &str, len: usize, snap: impl FnOnce() -> Snapshot) {
+        let watched = self
+            .watchers
+            .lock()
+            .unwrap()
+            .get(id)
+            .is_some_and(|tx| tx.receiver_count() > 0);
+        if !watched {
+            return;
+        }
+        if let Ok(hold) = self.budget.try_acquire(len) {
+            self.insert_final(id, snap(), hold);
+            timing(id, "woken");
+        }
+        if let Some(tx) = self.watchers.lock().unwrap().get(id) {
+            tx.send_modify(|v| *v += 1);
+        }
+    }
+
+    /// The subscription came up or went down: nothing kept so far can be trusted.
+    fn live_reset(&self, subscribed: bool) {
+        let mut l = self.live.lock().unwrap();
+        l.epoch += 1;
+        l.subscribed = subscribed;
+        l.map.clear();
+    }
+
+    fn live_forget(&self, id: &str) {
+        let mut l = self.live.lock().unwrap();
+        l.epoch += 1;
+        l.map.remove(id);
+    }
+
+    fn live_get(&self, id: &str) -> Option<Snapshot> {
+        let l = self.live.lock().unwrap();
+        if !l.subscribed {
+            return None;
+        }
+        l.map
+            .get(id)
+            .filter(|(_, at)| at.elapsed() < LIVE_KEEP)
+            .map(|(s, _)| s.clone())
+    }
+
+    /// The epoch before a read, if its answer may be kept.
+    fn live_epoch(&self) -> Option<u64> {
+        let l = self.live.lock().unwrap();
+        l.subscribed.then_some(l.epoch)
+    }
+
+    /// Keeps a queued or running job's state read since `epoch`, if no message came meanwhile.
+    fn live_put(&self, epoch: Option<u64>, snap: &Snapshot) {
+        let mut l = self.live.lock().unwrap();
+        if !l.subscribed || epoch != Some(l.epoch) || snap.status.is_final() {
+            return;
+        }
+        if l.map.len() >= LIVE_MAX {
+            l.map.retain(|_, (_, at)| at.elapsed() < LIVE_KEEP);
+            if l.map.len() >= LIVE_MAX {
+                l.map.clear();
+            }
+        }
+        l.map
+            .insert(snap.id.clone(), (snap.clone(), Instant::now()));
+    }
+
     fn wake_all(&self) {
+        {
+            let mut l = self.live.lock().unwrap();
+            l.epoch += 1;
+            l.map.clear();
+        }
         let mut w = self.watchers.lock().unwrap();
         w.retain(|_, tx| tx.receiver_count() > 0);
         for tx in w.values() {
@@ -802,12 +920,22 @@ impl RedisStore {
     }
 
     async fn fetch_async(&self, id: &str) -> Result<Option<Snapshot>, Unavailable> {
+        self.fetch_from(id, true).await
+    }
+
+    /// The job's snapshot; `live`: a queued or running state kept from an earlier read may
+    /// answer ([`Live`]), else Redis is read.
+    async fn fetch_from(&self, id: &str, live: bool) -> Result<Option<Snapshot>, Unavailable> {
         if let Some(s) = self.cached_final(id) {
             return Ok(Some(s));
         }
         if !self.up.load(Ordering::SeqCst) {
             return Err(Unavailable);
         }
+        if live && let Some(s) = self.live_get(id) {
+            return Ok(Some(s));
+        }
+        let epoch = self.live_epoch();
         let mut conn = self.conn();
         type Read = (Option<Vec<u8>>, Vec<Option<String>>, bool);
         let r: redis::RedisResult<Read> = redis::pipe()
@@ -850,7 +978,7 @@ impl RedisStore {
                 .flatten()
                 .and_then(|p| serde_json::from_str(&p).ok())
                 .unwrap_or_else(queued_progress);
-            return Ok(Some(Snapshot {
+            let snap = Snapshot {
                 id: id.to_string(),
                 kind,
                 // A final status without a record is a record that expired a moment ago.
@@ -863,7 +991,9 @@ impl RedisStore {
                 output: None,
                 error: None,
                 scene: None,
-            }));
+            };
+            self.live_put(epoch, &snap);
+            return Ok(Some(snap));
         }
         Ok(tomb.then(|| Snapshot {
             id: id.to_string(),
@@ -1044,10 +1174,25 @@ impl RedisStore {
             Self::stored_progress(p)
         };
         let bytes = Self::record_bytes(kind, status, &progress, output, error, scene)?;
+        let len = bytes.len();
         let cmd = self.finish_cmd(id, status, bytes, entry);
         let written: i64 = self.sync_call(slot, |c| cmd.query(c))?;
         if written == 1 {
             self.metrics.job_finished(kind, status);
+            // This replica's own watchers answer from the record as it is in memory here (the
+            // one just stored), without parsing the copy that comes back by pub/sub.
+            let snap = || Snapshot {
+                id: id.to_string(),
+                kind,
+                status,
+                progress,
+                output: output.cloned(),
+                error: error.cloned(),
+                scene: scene
+                    .filter(|_| status == JobStatus::Succeeded)
+                    .map(|s| Arc::new(s.clone())),
+            };
+            self.keep_final(id, len, snap);
         }
         Ok(written == 1)
     }
@@ -1069,8 +1214,9 @@ impl RedisStore {
     }
 
     /// Gives a job this worker took back to the queue at once (this replica is shutting down, or
-    /// has no memory for it now): a new entry, the attempt not counted.
-    fn hand_back(&self, slot: &mut SyncSlot, entry: &str, id: &str) -> bool {
+    /// has no memory for it now): a new entry, the attempt not counted (`counted`: the start
+    /// script counted it, so it is taken back).
+    fn hand_back(&self, slot: &mut SyncSlot, entry: &str, id: &str, counted: bool) -> bool {
         let r: redis::RedisResult<()> = self.sync_call(slot, |c| {
             redis::pipe()
                 .atomic()
@@ -1083,7 +1229,7 @@ impl RedisStore {
                 .cmd("HINCRBY")
                 .arg(self.keys.job(id))
                 .arg("attempts")
-                .arg(-1)
+                .arg(if counted { -1 } else { 0 })
                 .ignore()
                 .cmd("HSET")
                 .arg(self.keys.job(id))
@@ -1248,50 +1394,75 @@ impl RedisStore {
             .map_err(|e| e.never)
     }
 
-    fn run_entry(&self, slot: &mut SyncSlot, (entry, id): Entry) {
-        let local = self.take_local(&id);
-        type Start = (i64, String, Vec<u8>, i64, i64);
-        let start: redis::RedisResult<Start> = self.sync_call(slot, |c| {
-            redis::cmd("EVAL")
-                .arg(START_LUA)
-                .arg(3)
-                .arg(self.keys.job(&id))
-                .arg(self.keys.result(&id))
-                .arg(self.keys.cancel(&id))
-                .arg(&id)
-                .arg(MAX_ATTEMPTS)
-                .arg(if local.is_some() { "0" } else { "1" })
-                .arg(&self.keys.channel)
-                .query(c)
-        });
-        // Unreadable now: the entry stays pending and is claimed again after the lease.
-        let (run, kind, request, attempts, cancelled) = match start {
-            Ok(p) => p,
-            Err(e) => {
-                tracing::warn!(job = %id, error = %e, "could not read the job; it is retried after the lease");
-                return;
-            }
-        };
-        timing(&id, "started");
-        let kind = parse_kind(&kind);
-        let (1, Some(kind)) = (run, kind) else {
+    /// The [`START_LUA`] call for a job.
+    fn start_cmd(&self, id: &str, want_request: bool) -> redis::Cmd {
+        let mut c = redis::cmd("EVAL");
+        c.arg(START_LUA)
+            .arg(3)
+            .arg(self.keys.job(id))
+            .arg(self.keys.result(id))
+            .arg(self.keys.cancel(id))
+            .arg(id)
+            .arg(MAX_ATTEMPTS)
+            .arg(if want_request { "1" } else { "0" })
+            .arg(&self.keys.channel);
+        c
+    }
+
+    /// What [`START_LUA`] answered decides whether the job runs (or its result is stored): the
+    /// job's kind if so; otherwise the entry is dealt with here (acknowledged when there is
+    /// nothing to run, failed as "worker lost" after its attempts, finished as cancelled).
+    fn gate(&self, slot: &mut SyncSlot, entry: &str, id: &str, start: &Start) -> Option<JobKind> {
+        let (run, kind, _, attempts, cancelled) = start;
+        let (1, Some(kind)) = (*run, parse_kind(kind)) else {
             // Finished already (its worker died between the result and the ack), cancelled while
             // queued, or expired: nothing to run.
-            let _ = self.ack_sync(slot, &entry);
-            return;
+            let _ = self.ack_sync(slot, entry);
+            return None;
         };
-        let job = (id.as_str(), kind);
-        if attempts > MAX_ATTEMPTS {
+        let job = (id, kind);
+        if *attempts > MAX_ATTEMPTS {
             self.lost.fetch_add(1, Ordering::Relaxed);
             tracing::error!(job = %id, "job lost its worker {MAX_ATTEMPTS} times: failing it");
             let p = worker_lost_problem();
-            self.finish_retrying(slot, &entry, job, JobStatus::Failed, None, Some(&p), None);
-            return;
+            self.finish_retrying(slot, entry, job, JobStatus::Failed, None, Some(&p), None);
+            return None;
         }
-        if cancelled == 1 {
-            self.finish_retrying(slot, &entry, job, JobStatus::Cancelled, None, None, None);
-            return;
+        if *cancelled == 1 {
+            self.finish_retrying(slot, entry, job, JobStatus::Cancelled, None, None, None);
+            return None;
         }
+        Some(kind)
+    }
+
+    /// Runs one entry. A job this replica's handler queued (its prepared work kept here) starts
+    /// at once: its start script is sent before the plan and its answer read after it, so that
+    /// round trip (and its fsync) is not on the job's path; the answer still decides whether the
+    /// result is stored (a job cancelled meanwhile has its final record already, which the
+    /// result script never overwrites). A job from elsewhere is read by the start script first.
+    fn run_entry(&self, slot: &mut SyncSlot, (entry, id): Entry) {
+        let local = self.take_local(&id);
+        let (kind, request) = match &local {
+            Some(l) => (l.work_kind(), Vec::new()),
+            None => {
+                let start: Start = match self
+                    .sync_call(slot, |c| self.start_cmd(&id, true).query(c))
+                {
+                    Ok(p) => p,
+                    Err(e) => {
+                        // Unreadable now: the entry stays pending and is claimed after the lease.
+                        tracing::warn!(job = %id, error = %e, "could not read the job; it is retried after the lease");
+                        return;
+                    }
+                };
+                timing(&id, "started");
+                let Some(kind) = self.gate(slot, &entry, &id, &start) else {
+                    return;
+                };
+                (kind, start.2)
+            }
+        };
+        let job = (id.as_str(), kind);
         // The input's memory: this replica's handler holds it for its own job; a stored request
         // is parsed and prepared under a permit of its own, and handed back to the queue when
         // the budget is spent now.
@@ -1300,7 +1471,7 @@ impl RedisStore {
             None => match self.parse_permit(request.len()) {
                 Ok(p) => (None, Some(p)),
                 Err(false) => {
-                    self.defer(slot, &entry, &id);
+                    self.defer(slot, &entry, &id, true);
                     return;
                 }
                 Err(true) => {
@@ -1326,6 +1497,7 @@ impl RedisStore {
                 }
             },
         };
+        let is_local = local_work.is_some();
         let token = Cancel::new();
         self.tokens
             .lock()
@@ -1334,6 +1506,8 @@ impl RedisStore {
         self.running.fetch_add(1, Ordering::SeqCst);
         let deadline = token.and_deadline(Instant::now() + self.cfg.job_timeout);
         let mut scene: Option<Scene> = None;
+        // Whether the start script of a local job was sent and its answer is still to be read.
+        let mut start_sent = false;
         let prepared = match local_work {
             Some(w) => Ok(Ok(w)),
             None => catch_unwind(AssertUnwindSafe(|| prepare(kind, &request))),
@@ -1348,8 +1522,21 @@ impl RedisStore {
                     drop(work);
                     self.tokens.lock().unwrap().remove(&id);
                     self.running.fetch_sub(1, Ordering::SeqCst);
-                    self.defer(slot, &entry, &id);
+                    // A local job's attempt was not counted yet (its start is not sent).
+                    self.defer(slot, &entry, &id, !is_local);
                     return;
+                }
+                if is_local {
+                    let packed = self.start_cmd(&id, false).get_packed_command();
+                    if let Err(e) = self.sync_call(slot, |c| c.send_packed_command(&packed)) {
+                        drop(work);
+                        self.tokens.lock().unwrap().remove(&id);
+                        self.running.fetch_sub(1, Ordering::SeqCst);
+                        tracing::warn!(job = %id, error = %e, "could not start the job; it is retried after the lease");
+                        return;
+                    }
+                    start_sent = true;
+                    timing(&id, "started");
                 }
                 timing(&id, "prepared");
                 scene = Some(match &work {
@@ -1369,8 +1556,27 @@ impl RedisStore {
             Err(panic) => Err(panic),
         };
         timing(&id, "computed");
+        // The local job's start answer, before anything else is sent on this connection.
+        let start: Option<redis::RedisResult<Start>> = start_sent.then(|| {
+            self.sync_call(slot, |c| c.recv_response())
+                .and_then(|v| redis::from_redis_value(v).map_err(Into::into))
+        });
         self.tokens.lock().unwrap().remove(&id);
         self.running.fetch_sub(1, Ordering::SeqCst);
+        match &start {
+            Some(Ok(s)) => {
+                timing(&id, "start-answered");
+                if self.gate(slot, &entry, &id, s).is_none() {
+                    return;
+                }
+            }
+            // Not known whether it counted: the result is stored anyway (written once, never
+            // overwritten, and the same on a re-run).
+            Some(Err(e)) => {
+                tracing::warn!(job = %id, error = %e, "no answer to the job's start; storing its result")
+            }
+            None => {}
+        }
         let (status, output, error) = outcome(&id, result);
         if status == JobStatus::Cancelled && self.draining.load(Ordering::SeqCst) {
             let user: bool = self
@@ -1381,7 +1587,9 @@ impl RedisStore {
             if !user {
                 // Stopped by this replica's shutdown, not by a client: hand the job back at once
                 // (a shutdown is not a lost worker).
-                if self.hand_back(slot, &entry, &id) {
+                // (Unless the start's answer was lost: then it may not have counted.)
+                let counted = !matches!(start, Some(Err(_)));
+                if self.hand_back(slot, &entry, &id, counted) {
                     self.requeued.fetch_add(1, Ordering::Relaxed);
                 }
                 return;
@@ -1403,9 +1611,9 @@ impl RedisStore {
 
     /// No memory for the job now: back to the queue, and a pause before this worker reads again
     /// (another replica, or this one a moment later, takes it).
-    fn defer(&self, slot: &mut SyncSlot, entry: &str, id: &str) {
+    fn defer(&self, slot: &mut SyncSlot, entry: &str, id: &str, counted: bool) {
         tracing::warn!(job = %id, "memory budget spent: handing the job back to the queue");
-        if self.hand_back(slot, entry, id) {
+        if self.hand_back(slot, entry, id, counted) {
             self.deferred.fetch_add(1, Ordering::Relaxed);
         }
         std::thread::sleep(BUSY_PAUSE);
@@ -1483,7 +1691,8 @@ impl RedisStore {
         &self,
         id: &str,
     ) -> Result<Option<Result<Snapshot, JobStatus>>, Unavailable> {
-        let Some(snap) = self.fetch_async(id).await? else {
+        // Read from Redis itself: whether the job is still queued decides what is written.
+        let Some(snap) = self.fetch_from(id, false).await? else {
             return Ok(None);
         };
         if snap.status.is_final() {
@@ -1509,7 +1718,7 @@ impl RedisStore {
             self.finish(&mut conn, id, snap.kind, JobStatus::Cancelled)
                 .await
                 .map_err(|_| Unavailable)?;
-            return match self.fetch_async(id).await? {
+            return match self.fetch_from(id, false).await? {
                 Some(s) if s.status == JobStatus::Cancelled => Ok(Some(Ok(s))),
                 Some(s) if s.status.is_final() => Ok(Some(Err(s.status))),
                 Some(s) => Ok(Some(Ok(s))),
