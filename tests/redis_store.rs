@@ -231,6 +231,35 @@ impl Drop for Replica {
     }
 }
 
+/// What every test holds to its end: the one-at-a-time lock and its scratch directory (removed
+/// when dropped, after the test's Redis and replicas, which are declared after it).
+struct Bed {
+    _lock: tokio::sync::MutexGuard<'static, ()>,
+    dir: PathBuf,
+}
+
+impl Drop for Bed {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// What every test starts with: the lock, a scratch directory `name`, its own redis-server (AOF
+/// `always`) and a client. `None` (the test skips, loudly) without redis-server.
+async fn setup(name: &str) -> Option<(Bed, PathBuf, RedisServer, reqwest::Client)> {
+    let lock = SERIAL.lock().await;
+    if !redis_available() {
+        return None;
+    }
+    let dir = scratch(name);
+    let redis = RedisServer::start(&dir);
+    let bed = Bed {
+        _lock: lock,
+        dir: dir.clone(),
+    };
+    Some((bed, dir, redis, common::client()))
+}
+
 /// Starts replicas `ids` on one Redis and waits until each is ready.
 async fn start_ready(
     c: &reqwest::Client,
@@ -309,13 +338,9 @@ async fn post(c: &reqwest::Client, url: &str, body: &Value) -> (u16, Value) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn three_replicas_answer_for_each_others_jobs() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, redis, c)) = setup("three").await else {
         return;
-    }
-    let dir = scratch("three");
-    let redis = RedisServer::start(&dir);
-    let c = common::client();
+    };
     let r = start_ready(&c, &redis.url(), &dir, 0..3, opts()).await;
     let plan = json!({"method": "uqp"});
 
@@ -451,26 +476,14 @@ async fn three_replicas_answer_for_each_others_jobs() {
     );
     assert!(m.contains("quayplan_store_stream_length"));
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn kill_9_of_the_running_replica_finishes_the_job_elsewhere_once() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, redis, c)) = setup("kill9").await else {
         return;
-    }
-    let dir = scratch("kill9");
-    let redis = RedisServer::start(&dir);
-    let o = Opts {
-        workers: 1,
-        timing: false,
-        job_timeout_s: 20.0,
-        lease_margin_s: 1.0,
-        queue: 8,
     };
-    let c = common::client();
+    let o = Opts { queue: 8, ..opts() };
     let mut r = start_ready(&c, &redis.url(), &dir, 0..2, o).await;
     let (s, acc) = post(&c, &r[0].url("/v1/comparisons"), &slow_job()).await;
     assert_eq!(s, 202);
@@ -544,19 +557,13 @@ async fn kill_9_of_the_running_replica_finishes_the_job_elsewhere_once() {
         .unwrap();
     assert!(m.contains("quayplan_store_claims_total 1"), "{m}");
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn redis_restarted_with_aof_while_jobs_wait_loses_none() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, mut redis, c)) = setup("aof").await else {
         return;
-    }
-    let dir = scratch("aof");
-    let mut redis = RedisServer::start(&dir);
-    let c = common::client();
+    };
     let r = start_ready(&c, &redis.url(), &dir, 0..2, opts()).await;
     let mut urls = Vec::new();
     for k in 0..12 {
@@ -580,20 +587,14 @@ async fn redis_restarted_with_aof_while_jobs_wait_loses_none() {
         assert_eq!(end["status"], "succeeded", "{id}: {end}");
     }
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn redis_stopped_means_503_and_not_ready_then_recovery() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, mut redis, c)) = setup("down").await else {
         return;
-    }
-    let dir = scratch("down");
-    let mut redis = RedisServer::start(&dir);
+    };
     let r = Replica::start(&redis.url(), &dir, 0, opts());
-    let c = common::client();
     wait_ready(&c, &r).await;
     let plan = json!({"method": "uqp"});
     redis.kill();
@@ -632,18 +633,13 @@ async fn redis_stopped_means_503_and_not_ready_then_recovery() {
         .unwrap();
     assert!(!m.contains("quayplan_store_reconnects_total 0"), "{m}");
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_job_that_lost_its_worker_three_times_fails_as_worker_lost() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, redis, c)) = setup("lost").await else {
         return;
-    }
-    let dir = scratch("lost");
-    let redis = RedisServer::start(&dir);
+    };
     // The state three killed runs leave behind: the job hash with attempts = 3 and its entry
     // back in the stream (here written before any replica exists).
     let mut rc = redis.conn();
@@ -668,7 +664,6 @@ async fn a_job_that_lost_its_worker_three_times_fails_as_worker_lost() {
         .query(&mut rc)
         .unwrap();
     let r = Replica::start(&redis.url(), &dir, 0, opts());
-    let c = common::client();
     wait_ready(&c, &r).await;
     let end = poll_any(
         &c,
@@ -694,8 +689,6 @@ async fn a_job_that_lost_its_worker_three_times_fails_as_worker_lost() {
         .unwrap();
     assert!(m.contains("quayplan_store_worker_lost_total 1"), "{m}");
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The consumer names of the workers' group.
@@ -732,21 +725,15 @@ fn consumers(redis: &RedisServer) -> Vec<String> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_consumers_of_dead_replicas_are_deleted_once_nothing_is_pending() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, redis, c)) = setup("consumers").await else {
         return;
-    }
-    let dir = scratch("consumers");
-    let redis = RedisServer::start(&dir);
+    };
     // A lease of 4 s: a consumer idle longer than that with nothing pending is a dead one.
     let o = Opts {
-        workers: 1,
-        timing: false,
         job_timeout_s: 3.0,
-        lease_margin_s: 1.0,
         queue: 8,
+        ..opts()
     };
-    let c = common::client();
     let mut rc = redis.conn();
     // Two consumers of replicas that died: one idle with nothing pending, one that took an entry
     // (of a job that no longer exists) and never acknowledged it. Made before the live replica
@@ -830,19 +817,13 @@ async fn the_consumers_of_dead_replicas_are_deleted_once_nothing_is_pending() {
     assert_eq!(s, 200, "{v}");
     assert_eq!(v["status"], "succeeded");
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_sse_stream_and_readyz_ride_out_a_redis_blip() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, mut redis, c)) = setup("blip").await else {
         return;
-    }
-    let dir = scratch("blip");
-    let mut redis = RedisServer::start(&dir);
-    let c = common::client();
+    };
     let r = start_ready(&c, &redis.url(), &dir, 0..2, opts()).await;
     // A comparison of a few seconds, watched from the other replica.
     let (s, acc) = post(&c, &r[0].url("/v1/comparisons"), &json!({"trials": 10})).await;
@@ -902,8 +883,6 @@ async fn an_sse_stream_and_readyz_ride_out_a_redis_blip() {
         .unwrap();
     assert_eq!(res.status(), 404);
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A small xorshift: the chaos schedule is random but reproducible.
@@ -919,20 +898,14 @@ impl Rng {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn chaos_replicas_killed_and_restarted_lose_no_job() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, redis, c)) = setup("chaos").await else {
         return;
-    }
-    let dir = scratch("chaos");
-    let redis = RedisServer::start(&dir);
-    let o = Opts {
-        workers: 1,
-        timing: false,
-        job_timeout_s: 3.0,
-        lease_margin_s: 1.0,
-        queue: 32,
     };
-    let c = common::client();
+    let o = Opts {
+        job_timeout_s: 3.0,
+        queue: 32,
+        ..opts()
+    };
     let mut r = start_ready(&c, &redis.url(), &dir, 0..3, o).await;
     let ports: Vec<u16> = r.iter().map(|x| x.port).collect();
     let jobs = 160usize;
@@ -1041,8 +1014,6 @@ async fn chaos_replicas_killed_and_restarted_lose_no_job() {
         .unwrap();
     assert_eq!(stored, accepted.len(), "one stored record per accepted job");
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 fn p50(v: &mut [f64]) -> f64 {
@@ -1255,10 +1226,6 @@ fn set_fsync(redis: &RedisServer, mode: &str) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore]
 async fn store_benchmark() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
-        return;
-    }
     let n: usize = std::env::var("BENCH_N")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -1267,15 +1234,14 @@ async fn store_benchmark() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(40);
-    let c = common::client();
-    let dir = scratch("bench");
-    let redis = RedisServer::start(&dir);
+    let Some((_bed, dir, redis, c)) = setup("bench").await else {
+        return;
+    };
     let o = Opts {
-        workers: 1,
-        timing: false,
         job_timeout_s: 60.0,
         lease_margin_s: 10.0,
         queue: 256,
+        ..opts()
     };
     println!("load average at start: {}", load_average());
     // Latency at low load: one replica, one worker, one request at a time; interleaved rounds so
@@ -1357,6 +1323,4 @@ async fn store_benchmark() {
     );
     println!("load average at the end: {}", load_average());
     drop(r2);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
