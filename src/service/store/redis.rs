@@ -22,10 +22,17 @@
 //! one script queues the job; the worker, on its own blocking connection (no hop through the async
 //! runtime), takes the entry, then one script reads the job, counts the attempt and marks it
 //! running, and one script writes the result, acknowledges the entry and publishes the final
-//! record itself (`r:<id>:<record>`), so the waiting replica answers from the message without
+//! record itself (`r:<id>:<record>`), so a waiting replica answers from the message without
 //! reading Redis again. A job queued and taken by the same replica runs on the work its handler
-//! already prepared (same request, same parser, so the same result as a re-parse elsewhere).
+//! already prepared (same request, same parser, so the same result as a re-parse elsewhere); its
+//! start script is sent before the plan and answered after it (its round trip and fsync are not
+//! on the path; the answer still decides whether the result is stored), and that replica's own
+//! watchers are answered from the record in memory once it is stored, not from the published copy.
 //! Progress is written at most every [`PROGRESS_EVERY`] per replica (newest per job).
+//!
+//! Polls: a queued or running job's state read from Redis answers further reads on the same
+//! replica until a message about the job arrives or [`LIVE_KEEP`] passes ([`Live`]), so clients
+//! polling a waiting job cost no Redis round trip.
 
 use super::{BoxFut, JobStore, NewJob, Unavailable};
 use crate::cancel::Cancel;
@@ -315,6 +322,56 @@ struct Live {
     epoch: u64,
     subscribed: bool,
     map: HashMap<String, (Snapshot, Instant)>,
+}
+
+impl Live {
+    /// The subscription came up or went down: nothing kept so far can be trusted.
+    fn reset(&mut self, subscribed: bool) {
+        self.epoch += 1;
+        self.subscribed = subscribed;
+        self.map.clear();
+    }
+
+    /// A message about `id` arrived (or `None`: anything may have changed).
+    fn forget(&mut self, id: Option<&str>) {
+        self.epoch += 1;
+        match id {
+            Some(id) => {
+                self.map.remove(id);
+            }
+            None => self.map.clear(),
+        }
+    }
+
+    fn get(&self, id: &str) -> Option<Snapshot> {
+        if !self.subscribed {
+            return None;
+        }
+        self.map
+            .get(id)
+            .filter(|(_, at)| at.elapsed() < LIVE_KEEP)
+            .map(|(s, _)| s.clone())
+    }
+
+    /// The epoch before a read, if its answer may be kept.
+    fn epoch(&self) -> Option<u64> {
+        self.subscribed.then_some(self.epoch)
+    }
+
+    /// Keeps a queued or running job's state read since `epoch`, if no message came meanwhile.
+    fn put(&mut self, epoch: Option<u64>, snap: &Snapshot) {
+        if !self.subscribed || epoch != Some(self.epoch) || snap.status.is_final() {
+            return;
+        }
+        if self.map.len() >= LIVE_MAX {
+            self.map.retain(|_, (_, at)| at.elapsed() < LIVE_KEEP);
+            if self.map.len() >= LIVE_MAX {
+                self.map.clear();
+            }
+        }
+        self.map
+            .insert(snap.id.clone(), (snap.clone(), Instant::now()));
+    }
 }
 
 /// A worker's own blocking connection, made again after an error.
@@ -820,59 +877,16 @@ impl RedisStore {
         }
     }
 
-    /// The subscription came up or went down: nothing kept so far can be trusted.
     fn live_reset(&self, subscribed: bool) {
-        let mut l = self.live.lock().unwrap();
-        l.epoch += 1;
-        l.subscribed = subscribed;
-        l.map.clear();
+        self.live.lock().unwrap().reset(subscribed);
     }
 
     fn live_forget(&self, id: &str) {
-        let mut l = self.live.lock().unwrap();
-        l.epoch += 1;
-        l.map.remove(id);
-    }
-
-    fn live_get(&self, id: &str) -> Option<Snapshot> {
-        let l = self.live.lock().unwrap();
-        if !l.subscribed {
-            return None;
-        }
-        l.map
-            .get(id)
-            .filter(|(_, at)| at.elapsed() < LIVE_KEEP)
-            .map(|(s, _)| s.clone())
-    }
-
-    /// The epoch before a read, if its answer may be kept.
-    fn live_epoch(&self) -> Option<u64> {
-        let l = self.live.lock().unwrap();
-        l.subscribed.then_some(l.epoch)
-    }
-
-    /// Keeps a queued or running job's state read since `epoch`, if no message came meanwhile.
-    fn live_put(&self, epoch: Option<u64>, snap: &Snapshot) {
-        let mut l = self.live.lock().unwrap();
-        if !l.subscribed || epoch != Some(l.epoch) || snap.status.is_final() {
-            return;
-        }
-        if l.map.len() >= LIVE_MAX {
-            l.map.retain(|_, (_, at)| at.elapsed() < LIVE_KEEP);
-            if l.map.len() >= LIVE_MAX {
-                l.map.clear();
-            }
-        }
-        l.map
-            .insert(snap.id.clone(), (snap.clone(), Instant::now()));
+        self.live.lock().unwrap().forget(Some(id));
     }
 
     fn wake_all(&self) {
-        {
-            let mut l = self.live.lock().unwrap();
-            l.epoch += 1;
-            l.map.clear();
-        }
+        self.live.lock().unwrap().forget(None);
         let mut w = self.watchers.lock().unwrap();
         w.retain(|_, tx| tx.receiver_count() > 0);
         for tx in w.values() {
@@ -932,10 +946,10 @@ impl RedisStore {
         if !self.up.load(Ordering::SeqCst) {
             return Err(Unavailable);
         }
-        if live && let Some(s) = self.live_get(id) {
+        if live && let Some(s) = self.live.lock().unwrap().get(id) {
             return Ok(Some(s));
         }
-        let epoch = self.live_epoch();
+        let epoch = self.live.lock().unwrap().epoch();
         let mut conn = self.conn();
         type Read = (Option<Vec<u8>>, Vec<Option<String>>, bool);
         let r: redis::RedisResult<Read> = redis::pipe()
@@ -992,7 +1006,7 @@ impl RedisStore {
                 error: None,
                 scene: None,
             };
-            self.live_put(epoch, &snap);
+            self.live.lock().unwrap().put(epoch, &snap);
             return Ok(Some(snap));
         }
         Ok(tomb.then(|| Snapshot {
@@ -1982,6 +1996,53 @@ mod tests {
             out,
             vec![("2-0".into(), "x".into()), ("3-0".into(), "y".into())]
         );
+    }
+
+    fn live_snap(id: &str, status: JobStatus) -> Snapshot {
+        Snapshot {
+            id: id.to_string(),
+            kind: JobKind::Plan,
+            status,
+            progress: queued_progress(),
+            output: None,
+            error: None,
+            scene: None,
+        }
+    }
+
+    #[test]
+    fn a_kept_state_answers_only_until_a_message_about_it() {
+        let mut l = Live::default();
+        // Not subscribed: nothing is kept.
+        let e = l.epoch();
+        l.put(e, &live_snap("a", JobStatus::Queued));
+        assert!(l.get("a").is_none());
+        l.reset(true);
+        // A read with no message meanwhile is kept and answers again.
+        let e = l.epoch();
+        l.put(e, &live_snap("a", JobStatus::Queued));
+        assert_eq!(l.get("a").unwrap().status, JobStatus::Queued);
+        // A message about the job drops it; one about another job does not.
+        let e = l.epoch();
+        l.put(e, &live_snap("b", JobStatus::Running));
+        l.forget(Some("a"));
+        assert!(l.get("a").is_none());
+        assert!(l.get("b").is_some());
+        // A read during which any message arrived is not kept (the message may be about a
+        // change the read's answer predates).
+        let e = l.epoch();
+        l.forget(Some("c"));
+        l.put(e, &live_snap("a", JobStatus::Queued));
+        assert!(l.get("a").is_none());
+        // Final states are never kept here; a lost subscription drops everything.
+        let e = l.epoch();
+        l.put(e, &live_snap("d", JobStatus::Succeeded));
+        assert!(l.get("d").is_none());
+        l.reset(false);
+        assert!(l.get("b").is_none());
+        let e = l.epoch();
+        l.put(e, &live_snap("b", JobStatus::Running));
+        assert!(l.get("b").is_none());
     }
 
     #[test]
