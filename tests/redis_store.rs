@@ -113,6 +113,10 @@ impl RedisServer {
         }
     }
 
+    fn pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
+    }
+
     fn conn(&self) -> redis::Connection {
         redis::Client::open(self.url())
             .unwrap()
@@ -164,7 +168,10 @@ impl Replica {
             .append(true)
             .open(&self.log)
             .unwrap();
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_quayplan"));
+        // `QUAYPLAN_BENCH_BIN`: another build (the benchmark's before/after runs).
+        let bin = std::env::var("QUAYPLAN_BENCH_BIN")
+            .unwrap_or_else(|_| env!("CARGO_BIN_EXE_quayplan").to_string());
+        let mut cmd = Command::new(bin);
         if !self.redis_url.is_empty() {
             // An empty URL: the same binary on the memory store (the benchmark's comparison).
             cmd.env("QUAYPLAN_REDIS_URL", &self.redis_url);
@@ -212,12 +219,45 @@ impl Replica {
     fn alive(&self) -> bool {
         self.child.is_some()
     }
+
+    fn pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
+    }
 }
 
 impl Drop for Replica {
     fn drop(&mut self) {
         self.kill9();
     }
+}
+
+/// What every test holds to its end: the one-at-a-time lock and its scratch directory (removed
+/// when dropped, after the test's Redis and replicas, which are declared after it).
+struct Bed {
+    _lock: tokio::sync::MutexGuard<'static, ()>,
+    dir: PathBuf,
+}
+
+impl Drop for Bed {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// What every test starts with: the lock, a scratch directory `name`, its own redis-server (AOF
+/// `always`) and a client. `None` (the test skips, loudly) without redis-server.
+async fn setup(name: &str) -> Option<(Bed, PathBuf, RedisServer, reqwest::Client)> {
+    let lock = SERIAL.lock().await;
+    if !redis_available() {
+        return None;
+    }
+    let dir = scratch(name);
+    let redis = RedisServer::start(&dir);
+    let bed = Bed {
+        _lock: lock,
+        dir: dir.clone(),
+    };
+    Some((bed, dir, redis, common::client()))
 }
 
 /// Starts replicas `ids` on one Redis and waits until each is ready.
@@ -298,13 +338,9 @@ async fn post(c: &reqwest::Client, url: &str, body: &Value) -> (u16, Value) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn three_replicas_answer_for_each_others_jobs() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, redis, c)) = setup("three").await else {
         return;
-    }
-    let dir = scratch("three");
-    let redis = RedisServer::start(&dir);
-    let c = common::client();
+    };
     let r = start_ready(&c, &redis.url(), &dir, 0..3, opts()).await;
     let plan = json!({"method": "uqp"});
 
@@ -440,26 +476,14 @@ async fn three_replicas_answer_for_each_others_jobs() {
     );
     assert!(m.contains("quayplan_store_stream_length"));
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn kill_9_of_the_running_replica_finishes_the_job_elsewhere_once() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, redis, c)) = setup("kill9").await else {
         return;
-    }
-    let dir = scratch("kill9");
-    let redis = RedisServer::start(&dir);
-    let o = Opts {
-        workers: 1,
-        timing: false,
-        job_timeout_s: 20.0,
-        lease_margin_s: 1.0,
-        queue: 8,
     };
-    let c = common::client();
+    let o = Opts { queue: 8, ..opts() };
     let mut r = start_ready(&c, &redis.url(), &dir, 0..2, o).await;
     let (s, acc) = post(&c, &r[0].url("/v1/comparisons"), &slow_job()).await;
     assert_eq!(s, 202);
@@ -533,19 +557,13 @@ async fn kill_9_of_the_running_replica_finishes_the_job_elsewhere_once() {
         .unwrap();
     assert!(m.contains("quayplan_store_claims_total 1"), "{m}");
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn redis_restarted_with_aof_while_jobs_wait_loses_none() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, mut redis, c)) = setup("aof").await else {
         return;
-    }
-    let dir = scratch("aof");
-    let mut redis = RedisServer::start(&dir);
-    let c = common::client();
+    };
     let r = start_ready(&c, &redis.url(), &dir, 0..2, opts()).await;
     let mut urls = Vec::new();
     for k in 0..12 {
@@ -569,20 +587,14 @@ async fn redis_restarted_with_aof_while_jobs_wait_loses_none() {
         assert_eq!(end["status"], "succeeded", "{id}: {end}");
     }
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn redis_stopped_means_503_and_not_ready_then_recovery() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, mut redis, c)) = setup("down").await else {
         return;
-    }
-    let dir = scratch("down");
-    let mut redis = RedisServer::start(&dir);
+    };
     let r = Replica::start(&redis.url(), &dir, 0, opts());
-    let c = common::client();
     wait_ready(&c, &r).await;
     let plan = json!({"method": "uqp"});
     redis.kill();
@@ -621,18 +633,13 @@ async fn redis_stopped_means_503_and_not_ready_then_recovery() {
         .unwrap();
     assert!(!m.contains("quayplan_store_reconnects_total 0"), "{m}");
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_job_that_lost_its_worker_three_times_fails_as_worker_lost() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, redis, c)) = setup("lost").await else {
         return;
-    }
-    let dir = scratch("lost");
-    let redis = RedisServer::start(&dir);
+    };
     // The state three killed runs leave behind: the job hash with attempts = 3 and its entry
     // back in the stream (here written before any replica exists).
     let mut rc = redis.conn();
@@ -657,7 +664,6 @@ async fn a_job_that_lost_its_worker_three_times_fails_as_worker_lost() {
         .query(&mut rc)
         .unwrap();
     let r = Replica::start(&redis.url(), &dir, 0, opts());
-    let c = common::client();
     wait_ready(&c, &r).await;
     let end = poll_any(
         &c,
@@ -683,8 +689,6 @@ async fn a_job_that_lost_its_worker_three_times_fails_as_worker_lost() {
         .unwrap();
     assert!(m.contains("quayplan_store_worker_lost_total 1"), "{m}");
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The consumer names of the workers' group.
@@ -721,21 +725,15 @@ fn consumers(redis: &RedisServer) -> Vec<String> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_consumers_of_dead_replicas_are_deleted_once_nothing_is_pending() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, redis, c)) = setup("consumers").await else {
         return;
-    }
-    let dir = scratch("consumers");
-    let redis = RedisServer::start(&dir);
+    };
     // A lease of 4 s: a consumer idle longer than that with nothing pending is a dead one.
     let o = Opts {
-        workers: 1,
-        timing: false,
         job_timeout_s: 3.0,
-        lease_margin_s: 1.0,
         queue: 8,
+        ..opts()
     };
-    let c = common::client();
     let mut rc = redis.conn();
     // Two consumers of replicas that died: one idle with nothing pending, one that took an entry
     // (of a job that no longer exists) and never acknowledged it. Made before the live replica
@@ -819,19 +817,13 @@ async fn the_consumers_of_dead_replicas_are_deleted_once_nothing_is_pending() {
     assert_eq!(s, 200, "{v}");
     assert_eq!(v["status"], "succeeded");
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_sse_stream_and_readyz_ride_out_a_redis_blip() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, mut redis, c)) = setup("blip").await else {
         return;
-    }
-    let dir = scratch("blip");
-    let mut redis = RedisServer::start(&dir);
-    let c = common::client();
+    };
     let r = start_ready(&c, &redis.url(), &dir, 0..2, opts()).await;
     // A comparison of a few seconds, watched from the other replica.
     let (s, acc) = post(&c, &r[0].url("/v1/comparisons"), &json!({"trials": 10})).await;
@@ -891,8 +883,6 @@ async fn an_sse_stream_and_readyz_ride_out_a_redis_blip() {
         .unwrap();
     assert_eq!(res.status(), 404);
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A small xorshift: the chaos schedule is random but reproducible.
@@ -908,20 +898,14 @@ impl Rng {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn chaos_replicas_killed_and_restarted_lose_no_job() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
+    let Some((_bed, dir, redis, c)) = setup("chaos").await else {
         return;
-    }
-    let dir = scratch("chaos");
-    let redis = RedisServer::start(&dir);
-    let o = Opts {
-        workers: 1,
-        timing: false,
-        job_timeout_s: 3.0,
-        lease_margin_s: 1.0,
-        queue: 32,
     };
-    let c = common::client();
+    let o = Opts {
+        job_timeout_s: 3.0,
+        queue: 32,
+        ..opts()
+    };
     let mut r = start_ready(&c, &redis.url(), &dir, 0..3, o).await;
     let ports: Vec<u16> = r.iter().map(|x| x.port).collect();
     let jobs = 160usize;
@@ -1030,13 +1014,11 @@ async fn chaos_replicas_killed_and_restarted_lose_no_job() {
         .unwrap();
     assert_eq!(stored, accepted.len(), "one stored record per accepted job");
     drop(r);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 fn p50(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 /// Sequential `POST ?wait` plans: per-request milliseconds (and the job ids, in `ids`).
@@ -1138,6 +1120,28 @@ async fn throughput(c: &reqwest::Client, urls: &[String], jobs: usize) -> f64 {
     jobs as f64 / t.elapsed().as_secs_f64()
 }
 
+/// Jobs each replica has finished (its `quayplan_jobs_finished_total`, all kinds and statuses).
+async fn finished_counts(c: &reqwest::Client, r: &[Replica]) -> Vec<u64> {
+    let mut out = Vec::new();
+    for x in r {
+        let m = c
+            .get(x.url("/metrics"))
+            .send()
+            .await
+            .unwrap()
+            .text()
+            .await
+            .unwrap();
+        out.push(
+            m.lines()
+                .filter(|l| l.starts_with("quayplan_jobs_finished_total{"))
+                .filter_map(|l| l.rsplit(' ').next()?.parse::<u64>().ok())
+                .sum(),
+        );
+    }
+    out
+}
+
 fn load_average() -> String {
     std::fs::read_to_string("/proc/loadavg")
         .unwrap_or_default()
@@ -1145,6 +1149,63 @@ fn load_average() -> String {
         .take(3)
         .collect::<Vec<_>>()
         .join(" ")
+}
+
+/// CPU seconds (user + system) of each thread of process `pid`, summed by thread name (as
+/// `/proc` keeps it: 15 characters), read from `/proc/PID/task/*/stat`.
+/// The whole process (threads that ended included) is the entry "".
+fn cpu_by_thread(pid: u32) -> std::collections::BTreeMap<String, f64> {
+    // pid (comm) state ...: comm may hold spaces, the fields after ')' do not; utime and stime
+    // are fields 14 and 15 of the line, 12 and 13 after the comm (clock ticks of 10 ms).
+    fn parse(stat: &str) -> Option<(String, f64)> {
+        let (open, close) = (stat.find('(')?, stat.rfind(')')?);
+        let f: Vec<&str> = stat.get(close + 2..)?.split_whitespace().collect();
+        let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+        Some((
+            stat[open + 1..close].to_string(),
+            (ticks(11) + ticks(12)) / 100.0,
+        ))
+    }
+    let mut out = std::collections::BTreeMap::new();
+    if let Some((_, s)) = std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .as_deref()
+        .and_then(parse)
+    {
+        out.insert(String::new(), s);
+    }
+    for t in std::fs::read_dir(format!("/proc/{pid}/task"))
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        if let Some((name, s)) = std::fs::read_to_string(t.path().join("stat"))
+            .ok()
+            .as_deref()
+            .and_then(parse)
+        {
+            *out.entry(name).or_insert(0.0) += s;
+        }
+    }
+    out
+}
+
+/// CPU milliseconds per job spent between two `cpu_by_thread` readings, by thread name.
+fn cpu_per_job(
+    before: &std::collections::BTreeMap<String, f64>,
+    after: &std::collections::BTreeMap<String, f64>,
+    jobs: usize,
+) -> String {
+    let per_job = |name: &str| {
+        (after.get(name).copied().unwrap_or(0.0) - before.get(name).copied().unwrap_or(0.0)) * 1e3
+            / jobs as f64
+    };
+    let parts: Vec<String> = after
+        .keys()
+        .filter(|n| !n.is_empty() && per_job(n) > 0.0)
+        .map(|n| format!("{n} {:.1}", per_job(n)))
+        .collect();
+    format!("{:.1} ({})", per_job(""), parts.join(", "))
 }
 
 fn set_fsync(redis: &RedisServer, mode: &str) {
@@ -1165,10 +1226,6 @@ fn set_fsync(redis: &RedisServer, mode: &str) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore]
 async fn store_benchmark() {
-    let _g = SERIAL.lock().await;
-    if !redis_available() {
-        return;
-    }
     let n: usize = std::env::var("BENCH_N")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -1177,15 +1234,14 @@ async fn store_benchmark() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(40);
-    let c = common::client();
-    let dir = scratch("bench");
-    let redis = RedisServer::start(&dir);
+    let Some((_bed, dir, redis, c)) = setup("bench").await else {
+        return;
+    };
     let o = Opts {
-        workers: 1,
-        timing: false,
         job_timeout_s: 60.0,
         lease_margin_s: 10.0,
         queue: 256,
+        ..opts()
     };
     println!("load average at start: {}", load_average());
     // Latency at low load: one replica, one worker, one request at a time; interleaved rounds so
@@ -1225,19 +1281,46 @@ async fn store_benchmark() {
     drop(mem);
     drop(red);
     // Throughput: 2 replicas x 1 worker on Redis against 1 replica x 2 workers in memory.
+    // CPU per job of each process (and of this one, the client that posts and polls).
+    let me = std::process::id();
     let mem2 = Replica::start("", &dir, 11, Opts { workers: 2, ..o });
     wait_ready(&c, &mem2).await;
+    let (b_srv, b_me) = (cpu_by_thread(mem2.pid()), cpu_by_thread(me));
     let t_mem = throughput(&c, &[mem2.url("")], jobs).await;
+    println!(
+        "cpu ms per job, memory 1x2: replica {}; client {}",
+        cpu_per_job(&b_srv, &cpu_by_thread(mem2.pid()), jobs),
+        cpu_per_job(&b_me, &cpu_by_thread(me), jobs)
+    );
     drop(mem2);
     let r2 = start_ready(&c, &redis.url(), &dir, 1..3, o).await;
     let bases: Vec<String> = r2.iter().map(|x| x.url("")).collect();
+    let before: Vec<_> = r2.iter().map(|x| cpu_by_thread(x.pid())).collect();
+    let (b_redis, b_me) = (cpu_by_thread(redis.pid()), cpu_by_thread(me));
+    let ran_before = finished_counts(&c, &r2).await;
     let t_red = throughput(&c, &bases, jobs).await;
+    let ran: Vec<u64> = finished_counts(&c, &r2)
+        .await
+        .iter()
+        .zip(&ran_before)
+        .map(|(a, b)| a - b)
+        .collect();
+    for (k, x) in r2.iter().enumerate() {
+        println!(
+            "cpu ms per job (of all {jobs}), redis replica {k} (ran {} jobs): {}",
+            ran[k],
+            cpu_per_job(&before[k], &cpu_by_thread(x.pid()), jobs)
+        );
+    }
+    println!(
+        "cpu ms per job, redis-server {}; client {}",
+        cpu_per_job(&b_redis, &cpu_by_thread(redis.pid()), jobs),
+        cpu_per_job(&b_me, &cpu_by_thread(me), jobs)
+    );
     println!(
         "throughput over {jobs} plans: 1 replica x 2 workers (memory) {t_mem:.2} jobs/s, 2 replicas x 1 worker (redis) {t_red:.2} jobs/s, ratio {:.3}",
         t_red / t_mem
     );
     println!("load average at the end: {}", load_average());
     drop(r2);
-    drop(redis);
-    let _ = std::fs::remove_dir_all(&dir);
 }
