@@ -5,7 +5,8 @@
 //!
 //! The issue asks for 1.12x the reference on the default crane; per-segment re-timing of the
 //! minimum-jerk corridor QP reaches 1.199x (209.8 s against 175.1 s, from 1.30x; minimum snap
-//! reached 1.235x). The bounds below are what the engine does today,
+//! reached 1.235x; the kinematic limits as cones inside the QP, `traj::kinematic`, reach 1.180x but
+//! cost about 8 QPs per solve and stay off). The bounds below are what the engine does today,
 //! so a regression fails; BENCHMARKS.md ("Flight time against the time-optimal reference") says
 //! what was tried and where the rest of the time goes.
 
@@ -80,7 +81,7 @@ fn the_default_crane_flies_faster_and_closer_to_the_reference() {
     let m = &fast.metrics;
     assert_eq!(fast.params.objective, Objective::Fastest, "the default");
     assert!(
-        ratio(&fast) <= 1.21,
+        ratio(&fast) <= 1.2,
         "{} s over {} s",
         m.duration_s,
         m.reference_duration_s

@@ -56,7 +56,8 @@ use super::{Boundary, Corridor, CorridorMode, SolveReport, Solver, TrajError, Tr
 use crate::math::Vec3;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT,
+    SolverStatus, ZeroConeT,
 };
 
 /// Largest measured constraint residual (metres, or the derivative's unit) at which an
@@ -102,7 +103,7 @@ const NI: usize = NCOEF - 2;
 
 /// Index of the variable for inner control point m (1..=6) of segment i, axis a.
 #[inline]
-fn var(i: usize, a: usize, m: usize) -> usize {
+pub(super) fn var(i: usize, a: usize, m: usize) -> usize {
     (i * 3 + a) * NI + (m - 1)
 }
 
@@ -240,6 +241,24 @@ pub fn solve_weighted(
     dwell: &[usize],
     corridor: &Corridor,
     weights: &CostWeights,
+) -> Result<TrajPlan, TrajError> {
+    solve_limited(
+        waypoints, durations, boundary, dwell, corridor, weights, None,
+    )
+}
+
+/// [`solve_weighted`] with, when `limits` is given, the kinematic limits as exact convex
+/// constraints: second-order cones on the Bernstein control points of every piece's velocity and
+/// acceleration ([`super::kinematic`]), so that |v(t)| <= vmax and |a(t)| <= amax hold for every t
+/// by the convex hull property. `None` is [`solve_weighted`] exactly.
+pub fn solve_limited(
+    waypoints: &[Vec3],
+    durations: &[f64],
+    boundary: &Boundary,
+    dwell: &[usize],
+    corridor: &Corridor,
+    weights: &CostWeights,
+    limits: Option<&super::kinematic::Limits>,
 ) -> Result<TrajPlan, TrajError> {
     if weights.iter().any(|w| !w.is_finite() || *w < 0.0) || weights.iter().all(|w| *w == 0.0) {
         return Err(TrajError::BadParameter {
@@ -520,12 +539,27 @@ pub fn solve_weighted(
         }
     }
     let n_ineq = all.b.len() - n_eq;
+    // The kinematic cones, after every other row (4 rows each).
+    let n_soc = match limits {
+        Some(l) => {
+            let at_rest = super::kinematic::at_rest_pieces(m, boundary, &dwell);
+            let mut rows = super::kinematic::cone_rows(durations, &rel, l, &at_rest);
+            let base = all.next_row();
+            all.i.extend(rows.i.iter().map(|r| r + base));
+            all.j.append(&mut rows.j);
+            all.v.append(&mut rows.v);
+            all.b.append(&mut rows.b);
+            rows.cones
+        }
+        None => 0,
+    };
     // Shift to y = x - xref: b <- b - A xref.
     for ((&r, &c), &v) in all.i.iter().zip(&all.j).zip(&all.v) {
         all.b[r] -= v * xref[c];
     }
     let a_mat = CscMatrix::new_from_triplets(all.b.len(), nvar, all.i, all.j, all.v);
-    let cones = [ZeroConeT(n_eq), NonnegativeConeT(n_ineq)];
+    let mut cones = vec![ZeroConeT(n_eq), NonnegativeConeT(n_ineq)];
+    cones.extend((0..n_soc).map(|_| SecondOrderConeT(4)));
     // First without iterative refinement (about a third faster here); if that does not end cleanly,
     // once more with clarabel's defaults.
     let run = |refine: bool| -> Result<DefaultSolver<f64>, TrajError> {

@@ -16,6 +16,7 @@ pub mod basis;
 pub mod bench;
 pub mod bernstein;
 pub mod corridor;
+pub mod kinematic;
 pub mod minsnap;
 pub mod poly;
 pub mod reference;
@@ -316,6 +317,35 @@ fn validate(waypoints: &[Vec3], yaws: &[f64], opts: &TrajOptions) -> Result<Vec<
 /// Legs shorter than this are rejected ([`TrajError::ShortLeg`]); the pipeline merges duplicates.
 pub const MIN_LEG_M: f64 = 1e-3;
 
+/// [`solve_at`] for the exact corridor `c` with the kinematic limits as constraints
+/// ([`corridor::solve_limited`]).
+fn solve_limited_at(
+    waypoints: &[Vec3],
+    yaws: &[f64],
+    durations: &[f64],
+    opts: &TrajOptions,
+    c: &Corridor,
+    limits: &kinematic::Limits,
+) -> Result<TrajPlan, TrajError> {
+    let dwell = validate(waypoints, yaws, opts)?;
+    minsnap::check_durations(durations)?;
+    let mut plan = corridor::solve_limited(
+        waypoints,
+        durations,
+        &opts.boundary,
+        &dwell,
+        c,
+        &timing::cost_weights(opts.objective),
+        Some(limits),
+    )?;
+    let yaw = yaw::solve(yaws, durations, &dwell)?;
+    for (s, y) in plan.trajectory.segments.iter_mut().zip(yaw) {
+        s.coeffs.yaw = y;
+    }
+    finish_report(&mut plan, waypoints, opts, &dwell);
+    Ok(plan)
+}
+
 /// Solves exactly at the given durations: the UQP or the corridor QP per `opts.corridor`, plus yaw.
 /// No descent and no rescaling (`time_scale` = 1); `opts.time_allocation`, `seed`,
 /// `descent_max_iters` are ignored. For tests, benchmarks and callers that fix the timing.
@@ -482,6 +512,28 @@ pub fn plan(
             plan = f.plan;
             durations = f.durations;
             rounds = f.rounds;
+            if let Some(c) = opts
+                .corridor
+                .as_ref()
+                .filter(|c| c.mode == CorridorMode::Exact)
+                .filter(|_| timing::FASTEST_TIGHTEN_SOLVES > 0)
+            {
+                let limits = kinematic::Limits {
+                    vmax_mps: opts.vmax_mps,
+                    amax_mps2: opts.amax_mps2,
+                };
+                let t = timing::tighten(
+                    plan,
+                    durations,
+                    opts,
+                    timing::FASTEST_TIGHTEN_SOLVES,
+                    |d| solve_limited_at(waypoints, yaws, d, opts, c, &limits),
+                    cancel,
+                )?;
+                plan = t.plan;
+                durations = t.durations;
+                rounds += t.solves;
+            }
         }
     }
     let mut scale = 1.0;

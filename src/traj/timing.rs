@@ -335,6 +335,91 @@ pub fn fastest(
     })
 }
 
+/// SOCP solves of [`tighten`] after the re-timing of [`fastest`] (0: off, the default). Measured on
+/// the default crane (BENCHMARKS.md, issue 16): 2 / 3 / 8 solves fly 207.2 / 207.0 / 206.6 s against
+/// 209.8 s without, but each solve (52 cones per piece) costs about 8 corridor QPs, so it stays off
+/// until the plan budget allows it.
+pub const FASTEST_TIGHTEN_SOLVES: usize = 0;
+
+/// What [`tighten`] found: the plan (solved at `durations`) and the SOCP solves made.
+pub struct Tightened {
+    pub plan: TrajPlan,
+    pub durations: Vec<f64>,
+    pub solves: usize,
+}
+
+/// Shrinks the durations of a plan with the kinematic limits inside the QP (`solve` must hold
+/// |v| <= vmax and |a| <= amax as constraints, [`super::kinematic`]). Starts from `plan` at
+/// `durations` rescaled to the proven limits; then each solve tries T_i k_i^g, k_i the piece's
+/// [`super::kinematic::cone_ratio`] in the best plan so far (below 1 where its cones have slack,
+/// 1 where one is active). A feasible trial that flies shorter after the uniform rescale is kept;
+/// otherwise g halves. At most `max_solves` solves; the best plan is returned, never one slower
+/// than the start.
+pub fn tighten(
+    plan: TrajPlan,
+    durations: Vec<f64>,
+    opts: &TrajOptions,
+    max_solves: usize,
+    mut solve: impl FnMut(&[f64]) -> Result<TrajPlan, TrajError>,
+    cancel: &Cancel,
+) -> Result<Tightened, TrajError> {
+    let (vmax, amax) = (opts.vmax_mps, opts.amax_mps2);
+    let limits = super::kinematic::Limits {
+        vmax_mps: vmax,
+        amax_mps2: amax,
+    };
+    let at_rest = super::kinematic::at_rest_pieces(durations.len(), &opts.boundary, &opts.dwell);
+    let cone_ratios = |p: &TrajPlan| -> Vec<f64> {
+        p.trajectory
+            .segments
+            .iter()
+            .zip(&at_rest)
+            .map(|(s, &r)| super::kinematic::cone_ratio(s, &limits, r))
+            .collect()
+    };
+    let k0 = limit_scale(&plan.trajectory, vmax, amax);
+    let mut best_t: Vec<f64> = durations.iter().map(|t| t * k0).collect();
+    let mut best_p = plan;
+    best_p.trajectory = best_p.trajectory.time_scaled(k0);
+    let (mut best_f, _) = flight_after_rescale(&best_p, &best_t, vmax, amax);
+    let mut ratios = cone_ratios(&best_p);
+    let mut gain = 1.0;
+    let mut solves = 0;
+    while solves < max_solves {
+        cancel.check()?;
+        let trial: Vec<f64> = best_t
+            .iter()
+            .zip(&ratios)
+            .map(|(t, r)| t * r.clamp(0.3, 1.0).powf(gain))
+            .collect();
+        solves += 1;
+        let kept = match solve(&trial) {
+            Ok(p) => {
+                let (f, _) = flight_after_rescale(&p, &trial, vmax, amax);
+                if f.is_finite() && f < best_f {
+                    best_f = f;
+                    ratios = cone_ratios(&p);
+                    best_p = p;
+                    best_t = trial;
+                    true
+                } else {
+                    false
+                }
+            }
+            Err(TrajError::Solver { .. } | TrajError::CorridorInfeasible { .. }) => false,
+            Err(e) => return Err(e),
+        };
+        if !kept {
+            gain *= 0.5;
+        }
+    }
+    Ok(Tightened {
+        plan: best_p,
+        durations: best_t,
+        solves,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -392,5 +477,52 @@ mod tests {
         c.cancel();
         let e = descend(&w, &t, &Boundary::default(), &[], 1.0, 10, &c).unwrap_err();
         assert!(matches!(e, TrajError::Stopped(_)));
+    }
+
+    #[test]
+    fn tightening_never_flies_slower_and_keeps_the_limits() {
+        use crate::traj::corridor::solve_limited;
+        use crate::traj::kinematic::Limits;
+        use crate::traj::{Corridor, CorridorMode};
+        let (w, t) = random_case(8, 42);
+        let c = Corridor {
+            mode: CorridorMode::Exact,
+            deltas_m: vec![1.0; 8],
+            samples_per_segment: 6,
+            volume: None,
+        };
+        let opts = TrajOptions {
+            corridor: Some(c.clone()),
+            objective: crate::traj::Objective::Fastest,
+            ..Default::default()
+        };
+        let b = Boundary::default();
+        let l = Limits {
+            vmax_mps: opts.vmax_mps,
+            amax_mps2: opts.amax_mps2,
+        };
+        let start =
+            super::super::corridor::solve_weighted(&w, &t, &b, &[], &c, &FASTEST_COST).unwrap();
+        let k = limit_scale(&start.trajectory, opts.vmax_mps, opts.amax_mps2);
+        let before: f64 = t.iter().sum::<f64>() * k;
+        let r = tighten(
+            start,
+            t.clone(),
+            &opts,
+            3,
+            |d| solve_limited(&w, d, &b, &[], &c, &FASTEST_COST, Some(&l)),
+            &Cancel::new(),
+        )
+        .unwrap();
+        assert_eq!(r.solves, 3);
+        let k = limit_scale(&r.plan.trajectory, opts.vmax_mps, opts.amax_mps2);
+        let after: f64 = r.durations.iter().sum::<f64>() * k;
+        assert!(after <= before * (1.0 + 1e-12), "{after} vs {before}");
+        for (s, d) in r.plan.trajectory.segments.iter().zip(&r.durations) {
+            assert!((s.duration_s - d).abs() <= 1e-9 * d);
+        }
+        let scaled = r.plan.trajectory.time_scaled(k);
+        assert!(scaled.max_speed() <= opts.vmax_mps * (1.0 + 1e-9));
+        assert!(scaled.max_accel() <= opts.amax_mps2 * (1.0 + 1e-9));
     }
 }
