@@ -130,6 +130,9 @@ pub fn parts(at_rest: bool) -> usize {
     PARTS
 }
 
+/// Rows over the 8 position control points, one per derivative control point and sub-interval.
+type SubRows = Vec<[f64; NCOEF]>;
+
 /// The cones of every piece i (duration `durations[i]`, leg vector `rel[i]`): 13 per sub-interval,
 /// [`parts`] sub-intervals (`pinned[i]`).
 pub fn cone_rows(durations: &[f64], rel: &[Vec3], l: &Limits, pinned: &[bool]) -> ConeRows {
@@ -151,7 +154,7 @@ pub fn cone_rows(durations: &[f64], rel: &[Vec3], l: &Limits, pinned: &[bool]) -
             c
         })
         .collect();
-    let mut cache: Vec<(usize, Vec<[f64; NCOEF]>, Vec<[f64; NCOEF]>)> = Vec::new();
+    let mut cache: Vec<(usize, SubRows, SubRows)> = Vec::new();
     let mut rows = ConeRows::default();
     for (i, (&t, r)) in durations.iter().zip(rel).enumerate() {
         let p = parts(pinned.get(i).copied().unwrap_or(false)).max(1);

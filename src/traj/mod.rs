@@ -516,7 +516,7 @@ pub fn plan(
                 .corridor
                 .as_ref()
                 .filter(|c| c.mode == CorridorMode::Exact)
-                .filter(|_| timing::FASTEST_TIGHTEN_SOLVES > 0)
+                .filter(|_| timing::FASTEST_TIGHTEN_SOLVES != 0)
             {
                 let limits = kinematic::Limits {
                     vmax_mps: opts.vmax_mps,
