@@ -698,6 +698,13 @@ impl CachedSolver {
     }
 }
 
+/// The largest QP (nonzeros of P and A together) whose solver a thread keeps for the next solve.
+/// A kept solver outlives its job and is not counted in the service's memory budget, so only
+/// problems of the size of a few cranes are kept (the default crane's 84 pieces give roughly 30,000, counted from the rows;
+/// nonzeros, a solver of a few MB); a client's larger scene gets a fresh solver per solve, freed
+/// with it.
+const CACHE_MAX_NNZ: usize = 200_000;
+
 thread_local! {
     static CACHED: std::cell::RefCell<Option<CachedSolver>> = const { std::cell::RefCell::new(None) };
 }
@@ -729,6 +736,13 @@ fn solve_qp(
                 detail: format!("settings: {e}"),
             })?;
         let mut solver = DefaultSolver::new(p, q, a, b, cones, settings).map_err(setup)?;
+        solver.solve();
+        return Ok(answer(&solver));
+    }
+    if p.nnz() + a.nnz() > CACHE_MAX_NNZ {
+        // Too big to keep past this solve (see `CACHE_MAX_NNZ`): a fresh solver with the same
+        // settings, dropped at the end; the same bits as a cached one.
+        let mut solver = DefaultSolver::new(p, q, a, b, cones, fast_settings()?).map_err(setup)?;
         solver.solve();
         return Ok(answer(&solver));
     }
