@@ -700,9 +700,9 @@ impl CachedSolver {
 
 /// The largest QP (nonzeros of P and A together) whose solver a thread keeps for the next solve.
 /// A kept solver outlives its job and is not counted in the service's memory budget, so only
-/// problems of the size of a few cranes are kept (the default crane's 84 pieces give roughly 30,000, counted from the rows;
-/// nonzeros, a solver of a few MB); a client's larger scene gets a fresh solver per solve, freed
-/// with it.
+/// problems of the size of a few cranes are kept (the default crane's 84 pieces give roughly
+/// 30,000 nonzeros, counted from the rows, and a solver of a few MB); a client's larger scene gets
+/// a fresh solver per solve, freed with it.
 const CACHE_MAX_NNZ: usize = 200_000;
 
 thread_local! {
