@@ -634,6 +634,33 @@ impl SampleRuns {
     }
 }
 
+/// Golden-section search of `dist` on [lo, hi] down to 1e-9 s (at most 60 steps): the better of
+/// the last two probes, as (t, value). The probe order is fixed, so the answer is deterministic.
+fn golden_min(mut lo: f64, mut hi: f64, dist: &impl Fn(f64) -> f64) -> (f64, f64) {
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut f1, mut f2) = (dist(x1), dist(x2));
+    for _ in 0..60 {
+        if hi - lo <= 1e-9 {
+            break;
+        }
+        if f1 <= f2 {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - g * (hi - lo);
+            f1 = dist(x1);
+        } else {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + g * (hi - lo);
+            f2 = dist(x2);
+        }
+    }
+    if f1 <= f2 { (x1, f1) } else { (x2, f2) }
+}
+
 /// [`closest_approach`] with the samples' runs already built. The same result as measuring every
 /// sample: the samples it skips are provably farther than `best + step`, so they could neither be
 /// the nearest sample nor a candidate for refinement, and the candidates are refined in the same
@@ -687,29 +714,8 @@ fn closest_approach_in(
             if !local {
                 continue;
             }
-            let (mut lo, mut hi) = (dense.t[k.saturating_sub(1)], dense.t[(k + 1).min(n - 1)]);
-            let g = 0.5 * (5f64.sqrt() - 1.0);
-            let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
-            let (mut f1, mut f2) = (dist(x1), dist(x2));
-            for _ in 0..60 {
-                if hi - lo <= 1e-9 {
-                    break;
-                }
-                if f1 <= f2 {
-                    hi = x2;
-                    x2 = x1;
-                    f2 = f1;
-                    x1 = hi - g * (hi - lo);
-                    f1 = dist(x1);
-                } else {
-                    lo = x1;
-                    x1 = x2;
-                    f1 = f2;
-                    x2 = lo + g * (hi - lo);
-                    f2 = dist(x2);
-                }
-            }
-            let (t, v) = if f1 <= f2 { (x1, f1) } else { (x2, f2) };
+            let (lo, hi) = (dense.t[k.saturating_sub(1)], dense.t[(k + 1).min(n - 1)]);
+            let (t, v) = golden_min(lo, hi, &dist);
             if v < out.0 {
                 out = (v, t);
             }
@@ -962,29 +968,8 @@ mod tests {
             if !local || d[k] > best + step {
                 continue;
             }
-            let (mut lo, mut hi) = (dense.t[k.saturating_sub(1)], dense.t[(k + 1).min(n - 1)]);
-            let g = 0.5 * (5f64.sqrt() - 1.0);
-            let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
-            let (mut f1, mut f2) = (dist(x1), dist(x2));
-            for _ in 0..60 {
-                if hi - lo <= 1e-9 {
-                    break;
-                }
-                if f1 <= f2 {
-                    hi = x2;
-                    x2 = x1;
-                    f2 = f1;
-                    x1 = hi - g * (hi - lo);
-                    f1 = dist(x1);
-                } else {
-                    lo = x1;
-                    x1 = x2;
-                    f1 = f2;
-                    x2 = lo + g * (hi - lo);
-                    f2 = dist(x2);
-                }
-            }
-            let (t, v) = if f1 <= f2 { (x1, f1) } else { (x2, f2) };
+            let (lo, hi) = (dense.t[k.saturating_sub(1)], dense.t[(k + 1).min(n - 1)]);
+            let (t, v) = golden_min(lo, hi, &dist);
             if v < out.0 {
                 out = (v, t);
             }
