@@ -133,11 +133,11 @@ pub fn parts(at_rest: bool) -> usize {
 /// Rows over the 8 position control points, one per derivative control point and sub-interval.
 type SubRows = Vec<[f64; NCOEF]>;
 
-/// The cones of every piece i (duration `durations[i]`, leg vector `rel[i]`): 13 per sub-interval,
-/// [`parts`] sub-intervals (`pinned[i]`).
-pub fn cone_rows(durations: &[f64], rel: &[Vec3], l: &Limits, pinned: &[bool]) -> ConeRows {
-    let n = DEGREE as f64;
-    let vel: Vec<[f64; NCOEF]> = (0..DEGREE)
+/// The first and second differences of the 8 position control points, one row per velocity
+/// (c_{k+1} - c_k, k = 0..6) and acceleration (c_k - 2 c_{k+1} + c_{k+2}, k = 0..5) control point,
+/// before the factors 7 / T and 42 / T^2.
+fn difference_rows() -> (SubRows, SubRows) {
+    let vel = (0..DEGREE)
         .map(|k| {
             let mut c = [0.0; NCOEF];
             c[k + 1] += 1.0;
@@ -145,7 +145,7 @@ pub fn cone_rows(durations: &[f64], rel: &[Vec3], l: &Limits, pinned: &[bool]) -
             c
         })
         .collect();
-    let acc: Vec<[f64; NCOEF]> = (0..DEGREE - 1)
+    let acc = (0..DEGREE - 1)
         .map(|k| {
             let mut c = [0.0; NCOEF];
             c[k] += 1.0;
@@ -154,6 +154,14 @@ pub fn cone_rows(durations: &[f64], rel: &[Vec3], l: &Limits, pinned: &[bool]) -
             c
         })
         .collect();
+    (vel, acc)
+}
+
+/// The cones of every piece i (duration `durations[i]`, leg vector `rel[i]`): 13 per sub-interval,
+/// [`parts`] sub-intervals (`pinned[i]`).
+pub fn cone_rows(durations: &[f64], rel: &[Vec3], l: &Limits, pinned: &[bool]) -> ConeRows {
+    let n = DEGREE as f64;
+    let (vel, acc) = difference_rows();
     let mut cache: Vec<(usize, SubRows, SubRows)> = Vec::new();
     let mut rows = ConeRows::default();
     for (i, (&t, r)) in durations.iter().zip(rel).enumerate() {
@@ -192,23 +200,7 @@ pub fn cone_ratio(seg: &super::poly::Segment, l: &Limits, pinned: bool) -> f64 {
     let norm = |row: &[f64; NCOEF]| -> f64 {
         ctrl.iter().map(|c| dot(row, c).powi(2)).sum::<f64>().sqrt()
     };
-    let vel: Vec<[f64; NCOEF]> = (0..DEGREE)
-        .map(|k| {
-            let mut c = [0.0; NCOEF];
-            c[k + 1] += 1.0;
-            c[k] -= 1.0;
-            c
-        })
-        .collect();
-    let acc: Vec<[f64; NCOEF]> = (0..DEGREE - 1)
-        .map(|k| {
-            let mut c = [0.0; NCOEF];
-            c[k] += 1.0;
-            c[k + 1] -= 2.0;
-            c[k + 2] += 1.0;
-            c
-        })
-        .collect();
+    let (vel, acc) = difference_rows();
     let v = sub_rows(&vel, p).iter().map(norm).fold(0.0, f64::max) * n / t / l.vmax_mps;
     let a = sub_rows(&acc, p).iter().map(norm).fold(0.0, f64::max) * n * (n - 1.0)
         / (t * t)
