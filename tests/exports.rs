@@ -195,7 +195,10 @@ fn mission_legs_of_the_default_crane_stay_within_the_tolerance() {
             .iter()
             .find(|v| &v.id == id)
             .unwrap();
-        assert!((pos - vp.inspection_point()).norm() < 1e-3, "{id}");
+        // Where the trajectory is closest to the point: within the inspection tolerance of it
+        // (`fastest` rounds corners, inspection points included, by up to that much).
+        let d = (pos - vp.inspection_point()).norm();
+        assert!(d <= result.params.inspection_tolerance_m, "{id}: {d}");
         assert!((target - v3(vp.position)).norm() < 1e-9);
         assert_eq!(*hold > 0.0, id == "L5");
     }

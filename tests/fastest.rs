@@ -52,8 +52,9 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// The limits hold (proven bounds), the route's every point is a joint of the trajectory (so every
-/// inspection point is flown through), and the deviation stays in the first bin.
+/// The limits hold (proven bounds), the route's every point is a joint of the trajectory or a corner
+/// it rounds within the corridor width (per axis), every inspection point is inspected (its joint
+/// within the inspection tolerance), and the deviation stays in the first bin.
 fn check_flight(name: &str, r: &PlanResult, margin: f64) {
     let m = &r.metrics;
     assert!(m.max_speed_mps <= 6.0 * (1.0 + 1e-9), "{name}: {m:?}");
@@ -64,13 +65,25 @@ fn check_flight(name: &str, r: &PlanResult, margin: f64) {
     );
     assert_eq!(m.deviation_histogram[0].share, 1.0, "{name}");
     let joints = r.trajectory.joints();
-    for w in &r.route.waypoints {
+    let (width, tol) = (r.params.corridor_width_m, r.params.inspection_tolerance_m);
+    for (w, label) in r.route.waypoints.iter().zip(&r.route.labels) {
         let w = v3(*w);
-        assert!(
-            joints.iter().any(|j| (j - w).norm() < 1e-6),
-            "{name}: {w:?}"
-        );
+        let near = joints
+            .iter()
+            .map(|j| (j - w).norm())
+            .fold(f64::INFINITY, f64::min);
+        let bound = if label.is_some() {
+            tol
+        } else {
+            width * 3f64.sqrt()
+        };
+        assert!(near <= bound + 1e-9, "{name}: {w:?} {label:?} {near}");
     }
+    assert!(r.inspections.iter().all(|i| i.inspected), "{name}");
+    assert!(
+        r.inspections.iter().all(|i| i.closest_approach_m <= tol),
+        "{name}"
+    );
     assert!(m.reference_duration_s > 0.0 && m.duration_s >= m.reference_duration_s * 0.9);
 }
 
@@ -80,14 +93,16 @@ fn the_default_crane_flies_faster_and_closer_to_the_reference() {
     let balanced = run(None, None, Objective::Balanced);
     let m = &fast.metrics;
     assert_eq!(fast.params.objective, Objective::Fastest, "the default");
+    // Issue 16's acceptance: within 12 % of the time-optimal reference.
     assert!(
-        ratio(&fast) <= 1.2,
+        ratio(&fast) <= 1.12,
         "{} s over {} s",
         m.duration_s,
         m.reference_duration_s
     );
     assert!(m.duration_s < balanced.metrics.duration_s);
     assert!(m.max_deviation_m <= 0.5, "{}", m.max_deviation_m);
+    assert_eq!((m.points_inspected, m.points_missed), (40, 0));
     check_flight("default", &fast, 1.0);
     // Both objectives report the same reference: it depends on the route and the limits only.
     assert_eq!(
@@ -149,10 +164,22 @@ fn other_cranes_fly_faster_than_balanced_and_near_the_reference() {
             fast.metrics.duration_s,
             balanced.metrics.duration_s
         );
+        // Never slower than before the free corners (issue 16: "never slower than today"); the
+        // figures of BENCHMARKS.md's table with fixed corners.
+        let before = match name {
+            n if n.starts_with("small") => 194.2,
+            n if n.starts_with("big") => 227.3,
+            _ => 613.8,
+        };
+        assert!(
+            fast.metrics.duration_s <= before,
+            "{name}: {} s against {before} s before",
+            fast.metrics.duration_s
+        );
         ratios.push(ratio(&fast));
     }
-    // The issue's target is 1.2 in the median; measured 1.197 (small 1.222, big 1.186, three 1.197).
-    assert!(median(ratios.clone()) <= 1.2, "{ratios:?}");
+    // The issue's target is 1.2 in the median; measured 1.121 with free corners (1.197 before).
+    assert!(median(ratios.clone()) <= 1.15, "{ratios:?}");
 }
 
 /// A 60 x 60 x 30 m volume with a few random boxes and a random mission through the free space.
@@ -219,9 +246,17 @@ fn random_scenes_are_never_slower_than_balanced() {
             fast.metrics.duration_s,
             balanced.metrics.duration_s
         );
+        // Never slower than with fixed corners (BENCHMARKS.md's table before issue 16's change).
+        let before = [56.9, 69.0, 59.1, 65.5, 63.4, 74.9, 82.2, 58.6][seed as usize - 1];
+        assert!(
+            fast.metrics.duration_s <= before,
+            "seed {seed}: {} s against {before} s before",
+            fast.metrics.duration_s
+        );
         ratios.push(ratio(&fast));
     }
-    assert!(median(ratios.clone()) <= 1.2, "{ratios:?}");
+    // Measured 1.114 in the median with free corners (1.161 before).
+    assert!(median(ratios.clone()) <= 1.15, "{ratios:?}");
 }
 
 /// The table of BENCHMARKS.md ("Flight time against the time-optimal reference"):

@@ -174,11 +174,25 @@ fn the_result_reports_effective_params_route_and_solver() {
     ] {
         assert!(r.timing_ms.contains_key(stage), "{stage}");
     }
-    // Every route waypoint is a joint of the quayplan trajectory (it flies through them).
+    // Every route waypoint is a joint of the quayplan trajectory or a corner it rounds (`fastest`,
+    // the default): the ends exactly, an inspection point within the inspection tolerance, any
+    // other corner within the corridor width per axis.
     let joints = r.trajectory.joints();
-    for w in &r.route.waypoints {
+    let n = r.route.waypoints.len();
+    for (k, (w, label)) in r.route.waypoints.iter().zip(&r.route.labels).enumerate() {
         let w = quayplan::math::v3(*w);
-        assert!(joints.iter().any(|j| (j - w).norm() < 1e-6), "{w:?}");
+        let near = joints
+            .iter()
+            .map(|j| (j - w).norm())
+            .fold(f64::INFINITY, f64::min);
+        let bound = if k == 0 || k + 1 == n {
+            1e-6
+        } else if label.is_some() {
+            r.params.inspection_tolerance_m
+        } else {
+            r.params.corridor_width_m * 3f64.sqrt()
+        };
+        assert!(near <= bound, "{w:?} {label:?} {near}");
     }
 }
 

@@ -20,7 +20,9 @@ use quayplan::math::Vec3;
 use quayplan::pipeline::{self, Method, PlanError, PlanResult};
 use quayplan::request::{ParamsInput, PlanRequest, SceneInput, WaypointInput};
 use quayplan::scene::{FlightVolume, Obstacle, Scene};
-use quayplan::traj::{self, Corridor, CorridorMode, TimeAllocation, TrajError, TrajOptions};
+use quayplan::traj::{
+    self, Corridor, CorridorMode, Objective, TimeAllocation, TrajError, TrajOptions,
+};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::{Duration, Instant};
 
@@ -341,7 +343,40 @@ fn check_plan(
     let route: Vec<Vec3> = r.route.waypoints.iter().map(|p| v(*p)).collect();
     let must_hit: Vec<&Vec3> = match r.method {
         Method::Corridor => vec![route.first().unwrap(), route.last().unwrap()],
-        Method::Quayplan | Method::Uqp => route.iter().collect(),
+        Method::Uqp => route.iter().collect(),
+        // `fastest` rounds the corners: the ends and dwell points are joints, every other route
+        // point is within the corridor width per axis of one (an inspection point within the
+        // inspection tolerance).
+        Method::Quayplan if r.params.objective == Objective::Fastest => {
+            let (width, tol) = (r.params.corridor_width_m, r.params.inspection_tolerance_m);
+            for (p, label) in route.iter().zip(&r.route.labels) {
+                let near = joints
+                    .iter()
+                    .map(|j| (j - p).norm())
+                    .fold(f64::INFINITY, f64::min);
+                let bound = if label.is_some() {
+                    tol
+                } else {
+                    width * 3f64.sqrt()
+                };
+                if !at_most(near, bound + 1e-9) {
+                    return Err(format!(
+                        "route waypoint {p:?} ({label:?}) is {near} m from the nearest joint"
+                    ));
+                }
+            }
+            let dwell = |l: &Option<String>| l.as_ref().is_some_and(|l| r.params.dwell.contains(l));
+            let mut fixed = vec![route.first().unwrap(), route.last().unwrap()];
+            fixed.extend(
+                route
+                    .iter()
+                    .zip(&r.route.labels)
+                    .filter(|(_, l)| dwell(l))
+                    .map(|(p, _)| p),
+            );
+            fixed
+        }
+        Method::Quayplan => route.iter().collect(),
     };
     for p in must_hit {
         if !hit(&joints, p) {
@@ -600,6 +635,7 @@ proptest! {
                 mode,
                 deltas_m: vec![delta; pts.len() - 1],
                 samples_per_segment: n,
+            joint_box_m: Vec::new(),
             volume: None,
             }),
             dwell,

@@ -215,16 +215,19 @@ pub fn build(result: &PlanResult, scene: &Scene) -> Mission {
         .into_iter()
         .map(|s| (s.t, s.state.pos))
         .collect();
-    // Forced vertices at the inspected points' times (inserted as samples of their own).
+    // Forced vertices at the inspected points' times (inserted as samples of their own), where
+    // the trajectory is then: its closest approach to the point, which `fastest` may round off the
+    // point itself by up to the inspection tolerance (the target stays the structure's point).
     let dwell = &result.params.dwell;
     let mut forced: Vec<(usize, VertexKind)> = Vec::new();
-    for (id, pos, t) in inspected_points(result) {
+    for (id, _, t) in inspected_points(result) {
+        let at = ev.eval(t, 0);
         let k = samples.partition_point(|(ts, _)| *ts < t);
         let k = if k < samples.len() && samples[k].0 == t {
-            samples[k].1 = v3(pos);
+            samples[k].1 = at;
             k
         } else {
-            samples.insert(k, (t, v3(pos)));
+            samples.insert(k, (t, at));
             k
         };
         // A waypoint the request gave by coordinates ("wp3") is flown through, not inspected.
@@ -463,7 +466,8 @@ mod tests {
                 .find(|v| matches!(&v.kind, VertexKind::Inspection { id: i, .. } if i == id))
                 .unwrap();
             assert_eq!(v.t_s, *t);
-            assert!((v.position - v3(*p)).norm() < 1e-9);
+            assert!((v.position - plan.trajectory.position(*t)).norm() < 1e-9);
+            assert!((v.position - v3(*p)).norm() < 0.05);
         }
     }
 }

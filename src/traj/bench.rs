@@ -153,6 +153,7 @@ impl CorridorCase {
                 mode,
                 deltas_m: vec![1.0; segments],
                 samples_per_segment: 5,
+                joint_box_m: Vec::new(),
                 volume: None,
             },
         }

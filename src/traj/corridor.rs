@@ -35,6 +35,17 @@
 //! bound never makes the route itself infeasible. `Sampled` mode (the paper's) ignores the volume;
 //! the pipeline's collision loop repairs its exits.
 //!
+//! Free joints. In `Exact` mode, [`Corridor::joint_box_m`] may let an interior joint move off its
+//! waypoint: the joint then gets 3 variables of its own (after every piece's inner control points),
+//! shared as control point 7 of the piece before and 0 of the piece after, so position continuity
+//! holds by construction and the continuity rows name both. The joint stays in its axis-aligned box
+//! (cut to both legs' volume bounds) and in both legs' tubes, so every control point of every piece
+//! is still in its own leg's tube and the containment and clearance arguments above are unchanged.
+//! The pipeline frees corners under `fastest` (issue 16): a path that must pass through a corner
+//! vertex bends outwards first and inwards after, while a free corner is rounded on the inside.
+//! The ends, dwell points and every joint of a QP with kinematic cones stay fixed. With no free
+//! joint the QP is built exactly as before.
+//!
 //! How narrow a corridor can be. Snap is continuous (C4) at gentle joints; at dwell joints and, in
 //! `Exact` mode, at sharp corners only jerk is (C3, see [`continuity_orders`]). The bound is on the
 //! control polygon, so each problem has a smallest feasible delta. That delta grows with the turn
@@ -141,6 +152,68 @@ impl Rows {
     fn next_row(&self) -> usize {
         self.b.len()
     }
+
+    /// Adds the terms of a row over the control points 0 and 7 of `seg` that are free joints
+    /// (`jv`, see [`joint_vars`]); the fixed ones are in [`Rows::push_ctrl`]'s right-hand side.
+    fn push_joints(
+        &mut self,
+        row: usize,
+        seg: usize,
+        axis: usize,
+        coef: &[f64; NCOEF],
+        jv: &[Option<usize>],
+    ) {
+        for (mm, j) in [(0, seg), (DEGREE, seg + 1)] {
+            if let Some(base) = jv[j]
+                && coef[mm] != 0.0
+            {
+                self.i.push(row);
+                self.j.push(base + axis);
+                self.v.push(coef[mm]);
+            }
+        }
+    }
+
+    /// Sums repeated (row, column) entries (a free joint is the last control point of one piece and
+    /// the first of the next, so a continuity row names it twice) and leaves the triplets in
+    /// ascending (row, column) order.
+    fn merge_duplicates(&mut self) {
+        let mut idx: Vec<usize> = (0..self.i.len()).collect();
+        idx.sort_by_key(|&k| (self.i[k], self.j[k]));
+        let (mut i, mut j, mut v) = (Vec::new(), Vec::new(), Vec::<f64>::new());
+        for k in idx {
+            if i.last() == Some(&self.i[k]) && j.last() == Some(&self.j[k]) {
+                *v.last_mut().expect("pushed") += self.v[k];
+            } else {
+                i.push(self.i[k]);
+                j.push(self.j[k]);
+                v.push(self.v[k]);
+            }
+        }
+        (self.i, self.j, self.v) = (i, j, v);
+    }
+}
+
+/// The first QP variable of each waypoint's joint offset (3 variables, x y z, after every piece's
+/// inner control points), or `None` where the joint is fixed to its waypoint: the ends, dwell
+/// points, joints without freedom, every joint outside `Exact` mode and every joint of a QP with
+/// kinematic cones (whose rows assume fixed ends).
+fn joint_vars(c: &Corridor, m: usize, dwell: &[usize], limited: bool) -> Vec<Option<usize>> {
+    let mut next = 3 * NI * m;
+    (0..=m)
+        .map(|j| {
+            let free = !limited
+                && c.mode == CorridorMode::Exact
+                && j > 0
+                && j < m
+                && dwell.binary_search(&j).is_err()
+                && c.joint_box_m.get(j).is_some_and(|&f| f > 0.0);
+            free.then(|| {
+                next += 3;
+                next - 3
+            })
+        })
+        .collect()
 }
 
 /// Coefficients over the control points of the k-th tau-derivative at tau = 0 (`end` false) or 1,
@@ -282,7 +355,9 @@ pub fn solve_limited(
     let (start, end) = minsnap::boundary_ends(boundary);
     let rel: Vec<Vec3> = waypoints.windows(2).map(|w| w[1] - w[0]).collect();
     let dirs: Vec<Vec3> = rel.iter().zip(&lens).map(|(d, l)| d / *l).collect();
-    let nvar = 3 * NI * m;
+    let jv = joint_vars(corridor, m, &dwell, limits.is_some());
+    let n_joint_vars = 3 * jv.iter().flatten().count();
+    let nvar = 3 * NI * m + n_joint_vars;
     let bs = basis();
     let mut xref = vec![0.0; nvar];
     for (i, seg) in uqp.trajectory.segments.iter().enumerate() {
@@ -366,6 +441,40 @@ pub fn solve_limited(
             }
         }
     }
+    // Free joints: a joint is control point 7 of one piece and 0 of the next. Their cost terms
+    // (upper triangle: a joint's variables come after every inner one), summed per entry.
+    if n_joint_vars > 0 {
+        let mut extra: std::collections::BTreeMap<(usize, usize), f64> = Default::default();
+        for i in 0..m {
+            let (w, qs) = if *weights == SNAP {
+                (durations[i].powi(-7) / jref, &bs.qb)
+            } else {
+                (1.0 / jref, &seg_q[i])
+            };
+            for a in 0..3 {
+                let ends: Vec<(usize, usize)> = [(0, jv[i]), (DEGREE, jv[i + 1])]
+                    .into_iter()
+                    .filter_map(|(mm, b)| b.map(|b| (mm, b + a)))
+                    .collect();
+                for &(e, u) in &ends {
+                    for r in 1..=NI {
+                        *extra.entry((var(i, a, r), u)).or_default() += 2.0 * w * qs[r][e];
+                    }
+                    *extra.entry((u, u)).or_default() += 2.0 * w * qs[e][e];
+                    // The fixed part of control point 7 (the leg) couples linearly.
+                    q[u] += 2.0 * w * qs[e][DEGREE] * rel[i][a];
+                }
+                if let [(e0, u0), (e1, u1)] = ends[..] {
+                    *extra.entry((u0.min(u1), u0.max(u1))).or_default() += 2.0 * w * qs[e0][e1];
+                }
+            }
+        }
+        for ((r, c), v) in extra {
+            pi.push(r);
+            pj.push(c);
+            pv.push(v);
+        }
+    }
     // Shift to y = x - xref: q <- q + P xref (P symmetric; the triplets hold its upper triangle).
     for ((&r, &c), &v) in pi.iter().zip(&pj).zip(&pv) {
         q[r] += v * xref[c];
@@ -395,9 +504,11 @@ pub fn solve_limited(
                 let mut c0 = drow[k].1;
                 c0.iter_mut().for_each(|v| *v *= norm);
                 let fixed = eq.push_ctrl(row, j - 1, a, &c0, rel[j - 1][a]);
+                eq.push_joints(row, j - 1, a, &c0, &jv);
                 let mut c = drow[k].0;
                 c.iter_mut().for_each(|v| *v *= -ratio * norm);
                 let fixed2 = eq.push_ctrl(row, j, a, &c, rel[j][a]);
+                eq.push_joints(row, j, a, &c, &jv);
                 eq.b.push(-fixed - fixed2);
             }
         }
@@ -406,6 +517,7 @@ pub fn solve_limited(
                 for a in 0..3 {
                     let row = eq.next_row();
                     let fixed = eq.push_ctrl(row, j - 1, a, &drow[k].1, rel[j - 1][a]);
+                    eq.push_joints(row, j - 1, a, &drow[k].1, &jv);
                     eq.b.push(-fixed);
                 }
             }
@@ -415,9 +527,11 @@ pub fn solve_limited(
         for a in 0..3 {
             let row = eq.next_row();
             let fixed = eq.push_ctrl(row, 0, a, &drow[k].0, rel[0][a]);
+            eq.push_joints(row, 0, a, &drow[k].0, &jv);
             eq.b.push(start[k - 1][a] * durations[0].powi(k as i32) / dfac(k) - fixed);
             let row = eq.next_row();
             let fixed = eq.push_ctrl(row, m - 1, a, &drow[k].1, rel[m - 1][a]);
+            eq.push_joints(row, m - 1, a, &drow[k].1, &jv);
             eq.b.push(end[k - 1][a] * durations[m - 1].powi(k as i32) / dfac(k) - fixed);
         }
     }
@@ -548,6 +662,64 @@ pub fn solve_limited(
             }
         }
     }
+    // Free joints: inside the box around the waypoint (cut to both legs' volume bounds), and, as
+    // the last control point of leg j - 1 and the first of leg j, inside both tubes.
+    for j in 1..m {
+        let Some(base) = jv[j] else { continue };
+        let f = corridor.joint_box_m[j];
+        for a in 0..3 {
+            let (mut lo, mut hi) = (-f, f);
+            if let Some(bounds) = &vol_bounds {
+                for leg in [j - 1, j] {
+                    lo = lo.max(bounds[leg][a].0 - waypoints[j][a]);
+                    hi = hi.min(bounds[leg][a].1 - waypoints[j][a]);
+                }
+            }
+            // The waypoint itself is inside its legs' bounds, so 0 stays feasible.
+            for (sign, bound) in [(1.0, hi.max(0.0)), (-1.0, (-lo).max(0.0))] {
+                let row = all.next_row();
+                all.i.push(row);
+                all.j.push(base + a);
+                all.v.push(sign);
+                all.b.push(bound);
+            }
+        }
+        // Leg j - 1 sees the joint at rel[j - 1] + o, leg j at o.
+        for (leg, offset) in [(j - 1, rel[j - 1]), (j, Vec3::zeros())] {
+            let t = dirs[leg];
+            let perp = nalgebra::Matrix3::identity() - t * t.transpose();
+            let delta = corridor.deltas_m[leg];
+            for a in 0..3 {
+                if (0..3).all(|bax| perp[(a, bax)] == 0.0) {
+                    continue;
+                }
+                let fixed: f64 = (0..3).map(|bax| perp[(a, bax)] * offset[bax]).sum();
+                for sign in [1.0, -1.0] {
+                    let row = all.next_row();
+                    for bax in 0..3 {
+                        if perp[(a, bax)] != 0.0 {
+                            all.i.push(row);
+                            all.j.push(base + bax);
+                            all.v.push(sign * perp[(a, bax)]);
+                        }
+                    }
+                    all.b.push(delta - sign * fixed);
+                }
+            }
+            let fixed = t.dot(&offset);
+            for (sign, bound) in [(1.0, lens[leg] + delta), (-1.0, delta)] {
+                let row = all.next_row();
+                for bax in 0..3 {
+                    if t[bax] != 0.0 {
+                        all.i.push(row);
+                        all.j.push(base + bax);
+                        all.v.push(sign * t[bax]);
+                    }
+                }
+                all.b.push(bound - sign * fixed);
+            }
+        }
+    }
     let n_ineq = all.b.len() - n_eq;
     // The kinematic cones, after every other row (4 rows each).
     let n_soc = match limits {
@@ -567,6 +739,9 @@ pub fn solve_limited(
     for ((&r, &c), &v) in all.i.iter().zip(&all.j).zip(&all.v) {
         all.b[r] -= v * xref[c];
     }
+    if n_joint_vars > 0 {
+        all.merge_duplicates();
+    }
     let a_mat = csc_from_row_ordered(all.b.len(), nvar, all.i, all.j, all.v);
     let mut cones = vec![ZeroConeT(n_eq), NonnegativeConeT(n_ineq)];
     cones.extend((0..n_soc).map(|_| SecondOrderConeT(4)));
@@ -581,7 +756,7 @@ pub fn solve_limited(
         answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, false)?;
     }
     let mut finished = finish_plan(
-        &answer, &xref, &rel, waypoints, durations, boundary, &dwell, corridor, m,
+        &answer, &xref, &rel, &jv, waypoints, durations, boundary, &dwell, corridor, m,
     );
     if answer.fast
         && finished
@@ -590,7 +765,7 @@ pub fn solve_limited(
     {
         answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, false)?;
         finished = finish_plan(
-            &answer, &xref, &rel, waypoints, durations, boundary, &dwell, corridor, m,
+            &answer, &xref, &rel, &jv, waypoints, durations, boundary, &dwell, corridor, m,
         );
     }
     finished
@@ -779,6 +954,7 @@ fn finish_plan(
     sol: &QpAnswer,
     xref: &[f64],
     rel: &[Vec3],
+    jv: &[Option<usize>],
     waypoints: &[Vec3],
     durations: &[f64],
     boundary: &Boundary,
@@ -820,6 +996,12 @@ fn finish_plan(
                 ctrl[mm] = xref[var(i, a, mm)] + sol.x[var(i, a, mm)];
             }
             ctrl[DEGREE] = rel[i][a];
+            if let Some(b) = jv[i] {
+                ctrl[0] = sol.x[b + a];
+            }
+            if let Some(b) = jv[i + 1] {
+                ctrl[DEGREE] += sol.x[b + a];
+            }
             let mut c = [0.0; NCOEF];
             let mut s = 1.0;
             for k in 0..NCOEF {
@@ -932,16 +1114,33 @@ pub fn residual(
     corridor: Option<&Corridor>,
 ) -> f64 {
     let segs = &traj.segments;
+    let m = segs.len();
+    // The freedom of joint j, when it may move off its waypoint (see `joint_vars`).
+    let free = |j: usize| -> Option<f64> {
+        let c = corridor.filter(|c| c.mode == CorridorMode::Exact)?;
+        let f = *c.joint_box_m.get(j)?;
+        (j > 0 && j < m && !dwell.contains(&j) && f > 0.0).then_some(f)
+    };
+    // How far a point is off waypoint j's box (0 inside it).
+    let off = |p: Vec3, j: usize| -> f64 {
+        let d = p - waypoints[j];
+        match free(j) {
+            Some(f) => d.map(|x| (x.abs() - f).max(0.0)).norm(),
+            None => d.norm(),
+        }
+    };
     let mut r: f64 = 0.0;
     for (i, s) in segs.iter().enumerate() {
-        r = r.max((s.eval(0.0, 0) - waypoints[i]).norm());
-        r = r.max((s.eval(s.duration_s, 0) - waypoints[i + 1]).norm());
+        r = r.max(off(s.eval(0.0, 0), i));
+        r = r.max(off(s.eval(s.duration_s, 0), i + 1));
     }
     let orders = continuity_orders(waypoints, dwell, corridor);
     for j in 1..segs.len() {
         let (a, b) = (&segs[j - 1], &segs[j]);
         let kmax = orders[j];
-        for k in 1..=kmax {
+        // A fixed joint's position is continuous through its waypoint, a free one is checked.
+        let k0 = if free(j).is_some() { 0 } else { 1 };
+        for k in k0..=kmax {
             r = r.max((a.eval(a.duration_s, k) - b.eval(0.0, k)).norm());
         }
         if dwell.contains(&j) {
@@ -1025,6 +1224,7 @@ mod tests {
             mode,
             deltas_m: vec![delta; m],
             samples_per_segment: 6,
+            joint_box_m: Vec::new(),
             volume: None,
         }
     }
@@ -1304,6 +1504,80 @@ mod tests {
     }
 
     #[test]
+    fn free_corners_move_inside_their_box_and_both_tubes_and_lower_the_cost() {
+        // A square turn and a climb: each corner may move 0.3 m per axis, the 0.5 m tubes hold.
+        let w = vec![
+            Vec3::new(0.0, 0.0, 10.0),
+            Vec3::new(20.0, 0.0, 10.0),
+            Vec3::new(20.0, 15.0, 10.0),
+            Vec3::new(32.0, 15.0, 16.0),
+        ];
+        let t = vec![5.0, 4.0, 4.5];
+        let fixed = corridor(CorridorMode::Exact, 3, 0.5);
+        let free = Corridor {
+            joint_box_m: vec![0.0, 0.3, 0.3, 0.0],
+            ..fixed.clone()
+        };
+        let weights = [0.0, 0.0, 0.5, 1.0, 0.0];
+        let b = Boundary::default();
+        let pf = solve_weighted(&w, &t, &b, &[], &fixed, &weights).unwrap();
+        let pm = solve_weighted(&w, &t, &b, &[], &free, &weights).unwrap();
+        let joints = pm.trajectory.joints();
+        // The ends stay; both corners moved, inside their boxes.
+        assert!((joints[0] - w[0]).norm() < 1e-9 && (joints[3] - w[3]).norm() < 1e-9);
+        for j in [1, 2] {
+            let d = joints[j] - w[j];
+            assert!(d.norm() > 1e-3, "corner {j} did not move: {d:?}");
+            assert!(d.amax() <= 0.3 + 1e-7, "corner {j}: {d:?}");
+        }
+        // Still one continuous trajectory through its own joints, every leg in its tube for every
+        // t (control points, `residual`), and sampled too.
+        for k in 0..=3 {
+            assert!(pm.trajectory.continuity_jump(k) < 1e-6, "order {k}");
+        }
+        assert!(residual(&pm.trajectory, &w, &b, &[], Some(&free)) < 1e-6);
+        for leg in 0..3 {
+            let (dinf, _) = deviation(&pm.trajectory, &w, leg, 600);
+            assert!(dinf <= 0.5 + 1e-6, "leg {leg}: {dinf}");
+        }
+        // The fixed problem's answer is feasible for the free one, so the free optimum costs no
+        // more (jerk plus half acceleration, the objective solved).
+        let cost = |tr: &Trajectory| order_cost(tr, 3) + 0.5 * order_cost(tr, 2);
+        assert!(cost(&pm.trajectory) <= cost(&pf.trajectory) * (1.0 + 1e-6));
+        // The fixed-corner residual of the moved plan names the move; with kinematic cones the
+        // joints stay on their waypoints.
+        assert!(residual(&pm.trajectory, &w, &b, &[], Some(&fixed)) > 1e-3);
+        let limits = super::super::kinematic::Limits {
+            vmax_mps: 50.0,
+            amax_mps2: 50.0,
+        };
+        let pl = solve_limited(&w, &t, &b, &[], &free, &weights, Some(&limits)).unwrap();
+        for (p, q) in pl.trajectory.joints().iter().zip(&w) {
+            assert!((p - q).norm() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn repeated_entries_are_summed_in_row_and_column_order() {
+        let mut r = Rows::default();
+        for (i, j, v) in [
+            (0, 3, 1.0),
+            (0, 1, 2.0),
+            (0, 3, -0.25),
+            (1, 0, 4.0),
+            (1, 0, 1.0),
+        ] {
+            r.i.push(i);
+            r.j.push(j);
+            r.v.push(v);
+        }
+        r.merge_duplicates();
+        assert_eq!(r.i, vec![0, 0, 1]);
+        assert_eq!(r.j, vec![1, 3, 0]);
+        assert_eq!(r.v, vec![2.0, 0.75, 5.0]);
+    }
+
+    #[test]
     fn sharp_corners_in_a_tight_tube_are_feasible_through_jerk() {
         // Three 20 m legs turning 90 degrees with delta = 0.1 m: infeasible with snap continuity at
         // the corners (degree 7 has too few control points), feasible through jerk.
@@ -1388,6 +1662,7 @@ mod tests {
             "the free tube should leave the volume here: {below}"
         );
         let c = Corridor {
+            joint_box_m: Vec::new(),
             volume: Some(vol.clone()),
             ..free
         };
@@ -1412,6 +1687,7 @@ mod tests {
         }
         // A volume that is not a box is a typed error.
         let bad = Corridor {
+            joint_box_m: Vec::new(),
             volume: Some(VolumeBound {
                 min: Vec3::new(1.0, 0.0, 0.0),
                 max: Vec3::new(0.0, 1.0, 1.0),
@@ -1445,7 +1721,7 @@ mod tests {
             }
             let t = crate::traj::timing::allocate(
                 &w, crate::traj::TimeAllocation::Heuristic, 0, 6.0, 3.0);
-            let c = Corridor { mode: CorridorMode::Exact, deltas_m: deltas.clone(), samples_per_segment: 5 , volume: None};
+            let c = Corridor { mode: CorridorMode::Exact, deltas_m: deltas.clone(), samples_per_segment: 5, volume: None, joint_box_m: Vec::new() };
             let plan = solve(&w, &t, &Boundary::default(), &[], &c).unwrap();
             let tr = &plan.trajectory;
             for leg in 0..deltas.len() {

@@ -265,6 +265,7 @@ mod tests {
             mode: CorridorMode::Exact,
             deltas_m: vec![delta; m],
             samples_per_segment: 6,
+            joint_box_m: Vec::new(),
             volume: None,
         }
     }

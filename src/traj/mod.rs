@@ -89,6 +89,12 @@ pub struct Corridor {
     /// `Exact` only: also keep every control point inside this box (the flight volume); see
     /// [`corridor::VolumeBound`]. `None`: no volume constraint.
     pub volume: Option<corridor::VolumeBound>,
+    /// `Exact` only, one entry per waypoint (empty: every waypoint fixed): the half-width, in
+    /// metres, of the axis-aligned box around each interior waypoint that the QP may move that
+    /// joint in (0: the joint is the waypoint). A moved joint still lies in both adjacent legs'
+    /// tubes, so the containment and clearance arguments are unchanged. The ends, dwell points and
+    /// every joint of a QP with kinematic cones stay fixed. See [`corridor`]'s module docs.
+    pub joint_box_m: Vec<f64>,
 }
 
 /// Velocity and acceleration at both ends (jerk is zero there). Default: at rest.
@@ -654,6 +660,7 @@ mod tests {
                 mode: CorridorMode::Exact,
                 deltas_m: deltas.clone(),
                 samples_per_segment: 5,
+                joint_box_m: Vec::new(),
                 volume: None,
             }),
             ..Default::default()
@@ -681,6 +688,7 @@ mod tests {
                 mode: CorridorMode::Exact,
                 deltas_m: deltas.clone(),
                 samples_per_segment: 5,
+                joint_box_m: Vec::new(),
                 volume: None,
             }),
             ..Default::default()
@@ -733,6 +741,7 @@ mod tests {
                 mode: CorridorMode::Sampled,
                 deltas_m: vec![1.0; 5],
                 samples_per_segment: 8,
+                joint_box_m: Vec::new(),
                 volume: None,
             }),
             ..Default::default()
@@ -826,6 +835,7 @@ mod tests {
                     mode: CorridorMode::Exact,
                     deltas_m: vec![1.0, -1.0, 1.0, 1.0, 1.0],
                     samples_per_segment: 3,
+                    joint_box_m: Vec::new(),
                     volume: None,
                 }),
                 ..Default::default()
@@ -847,6 +857,7 @@ mod tests {
                 mode: CorridorMode::Exact,
                 deltas_m: vec![1.0, 0.0, 1.0, 1.0, 1.0],
                 samples_per_segment: 3,
+                joint_box_m: Vec::new(),
                 volume: None,
             }),
             ..Default::default()
@@ -860,6 +871,7 @@ mod tests {
                 mode: CorridorMode::Sampled,
                 deltas_m: vec![1.0; 4],
                 samples_per_segment: 3,
+                joint_box_m: Vec::new(),
                 volume: None,
             }),
             ..Default::default()

@@ -251,7 +251,10 @@ pub fn allocate_fastest(waypoints: &[Vec3], opts: &TrajOptions, dwell: &[usize])
 /// re-timing ends at a shorter flight. On the default crane (3 rounds) snap / jerk / acceleration
 /// fly 216.2 / 209.8 / 217.1 s (acceleration: max deviation 0.53 m, it cuts the corners), and
 /// jerk mixed with 0.3 snap, 0.3 acceleration, 0.1 or 1 velocity 211.6 / 210.4 / 209.1 / 212.7 s.
-pub const FASTEST_COST: super::corridor::CostWeights = [0.0, 0.0, 0.0, 1.0, 0.0];
+/// With free corners (the pipeline's `joint_boxes`, issue 16) half an acceleration weight helps a
+/// little more: on the default crane jerk alone / + 0.1 / 0.3 / 0.5 / 1 acceleration fly 196.9 /
+/// 196.6 / 196.0 / 195.8 / 196.3 s, + 0.3 snap 199.3 s, snap alone 202.5 s.
+pub const FASTEST_COST: super::corridor::CostWeights = [0.0, 0.0, 0.5, 1.0, 0.0];
 
 /// The corridor QP's objective per [`Objective`]: minimum snap for `balanced` (unchanged),
 /// [`FASTEST_COST`] for `fastest`.
@@ -490,6 +493,7 @@ mod tests {
             deltas_m: vec![1.0; 8],
             samples_per_segment: 6,
             volume: None,
+            joint_box_m: Vec::new(),
         };
         let opts = TrajOptions {
             corridor: Some(c.clone()),
