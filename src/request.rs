@@ -157,8 +157,11 @@ pub struct ParamsInput {
     #[schema(minimum = 0.001, maximum = 10.0)]
     pub sample_dt_s: Option<f64>,
     pub time_allocation: Option<TimeAllocation>,
-    /// `fastest` (quayplan's default: minimum time within the corridor and the limits) or
-    /// `balanced` (the paper's methods' default: minimum snap balanced against time).
+    /// `fastest` (quayplan's default: minimum time within the corridor and the limits; it rounds
+    /// each corner on the inside, so an inspection point is passed within 0.95 of
+    /// `inspection_tolerance_m` rather than exactly, and only the start, the end and `dwell`
+    /// points are flown through exactly) or `balanced` (the paper's methods' default: minimum snap
+    /// balanced against time, through every route point).
     pub objective: Option<Objective>,
     /// Vulnerable-point ids of the scene to hover at (v = a = j = 0).
     #[schema(max_items = 2000)]
@@ -175,7 +178,8 @@ pub struct ParamsInput {
     #[schema(maximum = 200)]
     pub max_collision_rounds: Option<u32>,
     /// A vulnerable point counts as inspected when the trajectory passes within this many metres of
-    /// its inspection position (default 0.5).
+    /// its inspection position (default 0.5). Under `objective: "fastest"` the planner may round an
+    /// inspection point by up to 0.95 of it.
     #[schema(minimum = 0.0, maximum = 100.0)]
     pub inspection_tolerance_m: Option<f64>,
     /// How far the straight legs of the mission exports may stray from the trajectory, metres

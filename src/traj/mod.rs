@@ -51,8 +51,10 @@ pub enum Objective {
     Balanced,
     /// Minimum time: durations from the time-optimal reference profile, then per-segment re-timing
     /// against the proven vmax / amax bounds until the flight stops getting shorter
-    /// ([`timing::fastest`]), then the uniform rescale. The corridor QP minimises jerk instead of
-    /// snap ([`timing::FASTEST_COST`]); the UQP (no corridor) stays minimum snap.
+    /// ([`timing::fastest`]), then the uniform rescale. The corridor QP minimises jerk (plus half
+    /// an acceleration weight) instead of snap ([`timing::FASTEST_COST`]); the UQP (no corridor)
+    /// stays minimum snap. The pipeline lets that QP move corners and inspection points off their
+    /// route points ([`Corridor::joint_box_m`]).
     Fastest,
 }
 
