@@ -174,6 +174,53 @@ impl Rows {
         }
     }
 
+    /// The exact tube's rows for one control point P = `offset` + x, x its 3 variables (`cols`, x y
+    /// z), relative to the leg's start: each world component of P's perpendicular offset within
+    /// +-delta, and its along-track coordinate in [-delta, len + delta]. On a leg along a world axis
+    /// the perpendicular offset has no component on that axis: its rows would be the empty
+    /// 0 <= delta, which only enlarge the KKT system (360 of 4,941 rows on the default crane), so
+    /// they are left out.
+    #[allow(clippy::too_many_arguments)]
+    fn push_tube_point(
+        &mut self,
+        cols: [usize; 3],
+        perp: &nalgebra::Matrix3<f64>,
+        t: &Vec3,
+        delta: f64,
+        len: f64,
+        offset: &Vec3,
+    ) {
+        for a in 0..3 {
+            if (0..3).all(|bax| perp[(a, bax)] == 0.0) {
+                continue;
+            }
+            let fixed: f64 = (0..3).map(|bax| perp[(a, bax)] * offset[bax]).sum();
+            for sign in [1.0, -1.0] {
+                let row = self.next_row();
+                for bax in 0..3 {
+                    if perp[(a, bax)] != 0.0 {
+                        self.i.push(row);
+                        self.j.push(cols[bax]);
+                        self.v.push(sign * perp[(a, bax)]);
+                    }
+                }
+                self.b.push(delta - sign * fixed);
+            }
+        }
+        let fixed = t.dot(offset);
+        for (sign, bound) in [(1.0, len + delta), (-1.0, delta)] {
+            let row = self.next_row();
+            for bax in 0..3 {
+                if t[bax] != 0.0 {
+                    self.i.push(row);
+                    self.j.push(cols[bax]);
+                    self.v.push(sign * t[bax]);
+                }
+            }
+            self.b.push(bound - sign * fixed);
+        }
+    }
+
     /// Sums repeated (row, column) entries (a free joint is the last control point of one piece and
     /// the first of the next, so a continuity row names it twice) and leaves the triplets in
     /// ascending (row, column) order.
@@ -564,37 +611,11 @@ pub fn solve_limited(
         let delta = corridor.deltas_m[i];
         match corridor.mode {
             CorridorMode::Exact => {
+                // Inner control points are offsets from the leg's start already (offset 0: the
+                // right-hand sides are delta and len + delta exactly, as before).
                 for mm in 1..=NI {
-                    for a in 0..3 {
-                        // On a leg along a world axis the perpendicular offset has no component
-                        // on that axis: its rows would be the empty 0 <= delta, which only
-                        // enlarge the KKT system (360 of 4,941 rows on the default crane).
-                        if (0..3).all(|bax| perp[(a, bax)] == 0.0) {
-                            continue;
-                        }
-                        for sign in [1.0, -1.0] {
-                            let row = all.next_row();
-                            for bax in 0..3 {
-                                if perp[(a, bax)] != 0.0 {
-                                    all.i.push(row);
-                                    all.j.push(var(i, bax, mm));
-                                    all.v.push(sign * perp[(a, bax)]);
-                                }
-                            }
-                            all.b.push(delta);
-                        }
-                    }
-                    for (sign, bound) in [(1.0, lens[i] + delta), (-1.0, delta)] {
-                        let row = all.next_row();
-                        for bax in 0..3 {
-                            if t[bax] != 0.0 {
-                                all.i.push(row);
-                                all.j.push(var(i, bax, mm));
-                                all.v.push(sign * t[bax]);
-                            }
-                        }
-                        all.b.push(bound);
-                    }
+                    let cols = [var(i, 0, mm), var(i, 1, mm), var(i, 2, mm)];
+                    all.push_tube_point(cols, &perp, &t, delta, lens[i], &Vec3::zeros());
                 }
                 // The volume, on the axes where the tube does not already keep the segment inside
                 // (its control points lie within delta (1 + |t_a|) of the leg's range on axis a).
@@ -688,36 +709,8 @@ pub fn solve_limited(
         for (leg, offset) in [(j - 1, rel[j - 1]), (j, Vec3::zeros())] {
             let t = dirs[leg];
             let perp = nalgebra::Matrix3::identity() - t * t.transpose();
-            let delta = corridor.deltas_m[leg];
-            for a in 0..3 {
-                if (0..3).all(|bax| perp[(a, bax)] == 0.0) {
-                    continue;
-                }
-                let fixed: f64 = (0..3).map(|bax| perp[(a, bax)] * offset[bax]).sum();
-                for sign in [1.0, -1.0] {
-                    let row = all.next_row();
-                    for bax in 0..3 {
-                        if perp[(a, bax)] != 0.0 {
-                            all.i.push(row);
-                            all.j.push(base + bax);
-                            all.v.push(sign * perp[(a, bax)]);
-                        }
-                    }
-                    all.b.push(delta - sign * fixed);
-                }
-            }
-            let fixed = t.dot(&offset);
-            for (sign, bound) in [(1.0, lens[leg] + delta), (-1.0, delta)] {
-                let row = all.next_row();
-                for bax in 0..3 {
-                    if t[bax] != 0.0 {
-                        all.i.push(row);
-                        all.j.push(base + bax);
-                        all.v.push(sign * t[bax]);
-                    }
-                }
-                all.b.push(bound - sign * fixed);
-            }
+            let cols = [base, base + 1, base + 2];
+            all.push_tube_point(cols, &perp, &t, corridor.deltas_m[leg], lens[leg], &offset);
         }
     }
     let n_ineq = all.b.len() - n_eq;
