@@ -974,7 +974,7 @@ const JOINT_INSPECT_SHARE: f64 = 0.95;
 /// Passing exactly through a corner forces an S-bend: the path must curve outwards on the way in
 /// to reach the vertex with a tangent between the two legs, then inwards. A free corner lets the
 /// QP round it on the inside, as the time-optimal reference's arc does (issue 16: 209.8 s to
-/// 195.8 s on the default crane). Chosen:
+/// 195.8 s on the default crane, 195.9 s with the two re-timing rounds of today). Chosen:
 /// - a corner may move within `corridor_width_m` of its waypoint per axis, and it stays inside
 ///   both legs' tubes;
 /// - an inspection point stays within `JOINT_INSPECT_SHARE` of `inspection_tolerance_m` of its

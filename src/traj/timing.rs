@@ -191,9 +191,19 @@ pub fn limit_ratios(traj: &Trajectory, vmax: f64, amax: f64) -> Vec<f64> {
 pub const FASTEST_ACCEL_SHARE: f64 = 0.6;
 /// At most this many re-timing solves for `fastest` (each one more QP). On the default crane the
 /// flight after 2 / 3 / 6 rounds was 217.0 / 216.2 / 216.2 s with minimum snap, and with minimum
-/// jerk 3 / 4 / 6 rounds fly 209.8 / 209.4 / 208.2 s, so 3 keeps the plan as cheap as `balanced`
-/// (whose descent it skips).
-pub const FASTEST_MAX_ROUNDS: usize = 3;
+/// jerk 3 / 4 / 6 rounds fly 209.8 / 209.4 / 208.2 s. With free corners (issue 16) and the first
+/// gain [`FASTEST_GAIN`], 2 rounds fly 195.95 s (1.119x the reference) in three QPs where 3 rounds
+/// at gain 1 flew 195.75 s in four: the fourth QP bought 0.1 % of flight for a third more plan time
+/// (the whole default plan, interleaved on one VM: 130-133 ms against 168-242 ms median).
+pub const FASTEST_MAX_ROUNDS: usize = 2;
+/// The first round's gain g in [`fastest`] (halved after a rejected round). At g = 1 a segment's
+/// duration moves all the way to the one that would put it at the worst ratio, and the path then
+/// changes enough that the next round overshoots: on the default crane (share 0.6) gain 1 goes
+/// 217.7 -> 198.1 -> 196.7 s in two rounds, gain 0.8 217.7 -> 199.3 -> 195.9 s, gain 0.6 -> 202.7
+/// -> 197.5 s. Over the three other cranes and the eight random scenes of `tests/fastest.rs`, 0.8
+/// with 2 rounds flies 0.2 % longer than gain 1 with 3 rounds in the median and 1.9 % at most
+/// (random 2: 65.2 against 64.0 s); 0.7 and 0.9 did no better.
+pub const FASTEST_GAIN: f64 = 0.8;
 /// Stop when a round shortens the flight by less than this fraction.
 pub const FASTEST_REL_TOL: f64 = 2e-3;
 
@@ -297,7 +307,7 @@ pub fn fastest(
     let (vmax, amax) = (opts.vmax_mps, opts.amax_mps2);
     let (mut best_f, mut ratios) = flight_after_rescale(&plan, &durations, vmax, amax);
     let mut best = (plan, durations);
-    let mut gain = 1.0;
+    let mut gain = FASTEST_GAIN;
     let mut rounds = 0;
     while rounds < FASTEST_MAX_ROUNDS && gain > 0.1 {
         cancel.check()?;
