@@ -388,6 +388,20 @@ async fn three_replicas_answer_for_each_others_jobs() {
         200,
         "the stored scene draws on another replica"
     );
+    // The stored result parses for the routes that need its fields: the same CSV from two
+    // replicas.
+    let csv = |k: usize| {
+        let c = c.clone();
+        let url = r[k].url(&format!("/v1/plans/{id}/samples.csv"));
+        async move {
+            let res = c.get(url).send().await.unwrap();
+            assert_eq!(res.status(), 200);
+            res.text().await.unwrap()
+        }
+    };
+    let (csv_b, csv_c) = (csv(1).await, csv(2).await);
+    assert!(csv_b.lines().count() > 10, "{csv_b}");
+    assert_eq!(csv_b, csv_c);
 
     // ?wait through B: 200 with the finished job, the same trajectory as the memory store's.
     let (s, waited) = post(&c, &r[1].url("/v1/plans?wait=60"), &plan).await;

@@ -90,12 +90,13 @@ pub struct MissionJob {
 /// Serializes a job snapshot as its resource's view.
 pub fn job_json(s: &Snapshot, kind: JobKind) -> serde_json::Value {
     let links = Links::of(kind, &s.id);
+    let output = s.output.as_ref().and_then(Output::typed);
     let r = match kind {
         JobKind::Plan => serde_json::to_value(PlanJob {
             id: s.id.clone(),
             status: s.status,
             progress: s.progress.clone(),
-            result: match &s.output {
+            result: match &output {
                 Some(Output::Plan(p)) => Some((**p).clone()),
                 _ => None,
             },
@@ -106,7 +107,7 @@ pub fn job_json(s: &Snapshot, kind: JobKind) -> serde_json::Value {
             id: s.id.clone(),
             status: s.status,
             progress: s.progress.clone(),
-            result: match &s.output {
+            result: match &output {
                 Some(Output::Comparison(c)) => Some((**c).clone()),
                 _ => None,
             },
@@ -117,7 +118,7 @@ pub fn job_json(s: &Snapshot, kind: JobKind) -> serde_json::Value {
             id: s.id.clone(),
             status: s.status,
             progress: s.progress.clone(),
-            result: match &s.output {
+            result: match &output {
                 Some(Output::Mission(m)) => Some((**m).clone()),
                 _ => None,
             },

@@ -93,6 +93,39 @@ pub enum Output {
     Plan(Arc<PlanResult>),
     Comparison(Arc<ComparisonResult>),
     Mission(Arc<MissionResult>),
+    /// A result read back from a shared store (Redis) and kept as the JSON it was stored as: the
+    /// job's view sends it as it is, and only a route that needs its fields (exports, plots,
+    /// events) parses it ([`Output::typed`]).
+    Stored(Arc<StoredOutput>),
+}
+
+/// A stored result's JSON, as written by the replica that ran the job: the serialization of its
+/// typed result, so the view built from it is byte for byte the one that replica would send.
+#[derive(Debug)]
+pub struct StoredOutput {
+    pub kind: JobKind,
+    pub json: Vec<u8>,
+}
+
+impl Output {
+    /// The typed result: itself, or a stored one parsed (`None` when its JSON does not parse as
+    /// its kind's result).
+    pub fn typed(&self) -> Option<Output> {
+        let Output::Stored(s) = self else {
+            return Some(self.clone());
+        };
+        let text = &s.json;
+        let parsed = match s.kind {
+            JobKind::Plan => serde_json::from_slice(text).map(|p| Output::Plan(Arc::new(p))),
+            JobKind::Comparison => {
+                serde_json::from_slice(text).map(|c| Output::Comparison(Arc::new(c)))
+            }
+            JobKind::Mission => serde_json::from_slice(text).map(|m| Output::Mission(Arc::new(m))),
+        };
+        parsed
+            .map_err(|e| tracing::error!(error = %e, "a stored result does not parse"))
+            .ok()
+    }
 }
 
 /// The work itself.
@@ -487,6 +520,7 @@ pub fn snapshot_bytes(s: &Snapshot) -> usize {
     let output = match &s.output {
         None => 0,
         Some(Output::Plan(p)) => plan(p),
+        Some(Output::Stored(j)) => size_of::<StoredOutput>() + j.json.len(),
         // A mission holds one full plan per sortie, plus the sortie's names and points.
         Some(Output::Mission(m)) => {
             size_of::<MissionResult>()

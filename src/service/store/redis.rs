@@ -6,8 +6,11 @@
 //!   is taken over with `XAUTOCLAIM`. A job's result is written first, then its entry is `XACK`ed
 //!   and `XDEL`eted, so `XLEN - pending` is the number of jobs waiting.
 //! - `{p}:job:{id}`, a hash: kind, the request body, status, progress, attempts.
-//! - `{p}:result:{id}`, the final record (status, result or problem, scene) as JSON, written once
-//!   (`SET NX`) with the result TTL as its expiry. A re-run after a lost worker computes the same
+//! - `{p}:result:{id}`, the final record, written once (`SET NX`) with the result TTL as its expiry:
+//!   a JSON header (kind, status, progress, problem, scene, and which result follows), a newline,
+//!   and the result's JSON as the replica that ran the job serialized it ([`record_bytes`]). A
+//!   reader parses the header only; the result goes out in the job's view as it is, and is parsed
+//!   only by a route that needs its fields ([`Output::Stored`]). A re-run after a lost worker computes the same
 //!   result (the pipeline is deterministic) and cannot overwrite the first one anyway.
 //! - `{p}:results` (sorted set by finish time) and `{p}:sizes` / `{p}:bytes`: the byte budget and
 //!   the count bound, enforced by a sweep script every replica runs each second.
@@ -42,7 +45,8 @@ use crate::scene::Scene;
 use crate::service::budget::{self, Budget, Permit};
 use crate::service::error::Problem;
 use crate::service::jobs::{
-    JobConfig, JobKind, JobStatus, Output, Progress, Snapshot, SubmitError, Work, outcome, run_work,
+    JobConfig, JobKind, JobStatus, Output, Progress, Snapshot, StoredOutput, SubmitError, Work,
+    outcome, run_work,
 };
 use crate::service::metrics::Metrics;
 use axum::http::StatusCode;
@@ -132,39 +136,53 @@ impl Keys {
     }
 }
 
-/// The final record of a job, as stored.
-#[derive(Serialize, Deserialize)]
+/// A final record as one JSON document: the format of the replicas before the header and the
+/// result were split ([`record_bytes`]), still read so that a rolling upgrade loses no result.
+#[derive(Deserialize)]
 struct Record {
     kind: JobKind,
     status: JobStatus,
     progress: Progress,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     plan: Option<PlanResult>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     comparison: Option<ComparisonResult>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     mission: Option<crate::mission::MissionResult>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     error: Option<Problem>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     scene: Option<Scene>,
 }
 
+/// A final record's header, as written ([`record_bytes`]): everything but the result, and which
+/// result follows it.
 #[derive(Serialize)]
-struct RecordRef<'a> {
+struct HeaderRef<'a> {
     kind: JobKind,
     status: JobStatus,
     progress: &'a Progress,
     #[serde(skip_serializing_if = "Option::is_none")]
-    plan: Option<&'a PlanResult>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    comparison: Option<&'a ComparisonResult>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    mission: Option<&'a crate::mission::MissionResult>,
-    #[serde(skip_serializing_if = "Option::is_none")]
     error: Option<&'a Problem>,
     #[serde(skip_serializing_if = "Option::is_none")]
     scene: Option<&'a Scene>,
+    /// The kind of the result after the newline; none: nothing follows.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    result: Option<JobKind>,
+}
+
+/// A final record's header, as read.
+#[derive(Deserialize)]
+struct Header {
+    kind: JobKind,
+    status: JobStatus,
+    progress: Progress,
+    #[serde(default)]
+    error: Option<Problem>,
+    #[serde(default)]
+    scene: Option<Scene>,
+    #[serde(default)]
+    result: Option<JobKind>,
 }
 
 /// Queue a job atomically: idempotency key, cluster-wide bound, job hash, stream entry.
@@ -507,21 +525,46 @@ pub fn worker_lost_problem() -> Problem {
     )
 }
 
-fn record_snapshot(id: &str, r: Record) -> Snapshot {
-    let output = match (r.plan, r.comparison, r.mission) {
-        (Some(p), _, _) => Some(Output::Plan(Arc::new(p))),
-        (None, Some(c), _) => Some(Output::Comparison(Arc::new(c))),
-        (None, None, Some(m)) => Some(Output::Mission(Arc::new(m))),
-        _ => None,
+/// A final record read back ([`RedisStore::record_bytes`]): the header parsed, the result kept as
+/// its JSON ([`Output::Stored`]). A record without a newline is one JSON document (a header with
+/// no result, or a record of an older replica with its result inside) and is parsed whole.
+fn record_snapshot(id: &str, mut bytes: Vec<u8>) -> Result<Snapshot, serde_json::Error> {
+    let Some(nl) = bytes.iter().position(|&b| b == b'\n') else {
+        // A header with nothing after it (a job without a result) reads as such a record too.
+        let r: Record = serde_json::from_slice(&bytes)?;
+        let output = match (r.plan, r.comparison, r.mission) {
+            (Some(p), _, _) => Some(Output::Plan(Arc::new(p))),
+            (None, Some(c), _) => Some(Output::Comparison(Arc::new(c))),
+            (None, None, Some(m)) => Some(Output::Mission(Arc::new(m))),
+            _ => None,
+        };
+        return Ok(Snapshot {
+            id: id.to_string(),
+            kind: r.kind,
+            status: r.status,
+            progress: r.progress,
+            output,
+            error: r.error,
+            scene: r.scene.map(Arc::new),
+        });
     };
+    let h: Header = serde_json::from_slice(&bytes[..nl])?;
+    let output = h.result.map(|kind| {
+        bytes.drain(..=nl);
+        Output::Stored(Arc::new(StoredOutput { kind, json: bytes }))
+    });
+    Ok(header_snapshot(id, h, output))
+}
+
+fn header_snapshot(id: &str, h: Header, output: Option<Output>) -> Snapshot {
     Snapshot {
         id: id.to_string(),
-        kind: r.kind,
-        status: r.status,
-        progress: r.progress,
+        kind: h.kind,
+        status: h.status,
+        progress: h.progress,
         output,
-        error: r.error,
-        scene: r.scene.map(Arc::new),
+        error: h.error,
+        scene: h.scene.map(Arc::new),
     }
 }
 
@@ -829,9 +872,9 @@ impl RedisStore {
         let kept = self.finals.lock().unwrap().contains_key(id);
         if !kept
             && let Ok(hold) = self.budget.try_acquire(record.len().saturating_mul(2))
-            && let Ok(rec) = serde_json::from_slice::<Record>(record)
+            && let Ok(snap) = record_snapshot(id, record.to_vec())
         {
-            self.insert_final(id, record_snapshot(id, rec), hold);
+            self.insert_final(id, snap, hold);
         }
         if let Some(tx) = self.watchers.lock().unwrap().get(id) {
             tx.send_modify(|v| *v += 1);
@@ -966,8 +1009,8 @@ impl RedisStore {
             .await;
         let (result, job, tomb) = r.map_err(|_| Unavailable)?;
         if let Some(bytes) = result {
-            return match serde_json::from_slice::<Record>(&bytes) {
-                Ok(rec) => Ok(Some(record_snapshot(id, rec))),
+            return match record_snapshot(id, bytes) {
+                Ok(snap) => Ok(Some(snap)),
                 Err(e) => {
                     tracing::error!(job = %id, error = %e, "unreadable result record");
                     Err(Unavailable)
@@ -1021,7 +1064,9 @@ impl RedisStore {
     }
 
     /// The final record as stored.
-    #[allow(clippy::too_many_arguments)]
+    /// A final record: its header as JSON, and, when the job produced a result, a newline and the
+    /// result's JSON (compact JSON has no raw newline, so the first one ends the header). Readers
+    /// parse the header only ([`record_snapshot`]).
     fn record_bytes(
         kind: JobKind,
         status: JobStatus,
@@ -1030,32 +1075,34 @@ impl RedisStore {
         error: Option<&Problem>,
         scene: Option<&Scene>,
     ) -> redis::RedisResult<Vec<u8>> {
-        let rec = RecordRef {
+        let fail = |e: serde_json::Error| {
+            redis::RedisError::from((redis::ErrorKind::Client, "serialize", e.to_string()))
+        };
+        let result = match output {
+            Some(Output::Plan(p)) => Some((JobKind::Plan, serde_json::to_vec(&**p))),
+            Some(Output::Comparison(c)) => Some((JobKind::Comparison, serde_json::to_vec(&**c))),
+            Some(Output::Mission(m)) => Some((JobKind::Mission, serde_json::to_vec(&**m))),
+            Some(Output::Stored(j)) => Some((j.kind, Ok(j.json.clone()))),
+            None => None,
+        };
+        let header = HeaderRef {
             kind,
             status,
             progress,
-            plan: match output {
-                Some(Output::Plan(p)) => Some(p),
-                _ => None,
-            },
-            comparison: match output {
-                Some(Output::Comparison(c)) => Some(c),
-                _ => None,
-            },
-            mission: match output {
-                Some(Output::Mission(m)) => Some(m),
-                _ => None,
-            },
             error,
             scene: if status == JobStatus::Succeeded {
                 scene
             } else {
                 None
             },
+            result: result.as_ref().map(|(k, _)| *k),
         };
-        serde_json::to_vec(&rec).map_err(|e| {
-            redis::RedisError::from((redis::ErrorKind::Client, "serialize", e.to_string()))
-        })
+        let mut bytes = serde_json::to_vec(&header).map_err(fail)?;
+        if let Some((_, json)) = result {
+            bytes.push(b'\n');
+            bytes.extend_from_slice(&json.map_err(fail)?);
+        }
+        Ok(bytes)
     }
 
     /// The [`FINISH_LUA`] call for one record (`entry` empty: no stream entry to acknowledge).
@@ -2052,20 +2099,91 @@ mod tests {
             fraction: 1.0,
         };
         let err = worker_lost_problem();
-        let r = RecordRef {
-            kind: JobKind::Plan,
-            status: JobStatus::Failed,
-            progress: &p,
-            plan: None,
-            comparison: None,
-            mission: None,
-            error: Some(&err),
-            scene: None,
-        };
-        let bytes = serde_json::to_vec(&r).unwrap();
-        let s = record_snapshot("x", serde_json::from_slice(&bytes).unwrap());
+        let bytes =
+            RedisStore::record_bytes(JobKind::Plan, JobStatus::Failed, &p, None, Some(&err), None)
+                .unwrap();
+        // No result: the header alone, one JSON document.
+        assert!(!bytes.contains(&b'\n'));
+        let s = record_snapshot("x", bytes).unwrap();
         assert_eq!(s.status, JobStatus::Failed);
         assert_eq!(s.error.unwrap().type_uri, err.type_uri);
         assert!(s.output.is_none());
+    }
+
+    fn uqp_plan() -> PlanResult {
+        let req: PlanRequest = serde_json::from_str(r#"{"method":"uqp","simulate":true}"#).unwrap();
+        pipeline::plan(&req, &|_, _| {}, &Cancel::new()).unwrap()
+    }
+
+    #[test]
+    fn a_stored_plan_stays_its_json_and_parses_back_to_the_same_plan() {
+        let plan = uqp_plan();
+        let output = Output::Plan(Arc::new(plan.clone()));
+        let bytes = RedisStore::record_bytes(
+            JobKind::Plan,
+            JobStatus::Succeeded,
+            &done_progress(),
+            Some(&output),
+            None,
+            None,
+        )
+        .unwrap();
+        let s = record_snapshot("x", bytes).unwrap();
+        assert_eq!(s.status, JobStatus::Succeeded);
+        let Some(Output::Stored(j)) = &s.output else {
+            panic!("a read-back plan is kept as its JSON");
+        };
+        assert_eq!(j.kind, JobKind::Plan);
+        // The JSON is the serialization of the typed plan, byte for byte.
+        assert_eq!(j.json, serde_json::to_vec(&plan).unwrap());
+        // Parsed, it is the same plan (f64 round-trips exactly through serde_json).
+        let Some(Output::Plan(back)) = s.output.as_ref().and_then(Output::typed) else {
+            panic!("a stored plan parses as a plan");
+        };
+        assert_eq!(back.trajectory.segments, plan.trajectory.segments);
+        assert_eq!(
+            serde_json::to_value(&*back).unwrap(),
+            serde_json::to_value(&plan).unwrap()
+        );
+        // Written again (a stored output is written as it is), it reads back the same.
+        let again = RedisStore::record_bytes(
+            JobKind::Plan,
+            JobStatus::Succeeded,
+            &done_progress(),
+            s.output.as_ref(),
+            None,
+            None,
+        )
+        .unwrap();
+        let Some(Output::Stored(j2)) = record_snapshot("x", again).unwrap().output else {
+            panic!("stored again");
+        };
+        assert_eq!(j2.json, j.json);
+        // Stored JSON that is not its kind's result does not parse (the route answers 503).
+        let wrong = Output::Stored(Arc::new(StoredOutput {
+            kind: JobKind::Mission,
+            json: j.json.clone(),
+        }));
+        assert!(wrong.typed().is_none());
+    }
+
+    #[test]
+    fn a_record_of_one_json_document_still_reads() {
+        // The format before the header and the result were split: the result inside the record.
+        let plan = uqp_plan();
+        let old = serde_json::to_vec(&serde_json::json!({
+            "kind": "plan",
+            "status": "succeeded",
+            "progress": done_progress(),
+            "plan": plan,
+        }))
+        .unwrap();
+        let s = record_snapshot("x", old).unwrap();
+        let Some(Output::Plan(p)) = s.output else {
+            panic!("an old record's plan is read typed");
+        };
+        assert_eq!(p.trajectory.segments, plan.trajectory.segments);
+        assert!(record_snapshot("x", b"{not json".to_vec()).is_err());
+        assert!(record_snapshot("x", b"{\"kind\":1}\n{}".to_vec()).is_err());
     }
 }
