@@ -1222,6 +1222,27 @@ fn cpu_per_job(
     format!("{:.1} ({})", per_job(""), parts.join(", "))
 }
 
+/// [`cpu_per_job`] over several (before, after) samples of one process: the sum of their deltas.
+type CpuSample = (
+    std::collections::BTreeMap<String, f64>,
+    std::collections::BTreeMap<String, f64>,
+);
+fn cpu_per_job_over(samples: &[CpuSample], jobs: usize) -> String {
+    let (mut before, mut after) = (
+        std::collections::BTreeMap::new(),
+        std::collections::BTreeMap::new(),
+    );
+    for (b, a) in samples {
+        for (k, v) in b {
+            *before.entry(k.clone()).or_insert(0.0) += v;
+        }
+        for (k, v) in a {
+            *after.entry(k.clone()).or_insert(0.0) += v;
+        }
+    }
+    cpu_per_job(&before, &after, jobs)
+}
+
 fn set_fsync(redis: &RedisServer, mode: &str) {
     let _: () = redis::cmd("CONFIG")
         .arg("SET")
@@ -1294,47 +1315,88 @@ async fn store_benchmark() {
     println!("load average after the latency runs: {}", load_average());
     drop(mem);
     drop(red);
-    // Throughput: 2 replicas x 1 worker on Redis against 1 replica x 2 workers in memory.
-    // CPU per job of each process (and of this one, the client that posts and polls).
+    // Throughput: 2 replicas x 1 worker on Redis against 1 replica x 2 workers in memory, in
+    // `BENCH_ROUNDS` rounds (default 3) that alternate which store goes first, so a drift of the
+    // machine's speed during the run falls on both; the figure is the median of the rounds'
+    // ratios. CPU per job of each process (and of this one, the client that posts and polls) over
+    // all rounds.
+    let rounds: usize = std::env::var("BENCH_ROUNDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3);
     let me = std::process::id();
     let mem2 = Replica::start("", &dir, 11, Opts { workers: 2, ..o });
     wait_ready(&c, &mem2).await;
-    let (b_srv, b_me) = (cpu_by_thread(mem2.pid()), cpu_by_thread(me));
-    let t_mem = throughput(&c, &[mem2.url("")], jobs).await;
-    println!(
-        "cpu ms per job, memory 1x2: replica {}; client {}",
-        cpu_per_job(&b_srv, &cpu_by_thread(mem2.pid()), jobs),
-        cpu_per_job(&b_me, &cpu_by_thread(me), jobs)
-    );
-    drop(mem2);
     let r2 = start_ready(&c, &redis.url(), &dir, 1..3, o).await;
     let bases: Vec<String> = r2.iter().map(|x| x.url("")).collect();
-    let before: Vec<_> = r2.iter().map(|x| cpu_by_thread(x.pid())).collect();
-    let (b_redis, b_me) = (cpu_by_thread(redis.pid()), cpu_by_thread(me));
-    let ran_before = finished_counts(&c, &r2).await;
-    let t_red = throughput(&c, &bases, jobs).await;
-    let ran: Vec<u64> = finished_counts(&c, &r2)
-        .await
-        .iter()
-        .zip(&ran_before)
-        .map(|(a, b)| a - b)
-        .collect();
-    for (k, x) in r2.iter().enumerate() {
+    let (mut t_mem, mut t_red) = (Duration::ZERO, Duration::ZERO);
+    let (mut c_mem, mut c_me_mem, mut c_me_red) = (Vec::new(), Vec::new(), Vec::new());
+    let mut c_red: Vec<Vec<CpuSample>> = vec![Vec::new(); r2.len()];
+    let mut c_redis = Vec::new();
+    let mut ran = vec![0u64; r2.len()];
+    let mut ratios = Vec::new();
+    for round in 0..rounds {
+        let mut rates = [0.0f64; 2];
+        for k in 0..2 {
+            let redis_turn = (k == 0) == (round % 2 == 1);
+            if redis_turn {
+                let before: Vec<_> = r2.iter().map(|x| cpu_by_thread(x.pid())).collect();
+                let (b_redis, b_me) = (cpu_by_thread(redis.pid()), cpu_by_thread(me));
+                let ran_before = finished_counts(&c, &r2).await;
+                let t = Instant::now();
+                rates[1] = throughput(&c, &bases, jobs).await;
+                t_red += t.elapsed();
+                for (i, n) in finished_counts(&c, &r2).await.iter().enumerate() {
+                    ran[i] += n - ran_before[i];
+                }
+                for (i, x) in r2.iter().enumerate() {
+                    c_red[i].push((before[i].clone(), cpu_by_thread(x.pid())));
+                }
+                c_redis.push((b_redis, cpu_by_thread(redis.pid())));
+                c_me_red.push((b_me, cpu_by_thread(me)));
+            } else {
+                let (b_srv, b_me) = (cpu_by_thread(mem2.pid()), cpu_by_thread(me));
+                let t = Instant::now();
+                rates[0] = throughput(&c, &[mem2.url("")], jobs).await;
+                t_mem += t.elapsed();
+                c_mem.push((b_srv, cpu_by_thread(mem2.pid())));
+                c_me_mem.push((b_me, cpu_by_thread(me)));
+            }
+        }
         println!(
-            "cpu ms per job (of all {jobs}), redis replica {k} (ran {} jobs): {}",
+            "round {round}: 1 replica x 2 workers (memory) {:.2} jobs/s, 2 replicas x 1 worker (redis) {:.2} jobs/s, ratio {:.3}",
+            rates[0],
+            rates[1],
+            rates[1] / rates[0]
+        );
+        ratios.push(rates[1] / rates[0]);
+    }
+    let all = jobs * rounds;
+    println!(
+        "cpu ms per job, memory 1x2: replica {}; client {}",
+        cpu_per_job_over(&c_mem, all),
+        cpu_per_job_over(&c_me_mem, all)
+    );
+    for (k, samples) in c_red.iter().enumerate() {
+        println!(
+            "cpu ms per job (of all {all}), redis replica {k} (ran {} jobs): {}",
             ran[k],
-            cpu_per_job(&before[k], &cpu_by_thread(x.pid()), jobs)
+            cpu_per_job_over(samples, all)
         );
     }
     println!(
         "cpu ms per job, redis-server {}; client {}",
-        cpu_per_job(&b_redis, &cpu_by_thread(redis.pid()), jobs),
-        cpu_per_job(&b_me, &cpu_by_thread(me), jobs)
+        cpu_per_job_over(&c_redis, all),
+        cpu_per_job_over(&c_me_red, all)
     );
+    ratios.sort_by(f64::total_cmp);
     println!(
-        "throughput over {jobs} plans: 1 replica x 2 workers (memory) {t_mem:.2} jobs/s, 2 replicas x 1 worker (redis) {t_red:.2} jobs/s, ratio {:.3}",
-        t_red / t_mem
+        "throughput over {rounds} rounds of {jobs} plans: memory {:.2} jobs/s, redis {:.2} jobs/s overall; median of the rounds' ratios {:.3} (all: {ratios:.3?})",
+        all as f64 / t_mem.as_secs_f64(),
+        all as f64 / t_red.as_secs_f64(),
+        ratios[ratios.len() / 2]
     );
     println!("load average at the end: {}", load_average());
     drop(r2);
+    drop(mem2);
 }
