@@ -8,10 +8,12 @@
 //! - `{p}:job:{id}`, a hash: kind, the request body, status, progress, attempts.
 //! - `{p}:result:{id}`, the final record, written once (`SET NX`) with the result TTL as its expiry:
 //!   a JSON header (kind, status, progress, problem, scene, and which result follows), a newline,
-//!   and the result's JSON as the replica that ran the job serialized it ([`record_bytes`]). A
-//!   reader parses the header only; the result goes out in the job's view as it is, and is parsed
-//!   only by a route that needs its fields ([`Output::Stored`]). A re-run after a lost worker computes the same
-//!   result (the pipeline is deterministic) and cannot overwrite the first one anyway.
+//!   and the result's JSON as the replica that ran the job serialized it
+//!   ([`RedisStore::record_bytes`]). A reader parses the header only; the result goes out in the
+//!   job's view as it is, and only a route that needs its fields parses it ([`Output::Stored`]).
+//!   A replica of before this format reads such a record as unreadable (503 for that job) until
+//!   it is upgraded too. A re-run after a lost worker computes the same result (the pipeline is
+//!   deterministic) and cannot overwrite the first one anyway.
 //! - `{p}:results` (sorted set by finish time) and `{p}:sizes` / `{p}:bytes`: the byte budget and
 //!   the count bound, enforced by a sweep script every replica runs each second.
 //! - `{p}:cancel:{id}`, `{p}:tomb:{id}`, `{p}:idem:{key}`.
@@ -137,7 +139,7 @@ impl Keys {
 }
 
 /// A final record as one JSON document: the format of the replicas before the header and the
-/// result were split ([`record_bytes`]), still read so that a rolling upgrade loses no result.
+/// result were split ([`RedisStore::record_bytes`]), still read so that a rolling upgrade loses no result.
 #[derive(Deserialize)]
 struct Record {
     kind: JobKind,
@@ -155,7 +157,7 @@ struct Record {
     scene: Option<Scene>,
 }
 
-/// A final record's header, as written ([`record_bytes`]): everything but the result, and which
+/// A final record's header, as written ([`RedisStore::record_bytes`]): everything but the result, and which
 /// result follows it.
 #[derive(Serialize)]
 struct HeaderRef<'a> {
