@@ -540,15 +540,15 @@ fn record_snapshot(id: &str, mut bytes: Vec<u8>) -> Result<Snapshot, serde_json:
             (None, None, Some(m)) => Some(Output::Mission(Arc::new(m))),
             _ => None,
         };
-        return Ok(Snapshot {
-            id: id.to_string(),
+        let h = Header {
             kind: r.kind,
             status: r.status,
             progress: r.progress,
-            output,
             error: r.error,
-            scene: r.scene.map(Arc::new),
-        });
+            scene: r.scene,
+            result: None,
+        };
+        return Ok(header_snapshot(id, h, output));
     };
     let h: Header = serde_json::from_slice(&bytes[..nl])?;
     let output = h.result.map(|kind| {
