@@ -367,6 +367,47 @@ pub fn solve_weighted(
     )
 }
 
+/// How closely the solver closes the duality gap of a corridor QP (relative and absolute, on the
+/// objective divided by the reference cost, so of order 1). Feasibility keeps clarabel's 1e-8
+/// either way, and every answer passes the same accuracy checks (residual, continuity jump), so a
+/// coarse answer is as feasible as a fine one and differs only in how close to the optimum its
+/// cost is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Gap {
+    /// 1e-7: `balanced`, the paper's methods and every call that does not ask for less.
+    #[default]
+    Fine,
+    /// 1e-3: `fastest` (issue 16). Its re-timing rounds only read each piece's limit ratios, and
+    /// its flight is proven from the answer it gets, not from the optimum's cost. On the default
+    /// crane the three QPs take 11 / 11 / 12 interior-point iterations instead of 13 / 13 / 14,
+    /// and the flight changes from 195.9489 to 195.9518 s (1e-4: 12 each; 1e-2: as 1e-3).
+    Coarse,
+}
+
+impl Gap {
+    fn tol(self) -> f64 {
+        match self {
+            Gap::Fine => 1e-7,
+            Gap::Coarse => 1e-3,
+        }
+    }
+}
+
+/// [`solve_weighted`] with the duality gap `gap` instead of [`Gap::Fine`].
+pub fn solve_weighted_gap(
+    waypoints: &[Vec3],
+    durations: &[f64],
+    boundary: &Boundary,
+    dwell: &[usize],
+    corridor: &Corridor,
+    weights: &CostWeights,
+    gap: Gap,
+) -> Result<TrajPlan, TrajError> {
+    solve_inner(
+        waypoints, durations, boundary, dwell, corridor, weights, None, gap,
+    )
+}
+
 /// [`solve_weighted`] with, when `limits` is given, the kinematic limits as exact convex
 /// constraints: second-order cones on the Bernstein control points of every piece's velocity and
 /// acceleration ([`super::kinematic`]), so that |v(t)| <= vmax and |a(t)| <= amax hold for every t
@@ -379,6 +420,29 @@ pub fn solve_limited(
     corridor: &Corridor,
     weights: &CostWeights,
     limits: Option<&super::kinematic::Limits>,
+) -> Result<TrajPlan, TrajError> {
+    solve_inner(
+        waypoints,
+        durations,
+        boundary,
+        dwell,
+        corridor,
+        weights,
+        limits,
+        Gap::Fine,
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn solve_inner(
+    waypoints: &[Vec3],
+    durations: &[f64],
+    boundary: &Boundary,
+    dwell: &[usize],
+    corridor: &Corridor,
+    weights: &CostWeights,
+    limits: Option<&super::kinematic::Limits>,
+    gap: Gap,
 ) -> Result<TrajPlan, TrajError> {
     if weights.iter().any(|w| !w.is_finite() || *w < 0.0) || weights.iter().all(|w| *w == 0.0) {
         return Err(TrajError::BadParameter {
@@ -741,12 +805,12 @@ pub fn solve_limited(
     // First the fast settings on the thread's cached solver (see `solve_qp`); if that does not end
     // cleanly, or its answer fails the accuracy checks below, once more from scratch with
     // clarabel's defaults (equilibration and iterative refinement on).
-    let mut answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, true)?;
+    let mut answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, Some(gap))?;
     if !matches!(
         answer.status,
         SolverStatus::Solved | SolverStatus::PrimalInfeasible
     ) {
-        answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, false)?;
+        answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, None)?;
     }
     let mut finished = finish_plan(
         &answer, &xref, &rel, &jv, waypoints, durations, boundary, &dwell, corridor, m,
@@ -756,7 +820,7 @@ pub fn solve_limited(
             .as_ref()
             .is_err_and(|e| matches!(e, TrajError::Solver { .. }))
     {
-        answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, false)?;
+        answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, None)?;
         finished = finish_plan(
             &answer, &xref, &rel, &jv, waypoints, durations, boundary, &dwell, corridor, m,
         );
@@ -816,7 +880,7 @@ struct QpAnswer {
 }
 
 /// The fast settings: no equilibration, no presolve, no iterative refinement, and a relative and
-/// absolute duality gap of 1e-7 instead of 1e-8.
+/// absolute duality gap of `gap` (1e-7 for [`Gap::Fine`]) instead of 1e-8.
 ///
 /// Why each is safe here. The problem is scaled by construction (variables are metres of offset
 /// from the UQP optimum, the objective is divided by the UQP cost, every constraint row has entries
@@ -831,14 +895,14 @@ struct QpAnswer {
 /// a solve after `update_data` is then bit for bit the solve of a fresh solver (the scaling is the
 /// identity, and every iterate starts from the data; checked by a test): the AMD ordering, the
 /// symbolic factorisation and the KKT assembly (about 15 % of a solve) are done once per pattern.
-fn fast_settings() -> Result<DefaultSettings<f64>, TrajError> {
+fn fast_settings(gap: Gap) -> Result<DefaultSettings<f64>, TrajError> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .equilibrate_enable(false)
         .presolve_enable(false)
         .iterative_refinement_enable(false)
-        .tol_gap_abs(1e-7)
-        .tol_gap_rel(1e-7)
+        .tol_gap_abs(gap.tol())
+        .tol_gap_rel(gap.tol())
         .build()
         .map_err(|e| TrajError::Solver {
             detail: format!("settings: {e}"),
@@ -878,25 +942,26 @@ thread_local! {
 }
 
 /// Runs clarabel on 1/2 y^T P y + q^T y subject to A y + s = b, s in `cones`: with the fast settings
-/// on the thread's cached solver (`fast`), or on a fresh solver with clarabel's defaults.
+/// and the duality gap `fast` on the thread's cached solver, or (`None`) on a fresh solver with
+/// clarabel's defaults.
 fn solve_qp(
     p: &CscMatrix<f64>,
     q: &[f64],
     a: &CscMatrix<f64>,
     b: &[f64],
     cones: &[SupportedConeT<f64>],
-    fast: bool,
+    fast: Option<Gap>,
 ) -> Result<QpAnswer, TrajError> {
     let answer = |s: &DefaultSolver<f64>| QpAnswer {
         status: s.solution.status,
         x: s.solution.x.clone(),
         iterations: s.solution.iterations,
-        fast,
+        fast: fast.is_some(),
     };
     let setup = |e: clarabel::solver::SolverError| TrajError::Solver {
         detail: format!("setup: {e:?}"),
     };
-    if !fast {
+    let Some(gap) = fast else {
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .build()
@@ -906,11 +971,12 @@ fn solve_qp(
         let mut solver = DefaultSolver::new(p, q, a, b, cones, settings).map_err(setup)?;
         solver.solve();
         return Ok(answer(&solver));
-    }
+    };
     if p.nnz() + a.nnz() > CACHE_MAX_NNZ {
         // Too big to keep past this solve (see `CACHE_MAX_NNZ`): a fresh solver with the same
         // settings, dropped at the end; the same bits as a cached one.
-        let mut solver = DefaultSolver::new(p, q, a, b, cones, fast_settings()?).map_err(setup)?;
+        let mut solver =
+            DefaultSolver::new(p, q, a, b, cones, fast_settings(gap)?).map_err(setup)?;
         solver.solve();
         return Ok(answer(&solver));
     }
@@ -925,7 +991,8 @@ fn solve_qp(
         };
         if !reused {
             *slot = None;
-            let solver = DefaultSolver::new(p, q, a, b, cones, fast_settings()?).map_err(setup)?;
+            let solver =
+                DefaultSolver::new(p, q, a, b, cones, fast_settings(gap)?).map_err(setup)?;
             *slot = Some(CachedSolver {
                 p_colptr: p.colptr.clone(),
                 p_rowval: p.rowval.clone(),
@@ -936,6 +1003,14 @@ fn solve_qp(
             });
         }
         let c = slot.as_mut().expect("just filled");
+        // The kept solver may come from a solve at the other gap.
+        if c.solver.settings().tol_gap_rel != gap.tol() {
+            c.solver
+                .update_settings(fast_settings(gap)?)
+                .map_err(|e| TrajError::Solver {
+                    detail: format!("settings: {e:?}"),
+                })?;
+        }
         c.solver.solve();
         Ok(answer(&c.solver))
     })
@@ -1302,6 +1377,42 @@ mod tests {
         assert_eq!(run(&w, &t2, &c), b);
         assert_eq!(run(&w, &t, &c), a);
         assert_ne!(a.trajectory, b.trajectory);
+    }
+
+    #[test]
+    fn a_coarse_gap_keeps_every_constraint_and_switching_gaps_keeps_the_bits() {
+        // Gap::Coarse may stop further from the optimum, never outside the corridor; and a solve
+        // at one gap after the thread's solver ran at the other is the fresh solve at that gap.
+        let (w, t) = random_case(12, 21);
+        let delta = 1.0;
+        let c = corridor(CorridorMode::Exact, 12, delta);
+        let b = Boundary::default();
+        let at = |gap: Gap| solve_weighted_gap(&w, &t, &b, &[], &c, &SNAP, gap);
+        CACHED.with(|s| *s.borrow_mut() = None);
+        let coarse = at(Gap::Coarse).unwrap();
+        CACHED.with(|s| *s.borrow_mut() = None);
+        let fine = at(Gap::Fine).unwrap();
+        assert!(coarse.report.iterations < fine.report.iterations);
+        assert_ne!(coarse.trajectory, fine.trajectory);
+        for plan in [&coarse, &fine] {
+            let tr = &plan.trajectory;
+            for leg in 0..12 {
+                let (dinf, _) = deviation(tr, &w, leg, 600);
+                assert!(dinf <= delta + 1e-6, "leg {leg}: {dinf}");
+            }
+            for k in 0..=3 {
+                assert!(tr.continuity_jump(k) < 1e-6, "order {k}");
+            }
+        }
+        // The gap is on the objective divided by the UQP cost (which is below either answer's),
+        // so the coarse answer's snap cost is within about 1e-3 of the fine one's.
+        let (jc, jf) = (coarse.report.cost, fine.report.cost);
+        assert!(jf <= jc * (1.0 + 1e-9), "fine {jf} coarse {jc}");
+        assert!(jc <= jf * (1.0 + 2e-3), "fine {jf} coarse {jc}");
+        // Cached solver, alternating gaps: the same bits as the fresh solves.
+        assert_eq!(at(Gap::Coarse).unwrap(), coarse);
+        assert_eq!(at(Gap::Fine).unwrap(), fine);
+        assert_eq!(at(Gap::Coarse).unwrap(), coarse);
     }
 
     #[test]

@@ -50,11 +50,12 @@ pub enum Objective {
     #[default]
     Balanced,
     /// Minimum time: durations from the time-optimal reference profile, then per-segment re-timing
-    /// against the proven vmax / amax bounds until the flight stops getting shorter
-    /// ([`timing::fastest`]), then the uniform rescale. The corridor QP minimises jerk (plus half
-    /// an acceleration weight) instead of snap ([`timing::FASTEST_COST`]); the UQP (no corridor)
-    /// stays minimum snap. The pipeline lets that QP move corners and inspection points off their
-    /// route points ([`Corridor::joint_box_m`]).
+    /// against the proven vmax / amax bounds, at most [`timing::FASTEST_MAX_ROUNDS`] rounds and
+    /// fewer once a round gains little ([`timing::fastest`]), then the uniform rescale. The
+    /// corridor QP minimises jerk (plus half an acceleration weight) instead of snap
+    /// ([`timing::FASTEST_COST`]) and closes its duality gap to [`corridor::Gap::Coarse`]; the
+    /// UQP (no corridor) stays minimum snap. The pipeline lets that QP move corners and inspection
+    /// points off their route points ([`Corridor::joint_box_m`]).
     Fastest,
 }
 
@@ -384,13 +385,14 @@ pub fn solve_at(
                 },
             }
         }
-        Some(c) => corridor::solve_weighted(
+        Some(c) => corridor::solve_weighted_gap(
             waypoints,
             durations,
             &opts.boundary,
             &dwell,
             c,
             &timing::cost_weights(opts.objective),
+            timing::qp_gap(opts.objective),
         )?,
     };
     let yaw = yaw::solve(yaws, durations, &dwell)?;

@@ -275,6 +275,17 @@ pub fn cost_weights(objective: super::Objective) -> super::corridor::CostWeights
     }
 }
 
+/// The corridor QP's duality gap per [`Objective`](super::Objective):
+/// [`Gap::Fine`](super::corridor::Gap::Fine) for `balanced` (unchanged),
+/// [`Gap::Coarse`](super::corridor::Gap::Coarse) for `fastest`, whose three QPs were three
+/// quarters of its plan time.
+pub fn qp_gap(objective: super::Objective) -> super::corridor::Gap {
+    match objective {
+        super::Objective::Balanced => super::corridor::Gap::Fine,
+        super::Objective::Fastest => super::corridor::Gap::Coarse,
+    }
+}
+
 /// What [`fastest`] found.
 pub struct Fastest {
     pub plan: TrajPlan,
