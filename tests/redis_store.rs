@@ -1058,8 +1058,17 @@ async fn wait_latencies(c: &reqwest::Client, url: &str, n: usize) -> Vec<f64> {
 }
 
 /// The steps the Redis store logs for each job (`quayplan::store::timing`), in order.
-const STEPS: [&str; 8] = [
-    "accepted", "queued", "taken", "started", "prepared", "computed", "woken", "stored",
+const STEPS: [&str; 10] = [
+    "accepted",
+    "queued",
+    "taken",
+    "started",
+    "prepared",
+    "computed",
+    "serialized",
+    "evaled",
+    "woken",
+    "stored",
 ];
 
 /// Per-step medians (ms from the previous step) over the jobs `ids`, from a replica's log.

@@ -108,6 +108,16 @@ pub struct StoredOutput {
 }
 
 impl Output {
+    /// The kind of job whose result this is.
+    pub fn kind(&self) -> JobKind {
+        match self {
+            Output::Plan(_) => JobKind::Plan,
+            Output::Comparison(_) => JobKind::Comparison,
+            Output::Mission(_) => JobKind::Mission,
+            Output::Stored(s) => s.kind,
+        }
+    }
+
     /// The typed result: itself, or a stored one parsed (`None` when its JSON does not parse as
     /// its kind's result).
     pub fn typed(&self) -> Option<Output> {

@@ -558,6 +558,23 @@ fn record_snapshot(id: &str, mut bytes: Vec<u8>) -> Result<Snapshot, serde_json:
     Ok(header_snapshot(id, h, output))
 }
 
+/// `output` as the result part of its just-written `record` ([`RedisStore::record_bytes`]: the
+/// JSON after the header's newline), so that a view of it splices those bytes in instead of
+/// serializing the result again; `output` itself if it is stored already or the record has no
+/// result part.
+fn stored_copy(output: &Output, record: &[u8]) -> Output {
+    if matches!(output, Output::Stored(_)) {
+        return output.clone();
+    }
+    match record.iter().position(|&b| b == b'\n') {
+        Some(at) => Output::Stored(Arc::new(StoredOutput {
+            kind: output.kind(),
+            json: record[at + 1..].to_vec(),
+        })),
+        None => output.clone(),
+    }
+}
+
 fn header_snapshot(id: &str, h: Header, output: Option<Output>) -> Snapshot {
     Snapshot {
         id: id.to_string(),
@@ -1108,7 +1125,7 @@ impl RedisStore {
     }
 
     /// The [`FINISH_LUA`] call for one record (`entry` empty: no stream entry to acknowledge).
-    fn finish_cmd(&self, id: &str, status: JobStatus, bytes: Vec<u8>, entry: &str) -> redis::Cmd {
+    fn finish_cmd(&self, id: &str, status: JobStatus, bytes: &[u8], entry: &str) -> redis::Cmd {
         let inline = bytes.len() <= INLINE_RECORD_BYTES;
         let mut c = redis::cmd("EVAL");
         c.arg(FINISH_LUA)
@@ -1153,7 +1170,7 @@ impl RedisStore {
             .await?;
         let bytes = Self::record_bytes(kind, status, &Self::stored_progress(p), None, None, None)?;
         let written: i64 = self
-            .finish_cmd(id, status, bytes, "")
+            .finish_cmd(id, status, &bytes, "")
             .query_async(conn)
             .await?;
         if written == 1 {
@@ -1238,18 +1255,22 @@ impl RedisStore {
         };
         let bytes = Self::record_bytes(kind, status, &progress, output, error, scene)?;
         let len = bytes.len();
-        let cmd = self.finish_cmd(id, status, bytes, entry);
+        timing(id, "serialized");
+        let cmd = self.finish_cmd(id, status, &bytes, entry);
         let written: i64 = self.sync_call(slot, |c| cmd.query(c))?;
+        timing(id, "evaled");
         if written == 1 {
             self.metrics.job_finished(kind, status);
             // This replica's own watchers answer from the record as it is in memory here (the
-            // one just stored), without parsing the copy that comes back by pub/sub.
+            // one just stored), without parsing the copy that comes back by pub/sub. The result
+            // is kept as the JSON just written, so the view they send splices it in instead of
+            // serializing the result a second time (as the memory store's view does once).
             let snap = || Snapshot {
                 id: id.to_string(),
                 kind,
                 status,
                 progress,
-                output: output.cloned(),
+                output: output.map(|o| stored_copy(o, &bytes)),
                 error: error.cloned(),
                 scene: scene
                     .filter(|_| status == JobStatus::Succeeded)
@@ -2157,10 +2178,18 @@ mod tests {
             None,
         )
         .unwrap();
-        let Some(Output::Stored(j2)) = record_snapshot("x", again).unwrap().output else {
+        let Some(Output::Stored(j2)) = record_snapshot("x", again.clone()).unwrap().output else {
             panic!("stored again");
         };
         assert_eq!(j2.json, j.json);
+        // The local watchers' copy (`stored_copy`) is the same result part, without a parse.
+        let Output::Stored(local) = stored_copy(&output, &again) else {
+            panic!("the local copy is kept as JSON");
+        };
+        assert_eq!((local.kind, &local.json), (JobKind::Plan, &j.json));
+        assert!(
+            matches!(stored_copy(&s.output.clone().unwrap(), &again), Output::Stored(k) if Arc::ptr_eq(&k, j))
+        );
         // Stored JSON that is not its kind's result does not parse (the route answers 503).
         let wrong = Output::Stored(Arc::new(StoredOutput {
             kind: JobKind::Mission,
