@@ -404,7 +404,54 @@ pub fn solve_weighted_gap(
     gap: Gap,
 ) -> Result<TrajPlan, TrajError> {
     solve_inner(
-        waypoints, durations, boundary, dwell, corridor, weights, None, gap,
+        waypoints, durations, boundary, dwell, corridor, weights, None, gap, None,
+    )
+    .map(|(plan, _)| plan)
+}
+
+/// Inequality rows a screened solve keeps: those whose slack in the previous answer was below
+/// this share of the widest corridor half-width (every row is metres with entries of at most 1:
+/// tube, along-track, joint box and volume rows). On the default crane (half-width 0.4 m, so
+/// 0.2 m) 190 of the 4,610 rows are active at the optimum, 638 and 659 are kept in the two
+/// re-timing rounds, and a screened round solves in 8 iterations and half the time of a whole
+/// one. Over the 12 scenes of `tests/fastest.rs` 2 of 50 screened solves found a left-out row
+/// broken (a free joint that moved 0.3 m) and solved the whole QP; 0.75 did no better.
+pub const SCREEN_SHARE: f64 = 0.5;
+
+/// Every inequality row's slack b - A x at a corridor QP's answer, in the order the QP builds
+/// them: what [`solve_screened`] needs from the previous solve of the same problem.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Slack(pub Vec<f64>);
+
+/// [`solve_weighted_gap`] that, given the [`Slack`] of a previous answer to the same problem at
+/// other durations (the re-timing rounds of `fastest`), first solves with only the inequality
+/// rows whose slack was below [`SCREEN_SHARE`] of the widest corridor half-width. If that answer satisfies every row left out
+/// (checked on the full matrix; then no left-out row is active, the answer is a KKT point of
+/// the whole QP, and being convex, its optimum), it is the answer. Otherwise, or if it does not
+/// solve cleanly, the whole QP is solved as without a screen. Infeasible with fewer rows means
+/// infeasible with all of them. Returns the answer's slack for the next round. A QP with
+/// kinematic cones is never screened.
+#[allow(clippy::too_many_arguments)]
+pub fn solve_screened(
+    waypoints: &[Vec3],
+    durations: &[f64],
+    boundary: &Boundary,
+    dwell: &[usize],
+    corridor: &Corridor,
+    weights: &CostWeights,
+    gap: Gap,
+    previous: Option<&Slack>,
+) -> Result<(TrajPlan, Slack), TrajError> {
+    solve_inner(
+        waypoints,
+        durations,
+        boundary,
+        dwell,
+        corridor,
+        weights,
+        None,
+        gap,
+        Some(previous),
     )
 }
 
@@ -430,9 +477,13 @@ pub fn solve_limited(
         weights,
         limits,
         Gap::Fine,
+        None,
     )
+    .map(|(plan, _)| plan)
 }
 
+/// The corridor QP. `screen`: `None`, no screening and no slack computed (the slack returned is
+/// empty); `Some(previous)`, see [`solve_screened`].
 #[allow(clippy::too_many_arguments)]
 fn solve_inner(
     waypoints: &[Vec3],
@@ -443,7 +494,8 @@ fn solve_inner(
     weights: &CostWeights,
     limits: Option<&super::kinematic::Limits>,
     gap: Gap,
-) -> Result<TrajPlan, TrajError> {
+    screen: Option<Option<&Slack>>,
+) -> Result<(TrajPlan, Slack), TrajError> {
     if weights.iter().any(|w| !w.is_finite() || *w < 0.0) || weights.iter().all(|w| *w == 0.0) {
         return Err(TrajError::BadParameter {
             name: "cost weights",
@@ -800,32 +852,117 @@ fn solve_inner(
         all.merge_duplicates();
     }
     let a_mat = csc_from_row_ordered(all.b.len(), nvar, all.i, all.j, all.v);
+    let b = all.b;
     let mut cones = vec![ZeroConeT(n_eq), NonnegativeConeT(n_ineq)];
     cones.extend((0..n_soc).map(|_| SecondOrderConeT(4)));
     // First the fast settings on the thread's cached solver (see `solve_qp`); if that does not end
     // cleanly, or its answer fails the accuracy checks below, once more from scratch with
     // clarabel's defaults (equilibration and iterative refinement on).
-    let mut answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, Some(gap))?;
-    if !matches!(
-        answer.status,
-        SolverStatus::Solved | SolverStatus::PrimalInfeasible
-    ) {
-        answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, None)?;
-    }
-    let mut finished = finish_plan(
-        &answer, &xref, &rel, &jv, waypoints, durations, boundary, &dwell, corridor, m,
-    );
-    if answer.fast
-        && finished
-            .as_ref()
-            .is_err_and(|e| matches!(e, TrajError::Solver { .. }))
-    {
-        answer = solve_qp(&p, &q, &a_mat, &all.b, &cones, None)?;
-        finished = finish_plan(
+    let run = |a: &CscMatrix<f64>, b: &[f64], cones: &[SupportedConeT<f64>]| {
+        let mut answer = solve_qp(&p, &q, a, b, cones, Some(gap))?;
+        if !matches!(
+            answer.status,
+            SolverStatus::Solved | SolverStatus::PrimalInfeasible
+        ) {
+            answer = solve_qp(&p, &q, a, b, cones, None)?;
+        }
+        let mut finished = finish_plan(
             &answer, &xref, &rel, &jv, waypoints, durations, boundary, &dwell, corridor, m,
         );
+        if answer.fast
+            && finished
+                .as_ref()
+                .is_err_and(|e| matches!(e, TrajError::Solver { .. }))
+        {
+            answer = solve_qp(&p, &q, a, b, cones, None)?;
+            finished = finish_plan(
+                &answer, &xref, &rel, &jv, waypoints, durations, boundary, &dwell, corridor, m,
+            );
+        }
+        Ok::<_, TrajError>((answer.x, finished))
+    };
+    let ineq_slack = |y: &[f64]| Slack(row_slack(&a_mat, &b, y)[n_eq..n_eq + n_ineq].to_vec());
+    if let Some(Some(previous)) = screen
+        && n_soc == 0
+        && previous.0.len() == n_ineq
+    {
+        let widest = corridor.deltas_m.iter().cloned().fold(0.0, f64::max);
+        let thr = SCREEN_SHARE * widest;
+        let keep: Vec<bool> = (0..b.len())
+            .map(|r| r < n_eq || previous.0[r - n_eq] < thr)
+            .collect();
+        let kept = keep.iter().filter(|k| **k).count() - n_eq;
+        let (a_kept, b_kept) = select_rows(&a_mat, &b, &keep);
+        let (y, finished) = run(&a_kept, &b_kept, &[ZeroConeT(n_eq), NonnegativeConeT(kept)])?;
+        match finished {
+            Ok(mut plan) => {
+                plan.report.qp_rows = n_ineq;
+                plan.report.qp_rows_screened_out = n_ineq - kept;
+                let slack = ineq_slack(&y);
+                let left_out_hold = slack
+                    .0
+                    .iter()
+                    .zip(&keep[n_eq..])
+                    .all(|(s, k)| *k || *s >= 0.0);
+                if left_out_hold {
+                    return Ok((plan, slack));
+                }
+            }
+            Err(e @ TrajError::CorridorInfeasible { .. }) => return Err(e),
+            Err(_) => {}
+        }
     }
-    finished
+    let (y, finished) = run(&a_mat, &b, &cones)?;
+    let mut plan = finished?;
+    plan.report.qp_rows = n_ineq;
+    let slack = match screen {
+        Some(_) if n_soc == 0 => ineq_slack(&y),
+        _ => Slack::default(),
+    };
+    Ok((plan, slack))
+}
+
+/// b - A y.
+fn row_slack(a: &CscMatrix<f64>, b: &[f64], y: &[f64]) -> Vec<f64> {
+    let mut s = b.to_vec();
+    for (c, &yc) in y.iter().enumerate().take(a.n) {
+        for k in a.colptr[c]..a.colptr[c + 1] {
+            s[a.rowval[k]] -= a.nzval[k] * yc;
+        }
+    }
+    s
+}
+
+/// The rows of A (and b) where `keep` is true, in their order.
+fn select_rows(a: &CscMatrix<f64>, b: &[f64], keep: &[bool]) -> (CscMatrix<f64>, Vec<f64>) {
+    let mut index = vec![usize::MAX; a.m];
+    let mut rows = 0;
+    for (r, k) in keep.iter().enumerate() {
+        if *k {
+            index[r] = rows;
+            rows += 1;
+        }
+    }
+    let mut colptr = Vec::with_capacity(a.n + 1);
+    colptr.push(0);
+    let (mut rowval, mut nzval) = (Vec::new(), Vec::new());
+    for c in 0..a.n {
+        for k in a.colptr[c]..a.colptr[c + 1] {
+            let r = a.rowval[k];
+            if keep[r] {
+                rowval.push(index[r]);
+                nzval.push(a.nzval[k]);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    let b_kept = b
+        .iter()
+        .zip(keep)
+        .filter(|(_, k)| **k)
+        .map(|(v, _)| *v)
+        .collect();
+    (CscMatrix::new(rows, a.n, colptr, rowval, nzval), b_kept)
 }
 
 /// The CSC matrix of triplets pushed in ascending row order with no repeated (row, column), as the
@@ -1413,6 +1550,59 @@ mod tests {
         assert_eq!(at(Gap::Coarse).unwrap(), coarse);
         assert_eq!(at(Gap::Fine).unwrap(), fine);
         assert_eq!(at(Gap::Coarse).unwrap(), coarse);
+    }
+
+    #[test]
+    fn a_screened_solve_is_the_whole_qp_or_falls_back_to_it() {
+        let (w, t) = random_case(12, 21);
+        let delta = 1.0;
+        let c = corridor(CorridorMode::Exact, 12, delta);
+        let b = Boundary::default();
+        let at = |t: &[f64], prev: Option<&Slack>| {
+            solve_screened(&w, t, &b, &[], &c, &SNAP, Gap::Coarse, prev).unwrap()
+        };
+        let whole = solve_weighted_gap(&w, &t, &b, &[], &c, &SNAP, Gap::Coarse).unwrap();
+        let (first, slack) = at(&t, None);
+        // Without a previous slack: the whole QP, and its slack (some rows active, none violated).
+        assert_eq!(first, whole);
+        assert!(slack.0.iter().all(|s| *s >= -1e-7));
+        assert!(slack.0.iter().any(|s| *s < 1e-4));
+        assert!(
+            slack
+                .0
+                .iter()
+                .filter(|s| **s >= SCREEN_SHARE * delta)
+                .count()
+                > slack.0.len() / 2
+        );
+        // Other durations, screened by that slack: the same optimum as the whole QP there.
+        let t2: Vec<f64> = t
+            .iter()
+            .enumerate()
+            .map(|(i, x)| x * (1.0 + 0.01 * (i % 3) as f64))
+            .collect();
+        let whole2 = solve_weighted_gap(&w, &t2, &b, &[], &c, &SNAP, Gap::Coarse).unwrap();
+        let (screened, slack2) = at(&t2, Some(&slack));
+        assert_eq!(slack2.0.len(), slack.0.len());
+        assert!(slack2.0.iter().all(|s| *s >= -1e-7));
+        let (js, jw) = (screened.report.cost, whole2.report.cost);
+        assert!((js - jw).abs() <= 2e-3 * jw, "screened {js} whole {jw}");
+        let r = &screened.report;
+        assert!(r.qp_rows_screened_out > 0 && r.qp_rows_screened_out < r.qp_rows);
+        assert_eq!(whole2.report.qp_rows_screened_out, 0);
+        for leg in 0..12 {
+            let (dinf, _) = deviation(&screened.trajectory, &w, leg, 600);
+            assert!(dinf <= delta + 1e-6, "leg {leg}: {dinf}");
+        }
+        // A slack that leaves every row out: the answer breaks the corridor, the check catches
+        // it and the whole QP is solved instead (bit for bit).
+        let none = Slack(vec![1.0; slack.0.len()]);
+        let (fallback, _) = at(&t2, Some(&none));
+        assert_eq!(fallback, whole2);
+        assert_eq!(fallback.report.qp_rows, r.qp_rows);
+        // A slack of another problem's size is not used.
+        let (other, _) = at(&t2, Some(&Slack(vec![0.0; 3])));
+        assert_eq!(other, whole2);
     }
 
     #[test]

@@ -171,6 +171,15 @@ pub struct SolveReport {
     /// Per-segment re-timing solves after the first (each one more QP).
     #[serde(default)]
     pub retime_rounds: usize,
+    /// Inequality rows (corridor, joint boxes, flight volume) of the last constrained QP (0 for
+    /// the UQP).
+    #[serde(default)]
+    pub qp_rows: usize,
+    /// Of those, the rows the last solve left out because the previous round's answer kept them
+    /// far from active, and checked on its answer instead (`fastest` re-timing rounds; 0 when
+    /// it solved them all).
+    #[serde(default)]
+    pub qp_rows_screened_out: usize,
 }
 
 /// A trajectory and how it was found.
@@ -364,6 +373,19 @@ pub fn solve_at(
     durations: &[f64],
     opts: &TrajOptions,
 ) -> Result<TrajPlan, TrajError> {
+    solve_at_screened(waypoints, yaws, durations, opts, None)
+}
+
+/// [`solve_at`]; with `slack` (the `fastest` rounds, which solve one problem at a sequence of
+/// durations), the corridor QP is screened by the slack of the previous answer kept there
+/// ([`corridor::solve_screened`]), and this answer's slack replaces it.
+fn solve_at_screened(
+    waypoints: &[Vec3],
+    yaws: &[f64],
+    durations: &[f64],
+    opts: &TrajOptions,
+    slack: Option<&mut Option<corridor::Slack>>,
+) -> Result<TrajPlan, TrajError> {
     let dwell = validate(waypoints, yaws, opts)?;
     if durations.len() + 1 != waypoints.len() {
         return Err(TrajError::LengthMismatch {
@@ -385,15 +407,31 @@ pub fn solve_at(
                 },
             }
         }
-        Some(c) => corridor::solve_weighted_gap(
-            waypoints,
-            durations,
-            &opts.boundary,
-            &dwell,
-            c,
-            &timing::cost_weights(opts.objective),
-            timing::qp_gap(opts.objective),
-        )?,
+        Some(c) => match slack {
+            None => corridor::solve_weighted_gap(
+                waypoints,
+                durations,
+                &opts.boundary,
+                &dwell,
+                c,
+                &timing::cost_weights(opts.objective),
+                timing::qp_gap(opts.objective),
+            )?,
+            Some(kept) => {
+                let (plan, s) = corridor::solve_screened(
+                    waypoints,
+                    durations,
+                    &opts.boundary,
+                    &dwell,
+                    c,
+                    &timing::cost_weights(opts.objective),
+                    timing::qp_gap(opts.objective),
+                    kept.as_ref(),
+                )?;
+                *kept = Some(s);
+                plan
+            }
+        },
     };
     let yaw = yaw::solve(yaws, durations, &dwell)?;
     for (s, y) in plan.trajectory.segments.iter_mut().zip(yaw) {
@@ -471,7 +509,15 @@ pub fn plan(
         Objective::Fastest => timing::allocate_fastest(waypoints, opts, &dwell),
     };
     cancel.check()?;
-    let mut plan = solve_at(waypoints, yaws, &durations, opts)?;
+    // `fastest` solves one QP at a sequence of durations: each solve is screened by the previous
+    // answer's slack (`corridor::solve_screened`).
+    let mut slack = None;
+    let mut plan = match opts.objective {
+        Objective::Fastest => {
+            solve_at_screened(waypoints, yaws, &durations, opts, Some(&mut slack))?
+        }
+        Objective::Balanced => solve_at(waypoints, yaws, &durations, opts)?,
+    };
     let mut rounds = 0;
     match opts.objective {
         Objective::Balanced
@@ -516,7 +562,7 @@ pub fn plan(
                 plan,
                 durations,
                 opts,
-                |d| solve_at(waypoints, yaws, d, opts),
+                |d| solve_at_screened(waypoints, yaws, d, opts, Some(&mut slack)),
                 cancel,
             )?;
             plan = f.plan;
