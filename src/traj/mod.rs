@@ -407,8 +407,10 @@ fn solve_at_screened(
                 },
             }
         }
-        Some(c) => match slack {
-            None => corridor::solve_weighted_gap(
+        Some(c) => {
+            // Without a previous slack this is the whole QP.
+            let previous = slack.as_ref().and_then(|kept| kept.as_ref());
+            let (plan, s) = corridor::solve_screened(
                 waypoints,
                 durations,
                 &opts.boundary,
@@ -416,22 +418,13 @@ fn solve_at_screened(
                 c,
                 &timing::cost_weights(opts.objective),
                 timing::qp_gap(opts.objective),
-            )?,
-            Some(kept) => {
-                let (plan, s) = corridor::solve_screened(
-                    waypoints,
-                    durations,
-                    &opts.boundary,
-                    &dwell,
-                    c,
-                    &timing::cost_weights(opts.objective),
-                    timing::qp_gap(opts.objective),
-                    kept.as_ref(),
-                )?;
+                previous,
+            )?;
+            if let Some(kept) = slack {
                 *kept = Some(s);
-                plan
             }
-        },
+            plan
+        }
     };
     let yaw = yaw::solve(yaws, durations, &dwell)?;
     for (s, y) in plan.trajectory.segments.iter_mut().zip(yaw) {
