@@ -393,22 +393,6 @@ impl Gap {
     }
 }
 
-/// [`solve_weighted`] with the duality gap `gap` instead of [`Gap::Fine`].
-pub fn solve_weighted_gap(
-    waypoints: &[Vec3],
-    durations: &[f64],
-    boundary: &Boundary,
-    dwell: &[usize],
-    corridor: &Corridor,
-    weights: &CostWeights,
-    gap: Gap,
-) -> Result<TrajPlan, TrajError> {
-    solve_inner(
-        waypoints, durations, boundary, dwell, corridor, weights, None, gap, None,
-    )
-    .map(|(plan, _)| plan)
-}
-
 /// Inequality rows a screened solve keeps: those whose slack in the previous answer was below
 /// this share of the widest corridor half-width (every row is metres with entries of at most 1:
 /// tube, along-track, joint box and volume rows). On the default crane (half-width 0.4 m, so
@@ -423,14 +407,15 @@ pub const SCREEN_SHARE: f64 = 0.5;
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Slack(pub Vec<f64>);
 
-/// [`solve_weighted_gap`] that, given the [`Slack`] of a previous answer to the same problem at
-/// other durations (the re-timing rounds of `fastest`), first solves with only the inequality
-/// rows whose slack was below [`SCREEN_SHARE`] of the widest corridor half-width. If that answer satisfies every row left out
-/// (checked on the full matrix; then no left-out row is active, the answer is a KKT point of
-/// the whole QP, and being convex, its optimum), it is the answer. Otherwise, or if it does not
-/// solve cleanly, the whole QP is solved as without a screen. Infeasible with fewer rows means
-/// infeasible with all of them. Returns the answer's slack for the next round. A QP with
-/// kinematic cones is never screened.
+/// [`solve_weighted`] with the duality gap `gap`, and the answer's [`Slack`]. Without a
+/// `previous` slack this is the whole QP. Given the slack of a previous answer to the same
+/// problem at other durations (the re-timing rounds of `fastest`), it first solves with only
+/// the inequality rows whose slack was below [`SCREEN_SHARE`] of the widest corridor half-width.
+/// If that answer satisfies every row left out (checked on the full matrix; then no left-out
+/// row is active, the answer is a KKT point of the whole QP, and being convex, its optimum), it
+/// is the answer. Otherwise, or if it does not solve cleanly, the whole QP is solved as without
+/// a screen. Infeasible with fewer rows means infeasible with all of them. A QP with kinematic
+/// cones is never screened.
 #[allow(clippy::too_many_arguments)]
 pub fn solve_screened(
     waypoints: &[Vec3],
@@ -1516,15 +1501,31 @@ mod tests {
         assert_ne!(a.trajectory, b.trajectory);
     }
 
+    /// Twelve sharp random legs at fixed durations, and a 1 m exact corridor (feasible there).
+    fn twelve_legs() -> (Vec<Vec3>, Vec<f64>, Corridor, f64) {
+        let (w, t) = random_case(12, 21);
+        let delta = 1.0;
+        (w, t, corridor(CorridorMode::Exact, 12, delta), delta)
+    }
+
+    /// Every leg within `delta` of its straight line (sampled densely), orders 0..3 continuous.
+    fn assert_within(tr: &Trajectory, w: &[Vec3], delta: f64) {
+        for leg in 0..w.len() - 1 {
+            let (dinf, _) = deviation(tr, w, leg, 600);
+            assert!(dinf <= delta + 1e-6, "leg {leg}: {dinf}");
+        }
+        for k in 0..=3 {
+            assert!(tr.continuity_jump(k) < 1e-6, "order {k}");
+        }
+    }
+
     #[test]
     fn a_coarse_gap_keeps_every_constraint_and_switching_gaps_keeps_the_bits() {
         // Gap::Coarse may stop further from the optimum, never outside the corridor; and a solve
         // at one gap after the thread's solver ran at the other is the fresh solve at that gap.
-        let (w, t) = random_case(12, 21);
-        let delta = 1.0;
-        let c = corridor(CorridorMode::Exact, 12, delta);
+        let (w, t, c, delta) = twelve_legs();
         let b = Boundary::default();
-        let at = |gap: Gap| solve_weighted_gap(&w, &t, &b, &[], &c, &SNAP, gap);
+        let at = |gap: Gap| solve_screened(&w, &t, &b, &[], &c, &SNAP, gap, None).map(|r| r.0);
         CACHED.with(|s| *s.borrow_mut() = None);
         let coarse = at(Gap::Coarse).unwrap();
         CACHED.with(|s| *s.borrow_mut() = None);
@@ -1532,14 +1533,7 @@ mod tests {
         assert!(coarse.report.iterations < fine.report.iterations);
         assert_ne!(coarse.trajectory, fine.trajectory);
         for plan in [&coarse, &fine] {
-            let tr = &plan.trajectory;
-            for leg in 0..12 {
-                let (dinf, _) = deviation(tr, &w, leg, 600);
-                assert!(dinf <= delta + 1e-6, "leg {leg}: {dinf}");
-            }
-            for k in 0..=3 {
-                assert!(tr.continuity_jump(k) < 1e-6, "order {k}");
-            }
+            assert_within(&plan.trajectory, &w, delta);
         }
         // The gap is on the objective divided by the UQP cost (which is below either answer's),
         // so the coarse answer's snap cost is within about 1e-3 of the fine one's.
@@ -1554,17 +1548,15 @@ mod tests {
 
     #[test]
     fn a_screened_solve_is_the_whole_qp_or_falls_back_to_it() {
-        let (w, t) = random_case(12, 21);
-        let delta = 1.0;
-        let c = corridor(CorridorMode::Exact, 12, delta);
+        let (w, t, c, delta) = twelve_legs();
         let b = Boundary::default();
         let at = |t: &[f64], prev: Option<&Slack>| {
             solve_screened(&w, t, &b, &[], &c, &SNAP, Gap::Coarse, prev).unwrap()
         };
-        let whole = solve_weighted_gap(&w, &t, &b, &[], &c, &SNAP, Gap::Coarse).unwrap();
         let (first, slack) = at(&t, None);
         // Without a previous slack: the whole QP, and its slack (some rows active, none violated).
-        assert_eq!(first, whole);
+        assert_eq!(first.report.qp_rows_screened_out, 0);
+        assert_eq!(first.report.qp_rows, slack.0.len());
         assert!(slack.0.iter().all(|s| *s >= -1e-7));
         assert!(slack.0.iter().any(|s| *s < 1e-4));
         assert!(
@@ -1581,7 +1573,7 @@ mod tests {
             .enumerate()
             .map(|(i, x)| x * (1.0 + 0.01 * (i % 3) as f64))
             .collect();
-        let whole2 = solve_weighted_gap(&w, &t2, &b, &[], &c, &SNAP, Gap::Coarse).unwrap();
+        let (whole2, _) = at(&t2, None);
         let (screened, slack2) = at(&t2, Some(&slack));
         assert_eq!(slack2.0.len(), slack.0.len());
         assert!(slack2.0.iter().all(|s| *s >= -1e-7));
@@ -1590,10 +1582,7 @@ mod tests {
         let r = &screened.report;
         assert!(r.qp_rows_screened_out > 0 && r.qp_rows_screened_out < r.qp_rows);
         assert_eq!(whole2.report.qp_rows_screened_out, 0);
-        for leg in 0..12 {
-            let (dinf, _) = deviation(&screened.trajectory, &w, leg, 600);
-            assert!(dinf <= delta + 1e-6, "leg {leg}: {dinf}");
-        }
+        assert_within(&screened.trajectory, &w, delta);
         // A slack that leaves every row out: the answer breaks the corridor, the check catches
         // it and the whole QP is solved instead (bit for bit).
         let none = Slack(vec![1.0; slack.0.len()]);
