@@ -380,7 +380,7 @@ pub enum Gap {
     /// 1e-3: `fastest` (issue 16). Its re-timing rounds only read each piece's limit ratios, and
     /// its flight is proven from the answer it gets, not from the optimum's cost. On the default
     /// crane the three QPs take 11 / 11 / 12 interior-point iterations instead of 13 / 13 / 14,
-    /// and the flight changes from 195.9489 to 195.9518 s (1e-4: 12 each; 1e-2: as 1e-3).
+    /// and the flight changes from 195.9489 to 195.9517 s (1e-4: 12 each; 1e-2: as 1e-3).
     Coarse,
 }
 
