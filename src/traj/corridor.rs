@@ -428,15 +428,7 @@ pub fn solve_screened(
     previous: Option<&Slack>,
 ) -> Result<(TrajPlan, Slack), TrajError> {
     solve_inner(
-        waypoints,
-        durations,
-        boundary,
-        dwell,
-        corridor,
-        weights,
-        None,
-        gap,
-        Some(previous),
+        waypoints, durations, boundary, dwell, corridor, weights, None, gap, previous,
     )
 }
 
@@ -467,8 +459,7 @@ pub fn solve_limited(
     .map(|(plan, _)| plan)
 }
 
-/// The corridor QP. `screen`: `None`, no screening and no slack computed (the slack returned is
-/// empty); `Some(previous)`, see [`solve_screened`].
+/// The corridor QP, screened by `previous` (see [`solve_screened`]), and the answer's slack.
 #[allow(clippy::too_many_arguments)]
 fn solve_inner(
     waypoints: &[Vec3],
@@ -479,7 +470,7 @@ fn solve_inner(
     weights: &CostWeights,
     limits: Option<&super::kinematic::Limits>,
     gap: Gap,
-    screen: Option<Option<&Slack>>,
+    previous: Option<&Slack>,
 ) -> Result<(TrajPlan, Slack), TrajError> {
     if weights.iter().any(|w| !w.is_finite() || *w < 0.0) || weights.iter().all(|w| *w == 0.0) {
         return Err(TrajError::BadParameter {
@@ -867,7 +858,7 @@ fn solve_inner(
         Ok::<_, TrajError>((answer.x, finished))
     };
     let ineq_slack = |y: &[f64]| Slack(row_slack(&a_mat, &b, y)[n_eq..n_eq + n_ineq].to_vec());
-    if let Some(Some(previous)) = screen
+    if let Some(previous) = previous
         && n_soc == 0
         && previous.0.len() == n_ineq
     {
@@ -900,11 +891,7 @@ fn solve_inner(
     let (y, finished) = run(&a_mat, &b, &cones)?;
     let mut plan = finished?;
     plan.report.qp_rows = n_ineq;
-    let slack = match screen {
-        Some(_) if n_soc == 0 => ineq_slack(&y),
-        _ => Slack::default(),
-    };
-    Ok((plan, slack))
+    Ok((plan, ineq_slack(&y)))
 }
 
 /// b - A y.

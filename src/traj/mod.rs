@@ -373,18 +373,18 @@ pub fn solve_at(
     durations: &[f64],
     opts: &TrajOptions,
 ) -> Result<TrajPlan, TrajError> {
-    solve_at_screened(waypoints, yaws, durations, opts, None)
+    solve_at_screened(waypoints, yaws, durations, opts, &mut None)
 }
 
-/// [`solve_at`]; with `slack` (the `fastest` rounds, which solve one problem at a sequence of
-/// durations), the corridor QP is screened by the slack of the previous answer kept there
-/// ([`corridor::solve_screened`]), and this answer's slack replaces it.
+/// [`solve_at`], with the corridor QP screened by the previous answer's slack kept in `slack`
+/// (none: the whole QP; [`corridor::solve_screened`]), which this answer's slack replaces. The
+/// `fastest` rounds solve one problem at a sequence of durations.
 fn solve_at_screened(
     waypoints: &[Vec3],
     yaws: &[f64],
     durations: &[f64],
     opts: &TrajOptions,
-    slack: Option<&mut Option<corridor::Slack>>,
+    slack: &mut Option<corridor::Slack>,
 ) -> Result<TrajPlan, TrajError> {
     let dwell = validate(waypoints, yaws, opts)?;
     if durations.len() + 1 != waypoints.len() {
@@ -408,8 +408,6 @@ fn solve_at_screened(
             }
         }
         Some(c) => {
-            // Without a previous slack this is the whole QP.
-            let previous = slack.as_ref().and_then(|kept| kept.as_ref());
             let (plan, s) = corridor::solve_screened(
                 waypoints,
                 durations,
@@ -418,11 +416,9 @@ fn solve_at_screened(
                 c,
                 &timing::cost_weights(opts.objective),
                 timing::qp_gap(opts.objective),
-                previous,
+                slack.as_ref(),
             )?;
-            if let Some(kept) = slack {
-                *kept = Some(s);
-            }
+            *slack = Some(s);
             plan
         }
     };
@@ -505,12 +501,7 @@ pub fn plan(
     // `fastest` solves one QP at a sequence of durations: each solve is screened by the previous
     // answer's slack (`corridor::solve_screened`).
     let mut slack = None;
-    let mut plan = match opts.objective {
-        Objective::Fastest => {
-            solve_at_screened(waypoints, yaws, &durations, opts, Some(&mut slack))?
-        }
-        Objective::Balanced => solve_at(waypoints, yaws, &durations, opts)?,
-    };
+    let mut plan = solve_at_screened(waypoints, yaws, &durations, opts, &mut slack)?;
     let mut rounds = 0;
     match opts.objective {
         Objective::Balanced
@@ -555,7 +546,7 @@ pub fn plan(
                 plan,
                 durations,
                 opts,
-                |d| solve_at_screened(waypoints, yaws, d, opts, Some(&mut slack)),
+                |d| solve_at_screened(waypoints, yaws, d, opts, &mut slack),
                 cancel,
             )?;
             plan = f.plan;
