@@ -705,6 +705,205 @@ async fn a_job_that_lost_its_worker_three_times_fails_as_worker_lost() {
     drop(r);
 }
 
+/// A counter of a replica's `/metrics` (0 when absent).
+async fn counter(c: &reqwest::Client, r: &Replica, name: &str) -> u64 {
+    let m = c
+        .get(r.url("/metrics"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    m.lines()
+        .find_map(|l| l.strip_prefix(name)?.strip_prefix(' ')?.parse().ok())
+        .unwrap_or(0)
+}
+
+/// POSTs with an `Idempotency-Key`: the status and the body.
+async fn post_keyed(c: &reqwest::Client, url: &str, key: &str, body: &Value) -> (u16, Value) {
+    let res = c
+        .post(url)
+        .header("Idempotency-Key", key)
+        .json(body)
+        .send()
+        .await
+        .unwrap();
+    let s = res.status().as_u16();
+    (s, res.json().await.unwrap_or(Value::Null))
+}
+
+/// Waits until replica `r`'s `/healthz` counts `n` running jobs.
+async fn until_running(c: &reqwest::Client, r: &Replica, n: u64) {
+    let until = Instant::now() + Duration::from_secs(30);
+    loop {
+        let h: Value = c
+            .get(r.url("/healthz"))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        if h["running"].as_u64() == Some(n) {
+            return;
+        }
+        assert!(Instant::now() < until, "{h}");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_waited_job_starts_at_once_on_an_idle_replica_and_stays_one_job() {
+    let Some((_bed, dir, redis, c)) = setup("direct").await else {
+        return;
+    };
+    let o = Opts {
+        job_timeout_s: 8.0,
+        ..opts()
+    };
+    let mut r = start_ready(&c, &redis.url(), &dir, 0..2, o).await;
+    let direct = "quayplan_store_direct_total";
+    let plan = json!({"method": "uqp"});
+
+    // A ?wait plan on an idle replica runs there at once, and is the same plan as one that went
+    // through the queue to the other replica.
+    let (s, waited) = post(&c, &r[0].url("/v1/plans?wait=60"), &plan).await;
+    assert_eq!(s, 200, "{waited}");
+    assert_eq!(waited["status"], "succeeded");
+    assert_eq!(counter(&c, &r[0], direct).await, 1);
+    let (s, acc) = post(&c, &r[1].url("/v1/plans"), &plan).await;
+    assert_eq!(s, 202, "{acc}");
+    let queued = poll_any(
+        &c,
+        &[r[1].url(&format!("/v1/plans/{}", acc["id"].as_str().unwrap()))],
+        Duration::from_secs(60),
+    )
+    .await;
+    assert_eq!(
+        waited["result"]["trajectory"], queued["result"]["trajectory"],
+        "run at once or through the queue, the same trajectory"
+    );
+    assert_eq!(
+        counter(&c, &r[1], direct).await,
+        0,
+        "no client waited there"
+    );
+    // Read back from the other replica (the record was not published inline).
+    let id = waited["id"].as_str().unwrap();
+    let res = c
+        .get(r[1].url(&format!("/v1/plans/{id}")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+    let back: Value = res.json().await.unwrap();
+    assert_eq!(back["result"]["trajectory"], waited["result"]["trajectory"]);
+
+    // A waited job running at once is found by its key from the other replica, seen running
+    // there, and cancelled from there.
+    let slow = |key: &'static str| {
+        let (c, url) = (c.clone(), r[0].url("/v1/comparisons?wait=60"));
+        tokio::spawn(async move { post_keyed(&c, &url, key, &slow_job()).await })
+    };
+    let first = slow("direct-cancelled");
+    until_running(&c, &r[0], 1).await;
+    assert_eq!(counter(&c, &r[0], direct).await, 2);
+    let (s, same) = post_keyed(
+        &c,
+        &r[1].url("/v1/comparisons"),
+        "direct-cancelled",
+        &slow_job(),
+    )
+    .await;
+    assert_eq!(s, 202, "{same}");
+    let cid = same["id"].as_str().unwrap().to_string();
+    let seen: Value = c
+        .get(r[1].url(&format!("/v1/comparisons/{cid}")))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(seen["status"], "running", "{seen}");
+    let del = c
+        .delete(r[1].url(&format!("/v1/comparisons/{cid}")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(del.status(), 202);
+    let (s, ended) = first.await.unwrap();
+    assert_eq!(s, 200, "{ended}");
+    assert_eq!(ended["id"], cid.as_str());
+    assert_eq!(ended["status"], "cancelled", "{ended}");
+
+    // While the slot is busy, another waited job goes through the queue (and still succeeds).
+    let busy = slow("direct-busy");
+    until_running(&c, &r[0], 1).await;
+    let (s, second) = post(&c, &r[0].url("/v1/plans?wait=60"), &plan).await;
+    assert_eq!(s, 200, "{second}");
+    assert_eq!(second["status"], "succeeded");
+    let (s, ended) = busy.await.unwrap();
+    assert_eq!((s, ended["status"].as_str()), (200, Some("succeeded")));
+    assert_eq!(
+        counter(&c, &r[0], direct).await,
+        3,
+        "the job that found the slot busy was not run at once"
+    );
+
+    // A replica killed while it runs a waited job: the job's entry is claimed after the lease
+    // and runs to the end on the other replica, once.
+    let doomed = {
+        let (c, url) = (c.clone(), r[0].url("/v1/comparisons?wait=60"));
+        tokio::spawn(async move {
+            let _ = c
+                .post(url)
+                .header("Idempotency-Key", "direct-doomed")
+                .json(&slow_job())
+                .send()
+                .await;
+        })
+    };
+    until_running(&c, &r[0], 1).await;
+    assert_eq!(counter(&c, &r[0], direct).await, 4);
+    let (s, same) = post_keyed(
+        &c,
+        &r[1].url("/v1/comparisons"),
+        "direct-doomed",
+        &slow_job(),
+    )
+    .await;
+    assert_eq!(s, 202, "{same}");
+    let did = same["id"].as_str().unwrap().to_string();
+    r[0].kill9();
+    let _ = doomed.await;
+    let lease = Duration::from_secs_f64(o.job_timeout_s + o.lease_margin_s);
+    let end = poll_any(
+        &c,
+        &[r[1].url(&format!("/v1/comparisons/{did}"))],
+        lease + Duration::from_secs(60),
+    )
+    .await;
+    assert_eq!(end["status"], "succeeded", "{end}");
+    let mut rc = redis.conn();
+    let attempts: i64 = redis::cmd("HGET")
+        .arg(format!("quayplan:job:{did}"))
+        .arg("attempts")
+        .query(&mut rc)
+        .unwrap();
+    assert_eq!(attempts, 2, "run twice: once killed, once to the end");
+    assert_eq!(counter(&c, &r[1], "quayplan_store_claims_total").await, 1);
+    let n_pending: i64 = redis::cmd("XPENDING")
+        .arg("quayplan:queue")
+        .arg("workers")
+        .query::<(i64, redis::Value, redis::Value, redis::Value)>(&mut rc)
+        .unwrap()
+        .0;
+    assert_eq!(n_pending, 0, "every entry was acknowledged");
+    drop(r);
+}
+
 /// The consumer names of the workers' group.
 fn consumers(redis: &RedisServer) -> Vec<String> {
     let v: redis::Value = redis::cmd("XINFO")

@@ -567,6 +567,7 @@ where
         idempotency_key,
         started: arrived,
         hold: Some(permit),
+        wait: wait.is_some(),
     };
     submit(state, job, wait).await
 }

@@ -45,6 +45,9 @@ pub struct NewJob {
     /// The memory-budget permit the job's input holds in this process until the job ends (the
     /// memory store); a shared store drops it once the job is handed over.
     pub hold: Option<super::budget::Permit>,
+    /// A client waits for the result (`?wait`): a shared store may start the job on this replica
+    /// at once, before the queue's answer, when one of its workers is idle.
+    pub wait: bool,
 }
 
 /// Where jobs live and who runs them.

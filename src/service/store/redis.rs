@@ -33,6 +33,17 @@
 //! start script is sent before the plan and answered after it (its round trip and fsync are not
 //! on the path; the answer still decides whether the result is stored), and that replica's own
 //! watchers are answered from the record in memory once it is stored, not from the published copy.
+//!
+//! A `?wait` job that finds one of this replica's worker slots free runs at once on a direct-run
+//! thread, beside its submit script instead of after it ([`RedisStore::run_direct`]): the script
+//! delivers the new entry to this replica's direct consumer (`<replica>-d`) in the same step, and
+//! marks the job running with its first attempt counted, when no other job waits; else it queues
+//! the job as usual and the direct run stops. So the submit's round trip and fsync are off the
+//! waiting client's path, and the entry is in a pending list from the start, claimed after the
+//! lease like any other if this replica dies. Its record is not published inline (the watcher is
+//! here; another replica's reads it on the `u:` message). Workers and direct runs share the
+//! slots, `QUAYPLAN_WORKERS` of them: a worker that took an entry while direct runs hold every
+//! slot waits for one (at most one plan).
 //! Progress is written at most every [`PROGRESS_EVERY`] per replica (newest per job).
 //!
 //! Polls: a queued or running job's state read from Redis answers further reads on the same
@@ -58,7 +69,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, VecDeque};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::{Arc, Condvar, Mutex, RwLock, Weak};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
 
@@ -188,23 +199,36 @@ struct Header {
 }
 
 /// Queue a job atomically: idempotency key, cluster-wide bound, job hash, stream entry.
-/// KEYS: queue, job hash, idem key. ARGV: group, bound, id, kind, request, job ttl, use key, key ttl.
-/// Answers {1, id} queued, {2, id} an existing job for the key, {0, ""} the queue is full.
+/// KEYS: queue, job hash, idem key. ARGV: group, bound, id, kind, request, job ttl, use key, key ttl,
+/// direct consumer ('' for none).
+/// With a direct consumer and no job waiting, the new entry is delivered to that consumer in the
+/// same step and the job is marked running with its first attempt counted (what [`START_LUA`]
+/// does): the replica that accepted it is already running it.
+/// Answers {3, id, entry} delivered to the direct consumer, {1, id, ''} queued, {2, id, ''} an
+/// existing job for the key, {0, '', ''} the queue is full.
 const SUBMIT_LUA: &str = r#"
 if ARGV[7] == '1' then
   local prev = redis.call('GET', KEYS[3])
-  if prev then return {2, prev} end
+  if prev then return {2, prev, ''} end
 end
 local len = redis.call('XLEN', KEYS[1])
 local pending = 0
 local ok, info = pcall(redis.call, 'XPENDING', KEYS[1], ARGV[1])
 if ok and type(info) == 'table' then pending = tonumber(info[1]) or 0 end
-if len - pending >= tonumber(ARGV[2]) then return {0, ''} end
+if len - pending >= tonumber(ARGV[2]) then return {0, '', ''} end
 redis.call('HSET', KEYS[2], 'kind', ARGV[4], 'request', ARGV[5], 'status', 'queued', 'attempts', 0)
 redis.call('EXPIRE', KEYS[2], tonumber(ARGV[6]))
-redis.call('XADD', KEYS[1], '*', 'id', ARGV[3])
+local e = redis.call('XADD', KEYS[1], '*', 'id', ARGV[3])
 if ARGV[7] == '1' then redis.call('SET', KEYS[3], ARGV[3], 'EX', tonumber(ARGV[8])) end
-return {1, ARGV[3]}
+if ARGV[9] ~= '' and ok and len - pending == 0 then
+  -- Nothing else waits, so the one entry a read delivers is this one.
+  local rok, r = pcall(redis.call, 'XREADGROUP', 'GROUP', ARGV[1], ARGV[9], 'COUNT', 1, 'STREAMS', KEYS[1], '>')
+  if rok and type(r) == 'table' and r[1] and r[1][2][1] and r[1][2][1][1] == e then
+    redis.call('HSET', KEYS[2], 'status', 'running', 'attempts', 1)
+    return {3, ARGV[3], e}
+  end
+end
+return {1, ARGV[3], ''}
 "#;
 
 /// Drops results past the TTL, over the count or over the byte budget (oldest first, never the
@@ -316,13 +340,27 @@ struct LocalWork {
 
 impl LocalWork {
     fn work_kind(&self) -> JobKind {
-        match self.work {
+        Self::kind_of(&self.work)
+    }
+
+    fn kind_of(work: &Work) -> JobKind {
+        match work {
             Work::Plan(_) => JobKind::Plan,
             Work::Comparison(_) => JobKind::Comparison,
             Work::Mission(_) => JobKind::Mission,
         }
     }
 }
+
+/// A direct run handed to a direct-run thread: the job id, its prepared work and permit, its
+/// cancel token, and where the submit script's answer comes (the entry, or `None`: not ours).
+type DirectRun = (
+    String,
+    Work,
+    Option<Permit>,
+    Cancel,
+    std::sync::mpsc::Receiver<Option<String>>,
+);
 
 /// A final record received by pub/sub, with the budget it holds.
 struct Final {
@@ -435,6 +473,16 @@ pub struct RedisStore {
     tokens: Mutex<HashMap<String, Cancel>>,
     progress_tx: mpsc::UnboundedSender<(String, Progress)>,
     threads: Mutex<Vec<std::thread::JoinHandle<()>>>,
+    /// Plans running on this replica, its workers' and direct runs', at most `cfg.workers`
+    /// ([`RedisStore::try_slot`]).
+    slots: Mutex<usize>,
+    slot_freed: Condvar,
+    /// To this replica's direct-run threads, one per worker ([`RedisStore::run_direct`]).
+    direct_tx: Mutex<std::sync::mpsc::Sender<DirectRun>>,
+    /// `?wait` jobs this replica started at once, before the queue's answer.
+    direct: AtomicU64,
+    /// The store itself, for the threads of direct runs.
+    me: Weak<RedisStore>,
 }
 
 fn manager(client: &Client, response_timeout: Duration) -> redis::RedisResult<ConnectionManager> {
@@ -624,8 +672,10 @@ impl RedisStore {
             manager(&client, Duration::from_secs(2)).map_err(|e| e.to_string())?
         };
         let (progress_tx, progress_rx) = mpsc::unbounded_channel();
+        let (direct_tx, direct_rx) = std::sync::mpsc::channel::<DirectRun>();
+        let direct_rx = Arc::new(Mutex::new(direct_rx));
         let host = std::env::var("HOSTNAME").unwrap_or_else(|_| "quayplan".into());
-        let store = Arc::new(RedisStore {
+        let store = Arc::new_cyclic(|me| RedisStore {
             lease: cfg.job_timeout + rcfg.lease_margin,
             keys: Keys::new(&rcfg.prefix),
             client,
@@ -655,6 +705,11 @@ impl RedisStore {
             tokens: Mutex::new(HashMap::new()),
             progress_tx,
             threads: Mutex::new(Vec::new()),
+            slots: Mutex::new(0),
+            slot_freed: Condvar::new(),
+            direct_tx: Mutex::new(direct_tx),
+            direct: AtomicU64::new(0),
+            me: me.clone(),
             cfg,
         });
         rt.spawn(store.clone().health_loop());
@@ -666,6 +721,13 @@ impl RedisStore {
             let h = std::thread::Builder::new()
                 .name(format!("quayplan-redis-worker-{w}"))
                 .spawn(move || s.worker(w))
+                .map_err(|e| e.to_string())?;
+            store.threads.lock().unwrap().push(h);
+            // Long-lived like the workers (a thread made per job would start on a cold heap).
+            let (s, rx) = (store.clone(), direct_rx.clone());
+            let h = std::thread::Builder::new()
+                .name(format!("quayplan-redis-direct-{w}"))
+                .spawn(move || s.direct_thread(&rx))
                 .map_err(|e| e.to_string())?;
             store.threads.lock().unwrap().push(h);
         }
@@ -1124,9 +1186,17 @@ impl RedisStore {
         Ok(bytes)
     }
 
-    /// The [`FINISH_LUA`] call for one record (`entry` empty: no stream entry to acknowledge).
-    fn finish_cmd(&self, id: &str, status: JobStatus, bytes: &[u8], entry: &str) -> redis::Cmd {
-        let inline = bytes.len() <= INLINE_RECORD_BYTES;
+    /// The [`FINISH_LUA`] call for one record (`entry` empty: no stream entry to acknowledge;
+    /// `publish`: the record travels in the message when it is small enough).
+    fn finish_cmd(
+        &self,
+        id: &str,
+        status: JobStatus,
+        bytes: &[u8],
+        entry: &str,
+        publish: bool,
+    ) -> redis::Cmd {
+        let inline = publish && bytes.len() <= INLINE_RECORD_BYTES;
         let mut c = redis::cmd("EVAL");
         c.arg(FINISH_LUA)
             .arg(6)
@@ -1170,7 +1240,7 @@ impl RedisStore {
             .await?;
         let bytes = Self::record_bytes(kind, status, &Self::stored_progress(p), None, None, None)?;
         let written: i64 = self
-            .finish_cmd(id, status, &bytes, "")
+            .finish_cmd(id, status, &bytes, "", true)
             .query_async(conn)
             .await?;
         if written == 1 {
@@ -1231,16 +1301,14 @@ impl RedisStore {
 
     /// Writes the final record and acknowledges the entry in one step (the worker's side); true if
     /// this call wrote the record.
-    #[allow(clippy::too_many_arguments)]
     fn finish_sync(
         &self,
         slot: &mut SyncSlot,
         entry: &str,
         (id, kind): (&str, JobKind),
         status: JobStatus,
-        output: Option<&Output>,
-        error: Option<&Problem>,
-        scene: Option<&Scene>,
+        (output, error, scene): (Option<&Output>, Option<&Problem>, Option<&Scene>),
+        publish: bool,
     ) -> redis::RedisResult<bool> {
         let progress = if status == JobStatus::Succeeded {
             done_progress()
@@ -1256,7 +1324,7 @@ impl RedisStore {
         let bytes = Self::record_bytes(kind, status, &progress, output, error, scene)?;
         let len = bytes.len();
         timing(id, "serialized");
-        let cmd = self.finish_cmd(id, status, &bytes, entry);
+        let cmd = self.finish_cmd(id, status, &bytes, entry, publish);
         let written: i64 = self.sync_call(slot, |c| cmd.query(c))?;
         timing(id, "evaled");
         if written == 1 {
@@ -1414,7 +1482,9 @@ impl RedisStore {
                         tracing::warn!(job = %entry.1, "lease expired: taking the job over");
                     }
                     timing(&entry.1, "taken");
+                    self.take_slot();
                     self.run_entry(&mut slot, entry);
+                    self.free_slot();
                 }
                 Ok(None) => backoff = Duration::from_millis(50),
                 Err(e) => {
@@ -1444,10 +1514,23 @@ impl RedisStore {
         error: Option<&Problem>,
         scene: Option<&Scene>,
     ) {
+        self.finish_publishing(slot, entry, job, status, (output, error, scene), true);
+    }
+
+    /// [`Self::finish_retrying`], saying whether the record may travel in the pub/sub message.
+    fn finish_publishing(
+        &self,
+        slot: &mut SyncSlot,
+        entry: &str,
+        job: (&str, JobKind),
+        status: JobStatus,
+        (output, error, scene): (Option<&Output>, Option<&Problem>, Option<&Scene>),
+        publish: bool,
+    ) {
         let until = Instant::now() + self.lease;
         let mut wait = Duration::from_millis(50);
         loop {
-            match self.finish_sync(slot, entry, job, status, output, error, scene) {
+            match self.finish_sync(slot, entry, job, status, (output, error, scene), publish) {
                 Ok(_) => return,
                 Err(e) if Instant::now() < until => {
                     tracing::warn!(job = %job.0, error = %e, "could not store the result yet; retrying");
@@ -1661,36 +1744,53 @@ impl RedisStore {
             }
             None => {}
         }
-        let (status, output, error) = outcome(&id, result);
+        let counted = !matches!(start, Some(Err(_)));
+        self.store_result(slot, &entry, job, result, scene.as_ref(), counted, true);
+        drop(hold);
+        self.metrics.set_queue(self.queued(), self.running());
+    }
+
+    /// Stores what a run of a job came to: its final record, or, for a run stopped by this
+    /// replica's shutdown (not by a client), the job handed back to the queue (`counted`: its
+    /// attempt was counted, so it is taken back). `publish`: the record may travel in the
+    /// pub/sub message ([`FINISH_LUA`]).
+    #[allow(clippy::too_many_arguments)]
+    fn store_result(
+        &self,
+        slot: &mut SyncSlot,
+        entry: &str,
+        job: (&str, JobKind),
+        result: std::thread::Result<Result<Output, PlanError>>,
+        scene: Option<&Scene>,
+        counted: bool,
+        publish: bool,
+    ) {
+        let id = job.0;
+        let (status, output, error) = outcome(id, result);
         if status == JobStatus::Cancelled && self.draining.load(Ordering::SeqCst) {
             let user: bool = self
                 .sync_call(slot, |c| {
-                    redis::cmd("EXISTS").arg(self.keys.cancel(&id)).query(c)
+                    redis::cmd("EXISTS").arg(self.keys.cancel(id)).query(c)
                 })
                 .unwrap_or(false);
             if !user {
                 // Stopped by this replica's shutdown, not by a client: hand the job back at once
                 // (a shutdown is not a lost worker).
-                // (Unless the start's answer was lost: then it may not have counted.)
-                let counted = !matches!(start, Some(Err(_)));
-                if self.hand_back(slot, &entry, &id, counted) {
+                if self.hand_back(slot, entry, id, counted) {
                     self.requeued.fetch_add(1, Ordering::Relaxed);
                 }
                 return;
             }
         }
-        self.finish_retrying(
+        self.finish_publishing(
             slot,
-            &entry,
+            entry,
             job,
             status,
-            output.as_ref(),
-            error.as_ref(),
-            scene.as_ref(),
+            (output.as_ref(), error.as_ref(), scene),
+            publish,
         );
-        timing(&id, "stored");
-        drop(hold);
-        self.metrics.set_queue(self.queued(), self.running());
+        timing(id, "stored");
     }
 
     /// No memory for the job now: back to the queue, and a pause before this worker reads again
@@ -1717,28 +1817,50 @@ impl RedisStore {
         let id = uuid::Uuid::new_v4().simple().to_string();
         timing(&id, "accepted");
         let key = job.idempotency_key.unwrap_or_default();
-        // Kept for this replica's own worker, before the entry exists (the worker may take it
-        // before the script's answer is back here).
-        if job
-            .hold
-            .as_ref()
-            .is_none_or(|h| h.bytes() <= LOCAL_MAX_BYTES)
-        {
-            let mut l = self.local.lock().unwrap();
-            l.retain(|w| w.at.elapsed() < LOCAL_KEEP);
-            while l.len() >= self.cfg.workers.max(1) * 2 {
-                l.pop_front();
+        // A client waits and a worker slot of this replica is free: the plan starts now, beside
+        // the submit script, whose round trip (and fsync) is then off the client's path. The
+        // script delivers the entry to this replica's direct consumer in the same step, or
+        // answers that it did not (a job was waiting, the queue is full, the key is known).
+        let direct = match (job.wait && self.try_slot(), self.me.upgrade()) {
+            (true, Some(me)) => {
+                let token = Cancel::new();
+                let (tx, rx) = std::sync::mpsc::channel();
+                let run = (id.clone(), job.work, job.hold, token.clone(), rx);
+                if self.direct_tx.lock().unwrap().send(run).is_err() {
+                    // The direct threads have stopped: this replica is shutting down.
+                    self.free_slot();
+                    return Err(SubmitError::ShuttingDown);
+                }
+                Some((me, token, tx))
             }
-            l.push_back(LocalWork {
-                id: id.clone(),
-                work: job.work,
-                hold: job.hold,
-                at: Instant::now(),
-            });
-        }
-        let mut conn = self.conn();
-        let r: redis::RedisResult<(i64, String)> = redis::cmd("EVAL")
-            .arg(SUBMIT_LUA)
+            (slot, _) => {
+                if slot {
+                    self.free_slot();
+                }
+                // Kept for this replica's own worker, before the entry exists (the worker may
+                // take it before the script's answer is back here).
+                if job
+                    .hold
+                    .as_ref()
+                    .is_none_or(|h| h.bytes() <= LOCAL_MAX_BYTES)
+                {
+                    let mut l = self.local.lock().unwrap();
+                    l.retain(|w| w.at.elapsed() < LOCAL_KEEP);
+                    while l.len() >= self.cfg.workers.max(1) * 2 {
+                        l.pop_front();
+                    }
+                    l.push_back(LocalWork {
+                        id: id.clone(),
+                        work: job.work,
+                        hold: job.hold,
+                        at: Instant::now(),
+                    });
+                }
+                None
+            }
+        };
+        let mut cmd = redis::cmd("EVAL");
+        cmd.arg(SUBMIT_LUA)
             .arg(3)
             .arg(&self.keys.queue)
             .arg(self.keys.job(&id))
@@ -1751,15 +1873,57 @@ impl RedisStore {
             .arg(self.job_ttl_s())
             .arg(if key.is_empty() { "0" } else { "1" })
             .arg(self.result_ttl_s())
-            .query_async(&mut conn)
-            .await;
-        if !matches!(r, Ok((1, _))) {
-            // Not queued, or an existing job answered: no worker will ask for it.
-            let _ = self.take_local(&id);
-        }
+            .arg(match direct {
+                Some(_) => self.direct_consumer(),
+                None => String::new(),
+            });
+        type Answer = redis::RedisResult<(i64, String, String)>;
+        let r: Answer = match direct {
+            Some((me, token, tx)) => {
+                // In a task of its own, so that the direct run learns the answer even if this
+                // request is dropped meanwhile (its client gone): had the entry been delivered
+                // to this replica with nobody told, it would wait for the lease.
+                let run = id.clone();
+                let task = self.rt.spawn(async move {
+                    let mut conn = me.conn();
+                    let r: Answer = cmd.query_async(&mut conn).await;
+                    if let Ok((3, _, entry)) = &r {
+                        // Cancellable by a client from now on (nobody knew the id before).
+                        me.tokens.lock().unwrap().insert(run, token);
+                        me.direct.fetch_add(1, Ordering::Relaxed);
+                        let _ = tx.send(Some(entry.clone()));
+                    } else {
+                        // Not this replica's to run: the direct run stops. A worker takes the
+                        // entry if it was queued, and parses the stored request.
+                        token.cancel();
+                        let _ = tx.send(None);
+                    }
+                    r
+                });
+                task.await.unwrap_or_else(|_| {
+                    Err(redis::RedisError::from((
+                        redis::ErrorKind::Client,
+                        "the submit task did not finish",
+                    )))
+                })
+            }
+            None => {
+                let mut conn = self.conn();
+                let r: Answer = cmd.query_async(&mut conn).await;
+                if !matches!(r, Ok((1, _, _))) {
+                    // Not queued, or an existing job answered: no worker will ask for it.
+                    let _ = self.take_local(&id);
+                }
+                r
+            }
+        };
         match r {
-            Ok((0, _)) => Err(SubmitError::QueueFull),
-            Ok((_, id)) => {
+            Ok((0, _, _)) => Err(SubmitError::QueueFull),
+            Ok((3, id, _)) => {
+                timing(&id, "queued");
+                Ok(id)
+            }
+            Ok((_, id, _)) => {
                 timing(&id, "queued");
                 self.waiting.fetch_add(1, Ordering::Relaxed);
                 Ok(id)
@@ -1769,6 +1933,107 @@ impl RedisStore {
                 Err(SubmitError::Unavailable)
             }
         }
+    }
+
+    /// The consumer that direct runs of this replica take their entries as.
+    fn direct_consumer(&self) -> String {
+        format!("{}-d", self.consumer)
+    }
+
+    /// A worker slot for a direct run, if one is free now.
+    fn try_slot(&self) -> bool {
+        let mut n = self.slots.lock().unwrap();
+        if *n < self.cfg.workers.max(1) {
+            *n += 1;
+            true
+        } else {
+            false
+        }
+    }
+
+    /// A worker slot for an entry a worker took: waits while direct runs hold them all (at most
+    /// one plan's time; the entry stays this worker's meanwhile).
+    fn take_slot(&self) {
+        let mut n = self.slots.lock().unwrap();
+        while *n >= self.cfg.workers.max(1) {
+            n = self.slot_freed.wait(n).unwrap();
+        }
+        *n += 1;
+    }
+
+    fn free_slot(&self) {
+        let mut n = self.slots.lock().unwrap();
+        *n = n.saturating_sub(1);
+        self.slot_freed.notify_one();
+    }
+
+    /// A direct run ([`Self::enqueue_async`]): plans at once on the slot taken for it, then, once
+    /// the submit script said the entry is this replica's (`Some(entry)`), stores the result as
+    /// a worker would. The job hash was made with its first attempt counted and the job marked
+    /// running, so there is no start script. Progress is written only once the job exists. The
+    /// replica's own watchers are answered from memory ([`Self::finish_sync`]), so the record is
+    /// not published inline: a watcher elsewhere reads it on the `u:` message.
+    /// A direct-run thread: runs what [`Self::enqueue_async`] hands it, until the replica drains.
+    fn direct_thread(&self, rx: &Mutex<std::sync::mpsc::Receiver<DirectRun>>) {
+        budget::lower_thread_priority();
+        let mut slot: SyncSlot = None;
+        loop {
+            let next = rx.lock().unwrap().recv_timeout(PING_EVERY);
+            match next {
+                Ok(run) => self.run_direct(&mut slot, run),
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                    if self.draining.load(Ordering::SeqCst) && self.running() == 0 {
+                        return;
+                    }
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return,
+            }
+        }
+    }
+
+    fn run_direct(&self, slot: &mut SyncSlot, (id, work, hold, token, entry): DirectRun) {
+        let kind = LocalWork::kind_of(&work);
+        self.running.fetch_add(1, Ordering::SeqCst);
+        let deadline = token.and_deadline(Instant::now() + self.cfg.job_timeout);
+        timing(&id, "started");
+        timing(&id, "prepared");
+        let scene = match &work {
+            Work::Plan(p) => p.scene.clone(),
+            Work::Comparison(c) => c.scene.clone(),
+            Work::Mission(m) => m.scene().clone(),
+        };
+        // The entry, once the submit script answered (before the plan ends, nearly always).
+        let mut known: Option<Option<String>> = None;
+        let tx = self.progress_tx.clone();
+        let result = {
+            let known = std::cell::RefCell::new(&mut known);
+            let progress = |stage: Stage, fraction: f64| {
+                let mut k = known.borrow_mut();
+                if k.is_none() {
+                    match entry.try_recv() {
+                        Ok(e) => **k = Some(e),
+                        Err(_) => return,
+                    }
+                }
+                if matches!(**k, Some(Some(_))) {
+                    let _ = tx.send((id.clone(), Progress { stage, fraction }));
+                }
+            };
+            catch_unwind(AssertUnwindSafe(|| {
+                run_work(&work, &progress, &self.metrics, &deadline)
+            }))
+        };
+        timing(&id, "computed");
+        drop(work);
+        let entry = known.unwrap_or_else(|| entry.recv().ok().flatten());
+        self.running.fetch_sub(1, Ordering::SeqCst);
+        if let Some(entry) = entry {
+            self.tokens.lock().unwrap().remove(&id);
+            self.store_result(slot, &entry, (&id, kind), result, Some(&scene), true, false);
+        }
+        drop(hold);
+        self.free_slot();
+        self.metrics.set_queue(self.queued(), self.running());
     }
 
     async fn cancel_async(
@@ -2012,6 +2277,12 @@ impl JobStore for RedisStore {
             "Consumers of dead replicas this replica deleted from the group.",
             "counter",
             self.consumers_deleted.load(Ordering::Relaxed),
+        );
+        o += &g(
+            "quayplan_store_direct_total",
+            "?wait jobs this replica started at once on an idle worker slot, before the queue answered.",
+            "counter",
+            self.direct.load(Ordering::Relaxed),
         );
         o
     }
