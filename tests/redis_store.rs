@@ -1301,19 +1301,26 @@ fn step_medians(log: &Path, ids: &[String]) -> String {
         }
     }
     let mut out = Vec::new();
-    for w in STEPS.windows(2) {
+    // A job run at once on the replica that accepted it (`?wait`, a slot free) has no `taken`:
+    // it starts from `accepted`, and its `queued` (the submit script's answer) comes while it
+    // plans.
+    let pairs = STEPS
+        .windows(2)
+        .map(|w| (w[0], w[1]))
+        .chain([("accepted", "started")]);
+    for (a, b) in pairs {
         let mut d: Vec<f64> = ids
             .iter()
             .filter_map(|id| {
-                let a = at.get(&(id.clone(), w[0].to_string()))?;
-                let b = at.get(&(id.clone(), w[1].to_string()))?;
-                Some(b - a)
+                let ta = at.get(&(id.clone(), a.to_string()))?;
+                let tb = at.get(&(id.clone(), b.to_string()))?;
+                Some(tb - ta)
             })
             .collect();
         if d.is_empty() {
-            out.push(format!("{}->{}: n/a", w[0], w[1]));
+            out.push(format!("{a}->{b}: n/a"));
         } else {
-            out.push(format!("{}->{} {:.2}", w[0], w[1], p50(&mut d)));
+            out.push(format!("{a}->{b} {:.2}", p50(&mut d)));
         }
     }
     out.join(", ")
