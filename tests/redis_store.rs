@@ -720,6 +720,20 @@ async fn counter(c: &reqwest::Client, r: &Replica, name: &str) -> u64 {
         .unwrap_or(0)
 }
 
+/// Waits until a counter of replica `r` reaches `n` (a job runs before its submit is answered, so
+/// `/healthz` may count it running before the counter moves).
+async fn until_counter(c: &reqwest::Client, r: &Replica, name: &str, n: u64) {
+    let until = Instant::now() + Duration::from_secs(30);
+    loop {
+        let v = counter(c, r, name).await;
+        if v == n {
+            return;
+        }
+        assert!(Instant::now() < until, "{name} is {v}, not {n}");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+}
+
 /// POSTs with an `Idempotency-Key`: the status and the body.
 async fn post_keyed(c: &reqwest::Client, url: &str, key: &str, body: &Value) -> (u16, Value) {
     let res = c
@@ -733,8 +747,8 @@ async fn post_keyed(c: &reqwest::Client, url: &str, key: &str, body: &Value) -> 
     (s, res.json().await.unwrap_or(Value::Null))
 }
 
-/// Waits until replica `r`'s `/healthz` counts `n` running jobs.
-async fn until_running(c: &reqwest::Client, r: &Replica, n: u64) {
+/// Waits until replica `r`'s `/healthz` counts `n` running jobs (`what`: which job, for the message).
+async fn until_running(c: &reqwest::Client, r: &Replica, n: u64, what: &str) {
     let until = Instant::now() + Duration::from_secs(30);
     loop {
         let h: Value = c
@@ -748,7 +762,7 @@ async fn until_running(c: &reqwest::Client, r: &Replica, n: u64) {
         if h["running"].as_u64() == Some(n) {
             return;
         }
-        assert!(Instant::now() < until, "{h}");
+        assert!(Instant::now() < until, "{what}: {h}");
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
 }
@@ -758,10 +772,7 @@ async fn a_waited_job_starts_at_once_on_an_idle_replica_and_stays_one_job() {
     let Some((_bed, dir, redis, c)) = setup("direct").await else {
         return;
     };
-    let o = Opts {
-        job_timeout_s: 8.0,
-        ..opts()
-    };
+    let o = opts();
     let mut r = start_ready(&c, &redis.url(), &dir, 0..2, o).await;
     let direct = "quayplan_store_direct_total";
     let plan = json!({"method": "uqp"});
@@ -807,8 +818,9 @@ async fn a_waited_job_starts_at_once_on_an_idle_replica_and_stays_one_job() {
         tokio::spawn(async move { post_keyed(&c, &url, key, &slow_job()).await })
     };
     let first = slow("direct-cancelled");
-    until_running(&c, &r[0], 1).await;
-    assert_eq!(counter(&c, &r[0], direct).await, 2);
+    until_running(&c, &r[0], 1, "the job to cancel").await;
+    // Its submit answered as run here (the key is known from then on).
+    until_counter(&c, &r[0], direct, 2).await;
     let (s, same) = post_keyed(
         &c,
         &r[1].url("/v1/comparisons"),
@@ -840,12 +852,16 @@ async fn a_waited_job_starts_at_once_on_an_idle_replica_and_stays_one_job() {
 
     // While the slot is busy, another waited job goes through the queue (and still succeeds).
     let busy = slow("direct-busy");
-    until_running(&c, &r[0], 1).await;
+    until_running(&c, &r[0], 1, "the job that keeps the slot").await;
     let (s, second) = post(&c, &r[0].url("/v1/plans?wait=60"), &plan).await;
     assert_eq!(s, 200, "{second}");
     assert_eq!(second["status"], "succeeded");
     let (s, ended) = busy.await.unwrap();
-    assert_eq!((s, ended["status"].as_str()), (200, Some("succeeded")));
+    assert_eq!(
+        (s, ended["status"].as_str()),
+        (200, Some("succeeded")),
+        "{ended}"
+    );
     assert_eq!(
         counter(&c, &r[0], direct).await,
         3,
@@ -865,8 +881,9 @@ async fn a_waited_job_starts_at_once_on_an_idle_replica_and_stays_one_job() {
                 .await;
         })
     };
-    until_running(&c, &r[0], 1).await;
-    assert_eq!(counter(&c, &r[0], direct).await, 4);
+    until_running(&c, &r[0], 1, "the job of the replica to kill").await;
+    // Its submit answered as run here (the key is known from then on).
+    until_counter(&c, &r[0], direct, 4).await;
     let (s, same) = post_keyed(
         &c,
         &r[1].url("/v1/comparisons"),

@@ -43,7 +43,8 @@
 //! lease like any other if this replica dies. Its record is not published inline (the watcher is
 //! here; another replica's reads it on the `u:` message). Workers and direct runs share the
 //! slots, `QUAYPLAN_WORKERS` of them: a worker that took an entry while direct runs hold every
-//! slot waits for one (at most one plan).
+//! slot waits for one (at most one plan). A direct run frees its slot when its plan is done, before
+//! its client is answered.
 //! Progress is written at most every [`PROGRESS_EVERY`] per replica (newest per job).
 //!
 //! Polls: a queued or running job's state read from Redis answers further reads on the same
@@ -349,6 +350,23 @@ impl LocalWork {
             Work::Comparison(_) => JobKind::Comparison,
             Work::Mission(_) => JobKind::Mission,
         }
+    }
+}
+
+/// A worker slot a worker holds ([`RedisStore::take_slot`]), freed once.
+struct SlotHeld<'a>(Option<&'a RedisStore>);
+
+impl SlotHeld<'_> {
+    fn release(&mut self) {
+        if let Some(s) = self.0.take() {
+            s.free_slot();
+        }
+    }
+}
+
+impl Drop for SlotHeld<'_> {
+    fn drop(&mut self) {
+        self.release();
     }
 }
 
@@ -1482,9 +1500,8 @@ impl RedisStore {
                         tracing::warn!(job = %entry.1, "lease expired: taking the job over");
                     }
                     timing(&entry.1, "taken");
-                    self.take_slot();
-                    self.run_entry(&mut slot, entry);
-                    self.free_slot();
+                    let mut plan = self.take_slot();
+                    self.run_entry(&mut slot, entry, &mut plan);
                 }
                 Ok(None) => backoff = Duration::from_millis(50),
                 Err(e) => {
@@ -1607,7 +1624,7 @@ impl RedisStore {
     /// round trip (and its fsync) is not on the job's path; the answer still decides whether the
     /// result is stored (a job cancelled meanwhile has its final record already, which the
     /// result script never overwrites). A job from elsewhere is read by the start script first.
-    fn run_entry(&self, slot: &mut SyncSlot, (entry, id): Entry) {
+    fn run_entry(&self, slot: &mut SyncSlot, (entry, id): Entry, plan: &mut SlotHeld<'_>) {
         let local = self.take_local(&id);
         let (kind, request) = match &local {
             Some(l) => (l.work_kind(), Vec::new()),
@@ -1723,6 +1740,8 @@ impl RedisStore {
             Err(panic) => Err(panic),
         };
         timing(&id, "computed");
+        // The plan is done: its slot is free before its client is answered.
+        plan.release();
         // The local job's start answer, before anything else is sent on this connection.
         let start: Option<redis::RedisResult<Start>> = start_sent.then(|| {
             self.sync_call(slot, |c| c.recv_response())
@@ -1952,13 +1971,14 @@ impl RedisStore {
     }
 
     /// A worker slot for an entry a worker took: waits while direct runs hold them all (at most
-    /// one plan's time; the entry stays this worker's meanwhile).
-    fn take_slot(&self) {
+    /// one plan's time; the entry stays this worker's meanwhile). Held until released or dropped.
+    fn take_slot(&self) -> SlotHeld<'_> {
         let mut n = self.slots.lock().unwrap();
         while *n >= self.cfg.workers.max(1) {
             n = self.slot_freed.wait(n).unwrap();
         }
         *n += 1;
+        SlotHeld(Some(self))
     }
 
     fn free_slot(&self) {
@@ -2025,14 +2045,16 @@ impl RedisStore {
         };
         timing(&id, "computed");
         drop(work);
-        let entry = known.unwrap_or_else(|| entry.recv().ok().flatten());
+        // The plan is done: its slot is free before its waiting client is answered, so that
+        // client's next job can run at once too.
         self.running.fetch_sub(1, Ordering::SeqCst);
+        self.free_slot();
+        let entry = known.unwrap_or_else(|| entry.recv().ok().flatten());
         if let Some(entry) = entry {
             self.tokens.lock().unwrap().remove(&id);
             self.store_result(slot, &entry, (&id, kind), result, Some(&scene), true, false);
         }
         drop(hold);
-        self.free_slot();
         self.metrics.set_queue(self.queued(), self.running());
     }
 
