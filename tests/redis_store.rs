@@ -734,6 +734,22 @@ async fn until_counter(c: &reqwest::Client, r: &Replica, name: &str, n: u64) {
     }
 }
 
+/// Waits until replica `here` runs a waited job at once (its direct counter at `n`), then finds
+/// the job's id by its idempotency `key` through replica `other`.
+async fn run_here_id(
+    c: &reqwest::Client,
+    (here, other): (&Replica, &Replica),
+    key: &str,
+    n: u64,
+) -> String {
+    until_running(c, here, 1, key).await;
+    // Its submit answered as run here (the key is known from then on).
+    until_counter(c, here, "quayplan_store_direct_total", n).await;
+    let (s, same) = post_keyed(c, &other.url("/v1/comparisons"), key, &slow_job()).await;
+    assert_eq!(s, 202, "{same}");
+    same["id"].as_str().unwrap().to_string()
+}
+
 /// POSTs with an `Idempotency-Key`: the status and the body.
 async fn post_keyed(c: &reqwest::Client, url: &str, key: &str, body: &Value) -> (u16, Value) {
     let res = c
@@ -813,23 +829,23 @@ async fn a_waited_job_starts_at_once_on_an_idle_replica_and_stays_one_job() {
 
     // A waited job running at once is found by its key from the other replica, seen running
     // there, and cancelled from there.
+    // (None: the replica died under the request.)
     let slow = |key: &'static str| {
         let (c, url) = (c.clone(), r[0].url("/v1/comparisons?wait=60"));
-        tokio::spawn(async move { post_keyed(&c, &url, key, &slow_job()).await })
+        tokio::spawn(async move {
+            let res = c
+                .post(url)
+                .header("Idempotency-Key", key)
+                .json(&slow_job())
+                .send()
+                .await
+                .ok()?;
+            let s = res.status().as_u16();
+            Some((s, res.json::<Value>().await.unwrap_or(Value::Null)))
+        })
     };
     let first = slow("direct-cancelled");
-    until_running(&c, &r[0], 1, "the job to cancel").await;
-    // Its submit answered as run here (the key is known from then on).
-    until_counter(&c, &r[0], direct, 2).await;
-    let (s, same) = post_keyed(
-        &c,
-        &r[1].url("/v1/comparisons"),
-        "direct-cancelled",
-        &slow_job(),
-    )
-    .await;
-    assert_eq!(s, 202, "{same}");
-    let cid = same["id"].as_str().unwrap().to_string();
+    let cid = run_here_id(&c, (&r[0], &r[1]), "direct-cancelled", 2).await;
     let seen: Value = c
         .get(r[1].url(&format!("/v1/comparisons/{cid}")))
         .send()
@@ -845,7 +861,7 @@ async fn a_waited_job_starts_at_once_on_an_idle_replica_and_stays_one_job() {
         .await
         .unwrap();
     assert_eq!(del.status(), 202);
-    let (s, ended) = first.await.unwrap();
+    let (s, ended) = first.await.unwrap().unwrap();
     assert_eq!(s, 200, "{ended}");
     assert_eq!(ended["id"], cid.as_str());
     assert_eq!(ended["status"], "cancelled", "{ended}");
@@ -856,7 +872,7 @@ async fn a_waited_job_starts_at_once_on_an_idle_replica_and_stays_one_job() {
     let (s, second) = post(&c, &r[0].url("/v1/plans?wait=60"), &plan).await;
     assert_eq!(s, 200, "{second}");
     assert_eq!(second["status"], "succeeded");
-    let (s, ended) = busy.await.unwrap();
+    let (s, ended) = busy.await.unwrap().unwrap();
     assert_eq!(
         (s, ended["status"].as_str()),
         (200, Some("succeeded")),
@@ -870,29 +886,8 @@ async fn a_waited_job_starts_at_once_on_an_idle_replica_and_stays_one_job() {
 
     // A replica killed while it runs a waited job: the job's entry is claimed after the lease
     // and runs to the end on the other replica, once.
-    let doomed = {
-        let (c, url) = (c.clone(), r[0].url("/v1/comparisons?wait=60"));
-        tokio::spawn(async move {
-            let _ = c
-                .post(url)
-                .header("Idempotency-Key", "direct-doomed")
-                .json(&slow_job())
-                .send()
-                .await;
-        })
-    };
-    until_running(&c, &r[0], 1, "the job of the replica to kill").await;
-    // Its submit answered as run here (the key is known from then on).
-    until_counter(&c, &r[0], direct, 4).await;
-    let (s, same) = post_keyed(
-        &c,
-        &r[1].url("/v1/comparisons"),
-        "direct-doomed",
-        &slow_job(),
-    )
-    .await;
-    assert_eq!(s, 202, "{same}");
-    let did = same["id"].as_str().unwrap().to_string();
+    let doomed = slow("direct-doomed");
+    let did = run_here_id(&c, (&r[0], &r[1]), "direct-doomed", 4).await;
     r[0].kill9();
     let _ = doomed.await;
     let lease = Duration::from_secs_f64(o.job_timeout_s + o.lease_margin_s);
