@@ -705,6 +705,11 @@ async fn a_job_that_lost_its_worker_three_times_fails_as_worker_lost() {
     drop(r);
 }
 
+/// A GET's JSON body.
+async fn get_json(c: &reqwest::Client, url: &str) -> Value {
+    c.get(url).send().await.unwrap().json().await.unwrap()
+}
+
 /// A counter of a replica's `/metrics` (0 when absent).
 async fn counter(c: &reqwest::Client, r: &Replica, name: &str) -> u64 {
     let m = c
@@ -767,14 +772,7 @@ async fn post_keyed(c: &reqwest::Client, url: &str, key: &str, body: &Value) -> 
 async fn until_running(c: &reqwest::Client, r: &Replica, n: u64, what: &str) {
     let until = Instant::now() + Duration::from_secs(30);
     loop {
-        let h: Value = c
-            .get(r.url("/healthz"))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let h = get_json(c, &r.url("/healthz")).await;
         if h["running"].as_u64() == Some(n) {
             return;
         }
@@ -846,14 +844,7 @@ async fn a_waited_job_starts_at_once_on_an_idle_replica_and_stays_one_job() {
     };
     let first = slow("direct-cancelled");
     let cid = run_here_id(&c, (&r[0], &r[1]), "direct-cancelled", 2).await;
-    let seen: Value = c
-        .get(r[1].url(&format!("/v1/comparisons/{cid}")))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let seen = get_json(&c, &r[1].url(&format!("/v1/comparisons/{cid}"))).await;
     assert_eq!(seen["status"], "running", "{seen}");
     let del = c
         .delete(r[1].url(&format!("/v1/comparisons/{cid}")))
