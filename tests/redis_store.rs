@@ -449,12 +449,10 @@ async fn three_replicas_answer_for_each_others_jobs() {
     let (s, acc) = post(&c, &r[0].url("/v1/comparisons"), &slow_job()).await;
     assert_eq!(s, 202);
     let cid = acc["id"].as_str().unwrap().to_string();
-    let del = c
-        .delete(r[2].url(&format!("/v1/comparisons/{cid}")))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(del.status(), 202);
+    assert_eq!(
+        delete_status(&c, &r[2].url(&format!("/v1/comparisons/{cid}"))).await,
+        202
+    );
     let end = poll_any(
         &c,
         &[r[1].url(&format!("/v1/comparisons/{cid}"))],
@@ -462,12 +460,10 @@ async fn three_replicas_answer_for_each_others_jobs() {
     )
     .await;
     assert_eq!(end["status"], "cancelled", "{end}");
-    let again = c
-        .delete(r[1].url(&format!("/v1/comparisons/{cid}")))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(again.status(), 409);
+    assert_eq!(
+        delete_status(&c, &r[1].url(&format!("/v1/comparisons/{cid}"))).await,
+        409
+    );
 
     // Unknown ids are 404 everywhere; the store reports itself in /metrics.
     let res = c
@@ -476,14 +472,7 @@ async fn three_replicas_answer_for_each_others_jobs() {
         .await
         .unwrap();
     assert_eq!(res.status(), 404);
-    let m = c
-        .get(r[0].url("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let m = metrics_text(&c, &r[0]).await;
     assert!(
         m.contains("quayplan_store_info{backend=\"redis\"} 1"),
         "{m}"
@@ -548,27 +537,11 @@ async fn kill_9_of_the_running_replica_finishes_the_job_elsewhere_once() {
         .unwrap();
     assert_eq!(end, again);
     let mut rc = redis.conn();
-    let n_pending: i64 = redis::cmd("XPENDING")
-        .arg("quayplan:queue")
-        .arg("workers")
-        .query::<(i64, redis::Value, redis::Value, redis::Value)>(&mut rc)
-        .unwrap()
-        .0;
+    let n_pending = pending_entries(&mut rc);
     assert_eq!(n_pending, 0, "the entry was acknowledged");
-    let attempts: i64 = redis::cmd("HGET")
-        .arg(format!("quayplan:job:{id}"))
-        .arg("attempts")
-        .query(&mut rc)
-        .unwrap();
+    let attempts = job_attempts(&mut rc, &id);
     assert_eq!(attempts, 2, "run twice: once killed, once to the end");
-    let m = c
-        .get(other.url("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let m = metrics_text(&c, other).await;
     assert!(m.contains("quayplan_store_claims_total 1"), "{m}");
     drop(r);
 }
@@ -637,14 +610,7 @@ async fn redis_stopped_means_503_and_not_ready_then_recovery() {
     let (s, acc) = post(&c, &r.url("/v1/plans?wait=60"), &plan).await;
     assert_eq!(s, 200, "{acc}");
     assert_eq!(acc["status"], "succeeded");
-    let m = c
-        .get(r.url("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let m = metrics_text(&c, &r).await;
     assert!(!m.contains("quayplan_store_reconnects_total 0"), "{m}");
     drop(r);
 }
@@ -693,16 +659,33 @@ async fn a_job_that_lost_its_worker_three_times_fails_as_worker_lost() {
             .ends_with("worker-lost"),
         "{end}"
     );
-    let m = c
-        .get(r.url("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let m = metrics_text(&c, &r).await;
     assert!(m.contains("quayplan_store_worker_lost_total 1"), "{m}");
     drop(r);
+}
+
+/// Entries delivered to a worker and not yet acknowledged.
+fn pending_entries(rc: &mut redis::Connection) -> i64 {
+    redis::cmd("XPENDING")
+        .arg("quayplan:queue")
+        .arg("workers")
+        .query::<(i64, redis::Value, redis::Value, redis::Value)>(rc)
+        .unwrap()
+        .0
+}
+
+/// A job's counted attempts.
+fn job_attempts(rc: &mut redis::Connection, id: &str) -> i64 {
+    redis::cmd("HGET")
+        .arg(format!("quayplan:job:{id}"))
+        .arg("attempts")
+        .query(rc)
+        .unwrap()
+}
+
+/// A DELETE's status.
+async fn delete_status(c: &reqwest::Client, url: &str) -> u16 {
+    c.delete(url).send().await.unwrap().status().as_u16()
 }
 
 /// A GET's JSON body.
@@ -710,16 +693,20 @@ async fn get_json(c: &reqwest::Client, url: &str) -> Value {
     c.get(url).send().await.unwrap().json().await.unwrap()
 }
 
-/// A counter of a replica's `/metrics` (0 when absent).
-async fn counter(c: &reqwest::Client, r: &Replica, name: &str) -> u64 {
-    let m = c
-        .get(r.url("/metrics"))
+/// A replica's `/metrics` text.
+async fn metrics_text(c: &reqwest::Client, r: &Replica) -> String {
+    c.get(r.url("/metrics"))
         .send()
         .await
         .unwrap()
         .text()
         .await
-        .unwrap();
+        .unwrap()
+}
+
+/// A counter of a replica's `/metrics` (0 when absent).
+async fn counter(c: &reqwest::Client, r: &Replica, name: &str) -> u64 {
+    let m = metrics_text(c, r).await;
     m.lines()
         .find_map(|l| l.strip_prefix(name)?.strip_prefix(' ')?.parse().ok())
         .unwrap_or(0)
@@ -846,12 +833,10 @@ async fn a_waited_job_starts_at_once_on_an_idle_replica_and_stays_one_job() {
     let cid = run_here_id(&c, (&r[0], &r[1]), "direct-cancelled", 2).await;
     let seen = get_json(&c, &r[1].url(&format!("/v1/comparisons/{cid}"))).await;
     assert_eq!(seen["status"], "running", "{seen}");
-    let del = c
-        .delete(r[1].url(&format!("/v1/comparisons/{cid}")))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(del.status(), 202);
+    assert_eq!(
+        delete_status(&c, &r[1].url(&format!("/v1/comparisons/{cid}"))).await,
+        202
+    );
     let (s, ended) = first.await.unwrap().unwrap();
     assert_eq!(s, 200, "{ended}");
     assert_eq!(ended["id"], cid.as_str());
@@ -890,19 +875,10 @@ async fn a_waited_job_starts_at_once_on_an_idle_replica_and_stays_one_job() {
     .await;
     assert_eq!(end["status"], "succeeded", "{end}");
     let mut rc = redis.conn();
-    let attempts: i64 = redis::cmd("HGET")
-        .arg(format!("quayplan:job:{did}"))
-        .arg("attempts")
-        .query(&mut rc)
-        .unwrap();
+    let attempts = job_attempts(&mut rc, &did);
     assert_eq!(attempts, 2, "run twice: once killed, once to the end");
     assert_eq!(counter(&c, &r[1], "quayplan_store_claims_total").await, 1);
-    let n_pending: i64 = redis::cmd("XPENDING")
-        .arg("quayplan:queue")
-        .arg("workers")
-        .query::<(i64, redis::Value, redis::Value, redis::Value)>(&mut rc)
-        .unwrap()
-        .0;
+    let n_pending = pending_entries(&mut rc);
     assert_eq!(n_pending, 0, "every entry was acknowledged");
     drop(r);
 }
@@ -1009,14 +985,7 @@ async fn the_consumers_of_dead_replicas_are_deleted_once_nothing_is_pending() {
         );
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
-    let m = c
-        .get(r[0].url("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let m = metrics_text(&c, &r[0]).await;
     assert!(
         m.contains("quayplan_store_consumers_deleted_total 2"),
         "{m}"
@@ -1356,14 +1325,7 @@ async fn throughput(c: &reqwest::Client, urls: &[String], jobs: usize) -> f64 {
 async fn finished_counts(c: &reqwest::Client, r: &[Replica]) -> Vec<u64> {
     let mut out = Vec::new();
     for x in r {
-        let m = c
-            .get(x.url("/metrics"))
-            .send()
-            .await
-            .unwrap()
-            .text()
-            .await
-            .unwrap();
+        let m = metrics_text(c, x).await;
         out.push(
             m.lines()
                 .filter(|l| l.starts_with("quayplan_jobs_finished_total{"))
