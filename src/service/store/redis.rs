@@ -260,13 +260,22 @@ return b
 /// acknowledges and deletes the stream entry (if any) and tells every replica: `r:<id>:<record>`
 /// when this call wrote the record and it is small enough to travel, else `u:<id>`.
 /// KEYS: result, results, sizes, bytes, job hash, queue. ARGV: record, ttl, now ms, id, status,
-/// entry id ('' for none), group, channel, inline ('1' or '0').
-/// Answers 1 if this call wrote the record, 0 if one was there.
+/// entry id ('' for none), group, channel, inline ('1' or '0'), the record's length in bytes.
+/// With ARGV[1] empty the record is not passed in: the script runs in a `MULTI` just before a
+/// `SET NX` of it, and "this call writes it" is "no record is there now" (nothing can come
+/// between the two). That is how a record that does not travel is written: a 53 KB string
+/// copied into Lua and out again costs the server about 0.2 ms more than the plain `SET`.
+/// Answers 1 if this call wrote (or, without the record, is about to write) the record, 0 if
+/// one was there.
 const FINISH_LUA: &str = r#"
 local w = 0
-if redis.call('SET', KEYS[1], ARGV[1], 'NX', 'EX', tonumber(ARGV[2])) then
+if ARGV[1] == '' then
+  if redis.call('EXISTS', KEYS[1]) == 0 then w = 1 end
+elseif redis.call('SET', KEYS[1], ARGV[1], 'NX', 'EX', tonumber(ARGV[2])) then
   w = 1
-  local n = string.len(ARGV[1])
+end
+if w == 1 then
+  local n = tonumber(ARGV[10])
   redis.call('ZADD', KEYS[2], tonumber(ARGV[3]), ARGV[4])
   redis.call('HSET', KEYS[3], ARGV[4], n)
   redis.call('INCRBY', KEYS[4], n)
@@ -665,6 +674,54 @@ fn done_progress() -> Progress {
         stage: Stage::Done,
         fraction: 1.0,
     }
+}
+
+/// The [`FINISH_LUA`] call for one record (`entry` empty: no stream entry to acknowledge;
+/// `publish`: the record travels in the message when it is small enough). A record that does not
+/// travel is written by a plain `SET NX` after the script, in one `MULTI`. The answer is the
+/// script's either way: one integer, 1 if this call wrote the record.
+fn finish_cmd(
+    keys: &Keys,
+    (ttl_s, now_ms): (u64, u64),
+    (id, status): (&str, JobStatus),
+    bytes: &[u8],
+    entry: &str,
+    publish: bool,
+) -> redis::Pipeline {
+    let inline = publish && bytes.len() <= INLINE_RECORD_BYTES;
+    let mut p = redis::pipe();
+    if !inline {
+        p.atomic();
+    }
+    p.cmd("EVAL")
+        .arg(FINISH_LUA)
+        .arg(6)
+        .arg(keys.result(id))
+        .arg(&keys.results)
+        .arg(&keys.sizes)
+        .arg(&keys.bytes)
+        .arg(keys.job(id))
+        .arg(&keys.queue)
+        .arg(if inline { bytes } else { &[][..] })
+        .arg(ttl_s)
+        .arg(now_ms)
+        .arg(id)
+        .arg(status.as_str())
+        .arg(entry)
+        .arg(GROUP)
+        .arg(&keys.channel)
+        .arg(if inline { "1" } else { "0" })
+        .arg(bytes.len());
+    if !inline {
+        p.cmd("SET")
+            .arg(keys.result(id))
+            .arg(bytes)
+            .arg("NX")
+            .arg("EX")
+            .arg(ttl_s)
+            .ignore();
+    }
+    p
 }
 
 impl RedisStore {
@@ -1204,8 +1261,7 @@ impl RedisStore {
         Ok(bytes)
     }
 
-    /// The [`FINISH_LUA`] call for one record (`entry` empty: no stream entry to acknowledge;
-    /// `publish`: the record travels in the message when it is small enough).
+    /// [`finish_cmd`] with this store's keys, TTL and clock.
     fn finish_cmd(
         &self,
         id: &str,
@@ -1213,27 +1269,15 @@ impl RedisStore {
         bytes: &[u8],
         entry: &str,
         publish: bool,
-    ) -> redis::Cmd {
-        let inline = publish && bytes.len() <= INLINE_RECORD_BYTES;
-        let mut c = redis::cmd("EVAL");
-        c.arg(FINISH_LUA)
-            .arg(6)
-            .arg(self.keys.result(id))
-            .arg(&self.keys.results)
-            .arg(&self.keys.sizes)
-            .arg(&self.keys.bytes)
-            .arg(self.keys.job(id))
-            .arg(&self.keys.queue)
-            .arg(bytes)
-            .arg(self.result_ttl_s())
-            .arg(now_ms())
-            .arg(id)
-            .arg(status.as_str())
-            .arg(entry)
-            .arg(GROUP)
-            .arg(&self.keys.channel)
-            .arg(if inline { "1" } else { "0" });
-        c
+    ) -> redis::Pipeline {
+        finish_cmd(
+            &self.keys,
+            (self.result_ttl_s(), now_ms()),
+            (id, status),
+            bytes,
+            entry,
+            publish,
+        )
     }
 
     fn stored_progress(p: Option<String>) -> Progress {
@@ -1257,7 +1301,7 @@ impl RedisStore {
             .query_async(conn)
             .await?;
         let bytes = Self::record_bytes(kind, status, &Self::stored_progress(p), None, None, None)?;
-        let written: i64 = self
+        let (written,): (i64,) = self
             .finish_cmd(id, status, &bytes, "", true)
             .query_async(conn)
             .await?;
@@ -1343,7 +1387,7 @@ impl RedisStore {
         let len = bytes.len();
         timing(id, "serialized");
         let cmd = self.finish_cmd(id, status, &bytes, entry, publish);
-        let written: i64 = self.sync_call(slot, |c| cmd.query(c))?;
+        let (written,): (i64,) = self.sync_call(slot, |c| cmd.query(c))?;
         timing(id, "evaled");
         if written == 1 {
             self.metrics.job_finished(kind, status);
@@ -2509,5 +2553,167 @@ mod tests {
         assert_eq!(p.trajectory.segments, plan.trajectory.segments);
         assert!(record_snapshot("x", b"{not json".to_vec()).is_err());
         assert!(record_snapshot("x", b"{\"kind\":1}\n{}".to_vec()).is_err());
+    }
+
+    /// Stops its redis-server when the test ends, failed or not.
+    struct Server(std::process::Child);
+    impl Drop for Server {
+        fn drop(&mut self) {
+            self.0.kill().ok();
+            self.0.wait().ok();
+        }
+    }
+
+    /// A redis-server of its own on a free port (no persistence), or None when none is
+    /// installed outside CI (the integration tests in `tests/redis_store.rs` say so loudly).
+    fn scratch_redis() -> Option<(Server, redis::Client)> {
+        let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false");
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .ok()?
+            .local_addr()
+            .ok()?
+            .port();
+        let child = std::process::Command::new("redis-server")
+            .args([
+                "--port",
+                &port.to_string(),
+                "--save",
+                "",
+                "--appendonly",
+                "no",
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn();
+        let server = match child {
+            Ok(c) => Server(c),
+            Err(e) if !ci => {
+                eprintln!("redis-server not started ({e}): the finish script test did not run");
+                return None;
+            }
+            Err(e) => panic!("CI must have redis-server: {e}"),
+        };
+        let client = redis::Client::open(format!("redis://127.0.0.1:{port}")).unwrap();
+        for _ in 0..100 {
+            if let Ok(mut c) = client.get_connection()
+                && redis::cmd("PING").query::<String>(&mut c).is_ok()
+            {
+                return Some((server, client));
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        panic!("redis-server on port {port} did not answer");
+    }
+
+    #[test]
+    fn the_finish_script_writes_a_record_once_in_both_of_its_forms() {
+        let Some((_server, client)) = scratch_redis() else {
+            return;
+        };
+        let mut c = client.get_connection().unwrap();
+        let mut sub = client.get_connection().unwrap();
+        let keys = Keys::new("t");
+        let mut ps = sub.as_pubsub();
+        ps.subscribe(&keys.channel).unwrap();
+        ps.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+        let mut message = || -> String { ps.get_message().unwrap().get_payload().unwrap() };
+        let finish = |c: &mut redis::Connection, id: &str, rec: &[u8], publish: bool| -> i64 {
+            let (w,): (i64,) = finish_cmd(
+                &keys,
+                (60, 1_000),
+                (id, JobStatus::Succeeded),
+                rec,
+                "",
+                publish,
+            )
+            .query(c)
+            .unwrap();
+            w
+        };
+        let get = |c: &mut redis::Connection, k: &str| -> Option<Vec<u8>> {
+            redis::cmd("GET").arg(k).query(c).unwrap()
+        };
+        let counted = |c: &mut redis::Connection| -> (i64, Option<i64>, Option<i64>) {
+            let b: Option<i64> = redis::cmd("GET").arg(&keys.bytes).query(c).unwrap();
+            let a: Option<i64> = redis::cmd("HGET")
+                .arg(&keys.sizes)
+                .arg("a")
+                .query(c)
+                .unwrap();
+            let z: Option<i64> = redis::cmd("HGET")
+                .arg(&keys.sizes)
+                .arg("b")
+                .query(c)
+                .unwrap();
+            (b.unwrap_or(0), a, z)
+        };
+        redis::cmd("HSET")
+            .arg(keys.job("a"))
+            .arg("status")
+            .arg("running")
+            .arg("request")
+            .arg("{}")
+            .query::<()>(&mut c)
+            .unwrap();
+
+        // Not travelling (the MULTI form): written, counted, the hash final, `u:` sent.
+        let first = b"{\"kind\":\"plan\"}\n{\"first\":1}".to_vec();
+        assert_eq!(finish(&mut c, "a", &first, false), 1);
+        assert_eq!(get(&mut c, &keys.result("a")), Some(first.clone()));
+        assert_eq!(
+            counted(&mut c),
+            (first.len() as i64, Some(first.len() as i64), None)
+        );
+        let h: (Option<String>, Option<String>) = redis::cmd("HMGET")
+            .arg(keys.job("a"))
+            .arg("status")
+            .arg("request")
+            .query(&mut c)
+            .unwrap();
+        assert_eq!(h, (Some("succeeded".into()), None));
+        let ttl: i64 = redis::cmd("TTL")
+            .arg(keys.result("a"))
+            .query(&mut c)
+            .unwrap();
+        assert!(
+            (1..=60).contains(&ttl),
+            "the record expires with the result TTL: {ttl}"
+        );
+        assert_eq!(message(), "u:a");
+
+        // A second finish of the same id, in either form, changes nothing and says so.
+        let other = b"{\"kind\":\"plan\"}\n{\"second\":2}".to_vec();
+        assert_eq!(finish(&mut c, "a", &other, false), 0);
+        assert_eq!(finish(&mut c, "a", &other, true), 0);
+        assert_eq!(get(&mut c, &keys.result("a")), Some(first.clone()));
+        assert_eq!(counted(&mut c).0, first.len() as i64);
+        // Neither second call sent the record that lost: only `u:` messages.
+        assert_eq!(message(), "u:a");
+        assert_eq!(message(), "u:a");
+
+        // Travelling (the record passed to the script): written once, the record in the message.
+        assert_eq!(finish(&mut c, "b", &other, true), 1);
+        assert_eq!(
+            message(),
+            format!("r:b:{}", String::from_utf8(other.clone()).unwrap())
+        );
+        assert_eq!(finish(&mut c, "b", &first, false), 0);
+        assert_eq!(message(), "u:b");
+        assert_eq!(get(&mut c, &keys.result("b")), Some(other.clone()));
+        assert_eq!(
+            counted(&mut c),
+            (
+                (first.len() + other.len()) as i64,
+                Some(first.len() as i64),
+                Some(other.len() as i64)
+            )
+        );
+        let listed: Vec<String> = redis::cmd("ZRANGE")
+            .arg(&keys.results)
+            .arg(0)
+            .arg(-1)
+            .query(&mut c)
+            .unwrap();
+        assert_eq!(listed, vec!["a".to_string(), "b".to_string()]);
     }
 }
