@@ -41,9 +41,11 @@
 //! the job as usual and the direct run stops. So the submit's round trip and fsync are off the
 //! waiting client's path, and the entry is in a pending list from the start, claimed after the
 //! lease like any other if this replica dies. Its record is not published inline (the watcher is
-//! here; another replica's reads it on the `u:` message). Workers and direct runs share the
-//! slots, `QUAYPLAN_WORKERS` of them: a worker that took an entry while direct runs hold every
-//! slot waits for one (at most one plan). A direct run frees its slot when its plan is done, before
+//! here; another replica's reads it on the `u:` message), so it is not passed to the finish
+//! script either: a plain `SET NX` writes it in the same `MULTI`, right after the script, which
+//! saves redis-server copying it through Lua. Workers and direct runs share the slots,
+//! `QUAYPLAN_WORKERS` of them: a worker that took an entry while direct runs hold every slot
+//! waits for one (at most one plan). A direct run frees its slot when its plan is done, before
 //! its client is answered.
 //! Progress is written at most every [`PROGRESS_EVERY`] per replica (newest per job).
 //!
