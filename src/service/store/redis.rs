@@ -2637,13 +2637,9 @@ mod tests {
         };
         let counted = |c: &mut redis::Connection| -> (i64, Option<i64>, Option<i64>) {
             let b: Option<i64> = redis::cmd("GET").arg(&keys.bytes).query(c).unwrap();
-            let a: Option<i64> = redis::cmd("HGET")
+            let (a, z): (Option<i64>, Option<i64>) = redis::cmd("HMGET")
                 .arg(&keys.sizes)
                 .arg("a")
-                .query(c)
-                .unwrap();
-            let z: Option<i64> = redis::cmd("HGET")
-                .arg(&keys.sizes)
                 .arg("b")
                 .query(c)
                 .unwrap();
