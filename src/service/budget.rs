@@ -47,6 +47,9 @@ pub const PARSE_FACTOR: usize = 8;
 pub const MESH_INPUT_FACTOR: usize = 20;
 /// Each further run of a comparison (one per method) holds its own scene copy and world.
 pub const MESH_RUN_FACTOR: usize = 8;
+/// Scene copies (with their collision worlds) a mission's input is counted for in the memory
+/// budget: its own, and two sorties planned at the same time.
+pub const MISSION_RUNS: usize = 3;
 /// A job input's fixed part (the prepared request, the default scene's world).
 pub const JOB_INPUT_FIXED_BYTES: usize = 2 * MIB;
 /// Rendering a job view as JSON, per estimated byte of the result it holds.

@@ -456,7 +456,7 @@ pub async fn create_mission(
         // The mission's own scene and world, plus the sorties planned at once (each with its
         // scene copy and world): one per core of a 2-core worker at most.
         |req: &MissionRequest| {
-            budget::job_input_bytes(inline_scene(req.scene.as_ref()), MISSION_RUNS)
+            budget::job_input_bytes(inline_scene(req.scene.as_ref()), budget::MISSION_RUNS)
         },
         |req: MissionRequest| {
             let p = crate::mission::prepare(&req)?;
@@ -465,10 +465,6 @@ pub async fn create_mission(
     )
     .await
 }
-
-/// Scene copies (with their collision worlds) a mission's input is counted for in the memory
-/// budget: its own, and two sorties planned at the same time.
-pub(crate) const MISSION_RUNS: usize = 3;
 
 /// [`refine_scene`], and for missions: a missing member is named by its own pointer (`/fleet`,
 /// not the request's root), and the untagged `points` and `base` say what they take.

@@ -2187,7 +2187,7 @@ fn work_input_bytes(work: &Work) -> usize {
         Work::Plan(p) => budget::job_input_bytes(Some(&p.scene), 1),
         Work::Comparison(c) => budget::job_input_bytes(Some(&c.scene), c.runs.len()),
         Work::Mission(m) => {
-            budget::job_input_bytes(Some(m.scene()), crate::service::routes::MISSION_RUNS)
+            budget::job_input_bytes(Some(m.scene()), budget::MISSION_RUNS)
         }
     }
 }
