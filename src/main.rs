@@ -4,7 +4,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use quayplan::pipeline::{self, Method, PlanResult};
 use quayplan::request::{CompareRequest, ParamsInput, PlanRequest, SceneInput};
 use quayplan::scene::Scene;
-use quayplan::service::{self, ServiceConfig};
+use quayplan::service::error::{ApiError, FieldProblem};
+use quayplan::service::{self, ServiceConfig, body};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -72,10 +73,20 @@ struct ServeArgs {
     #[arg(long, env = "QUAYPLAN_QUEUE", default_value_t = 64)]
     queue: usize,
     /// Per-job time limit in seconds.
-    #[arg(long, env = "QUAYPLAN_JOB_TIMEOUT_S", default_value_t = 60.0)]
+    #[arg(
+        long,
+        env = "QUAYPLAN_JOB_TIMEOUT_S",
+        allow_negative_numbers = true,
+        default_value_t = 60.0
+    )]
     job_timeout_s: f64,
     /// How long finished jobs are kept, in seconds.
-    #[arg(long, env = "QUAYPLAN_RESULT_TTL_S", default_value_t = 900.0)]
+    #[arg(
+        long,
+        env = "QUAYPLAN_RESULT_TTL_S",
+        allow_negative_numbers = true,
+        default_value_t = 900.0
+    )]
     result_ttl_s: f64,
     /// Finished jobs kept at most (oldest evicted first).
     #[arg(long, env = "QUAYPLAN_MAX_RESULTS", default_value_t = 1000)]
@@ -92,7 +103,12 @@ struct ServeArgs {
     #[arg(long, env = "QUAYPLAN_MAX_BODY_BYTES", default_value_t = 8 * 1024 * 1024)]
     max_body_bytes: usize,
     /// Seconds running jobs get to finish after SIGTERM.
-    #[arg(long, env = "QUAYPLAN_SHUTDOWN_GRACE_S", default_value_t = 20.0)]
+    #[arg(
+        long,
+        env = "QUAYPLAN_SHUTDOWN_GRACE_S",
+        allow_negative_numbers = true,
+        default_value_t = 20.0
+    )]
     shutdown_grace_s: f64,
     /// Keep jobs on Redis (redis://host:port/db) so that every replica answers for every job;
     /// unset: in this process's memory.
@@ -100,7 +116,12 @@ struct ServeArgs {
     redis_url: Option<String>,
     /// With Redis: seconds added to the job time limit before another replica takes over a job
     /// whose worker went silent.
-    #[arg(long, env = "QUAYPLAN_LEASE_MARGIN_S", default_value_t = 10.0)]
+    #[arg(
+        long,
+        env = "QUAYPLAN_LEASE_MARGIN_S",
+        allow_negative_numbers = true,
+        default_value_t = 10.0
+    )]
     lease_margin_s: f64,
     /// Log format.
     #[arg(long, env = "QUAYPLAN_LOG", value_enum, default_value_t = LogFormat::Text)]
@@ -132,13 +153,13 @@ struct CommonPlanArgs {
     #[arg(long)]
     seed: Option<u64>,
     /// Corridor half-width in metres.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     corridor_width_m: Option<f64>,
     /// Speed limit in m/s.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     vmax_mps: Option<f64>,
     /// Acceleration limit in m/s^2.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     amax_mps2: Option<f64>,
     /// Print JSON instead of a summary.
     #[arg(long)]
@@ -164,7 +185,7 @@ struct PlanArgs {
     )]
     wind_mps: Option<Vec<f64>>,
     /// Gust standard deviation for the simulated flight, m/s (implies --simulate).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     gust_std_mps: Option<f64>,
     /// Add estimate errors and gyro noise to the simulated flight (implies --simulate).
     #[arg(long)]
@@ -253,15 +274,48 @@ enum SolverArg {
     Dense,
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(path: &PathBuf) -> Result<T, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+/// A field problem as the parser found it.
+fn as_is(_: &[u8], p: FieldProblem) -> FieldProblem {
+    p
+}
+
+/// Reads a JSON file into T with the API's parser, so a bad field is named by its JSON pointer
+/// (`FILE: /params/vmax_mps: ...`) as the API names it; broken JSON gives its line and column.
+/// `refine` names a field inside an untagged enum, as the matching endpoint does.
+fn read_json<T: serde::de::DeserializeOwned>(
+    path: &PathBuf,
+    refine: fn(&[u8], FieldProblem) -> FieldProblem,
+) -> Result<T, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let shown = path.display();
+    body::parse::<T>(&bytes, refine).map_err(|e| match e {
+        ApiError::Validation(problems) => problems
+            .iter()
+            .map(|p| {
+                let at = if p.pointer.is_empty() {
+                    "/"
+                } else {
+                    &p.pointer
+                };
+                format!("{shown}: {at}: {}", p.message)
+            })
+            .collect::<Vec<_>>()
+            .join("\n"),
+        ApiError::MalformedJson {
+            line,
+            column,
+            message,
+        } => format!("{shown}: not JSON at line {line}, column {column}: {message}"),
+        other => format!("{shown}: {}", other.problem().detail),
+    })
 }
 
 fn scene_input(c: &CommonPlanArgs) -> Result<Option<SceneInput>, String> {
     match &c.scene {
         None => Ok(None),
-        Some(p) => Ok(Some(SceneInput::Full(Box::new(read_json::<Scene>(p)?)))),
+        Some(p) => Ok(Some(SceneInput::Full(Box::new(read_json::<Scene>(
+            p, as_is,
+        )?)))),
     }
 }
 
@@ -349,7 +403,7 @@ fn cmd_plan(a: PlanArgs) -> Result<(), String> {
         return Err("--wind-mps takes three numbers: X,Y,Z in m/s".into());
     }
     let req = match &a.request {
-        Some(p) => read_json::<PlanRequest>(p)?,
+        Some(p) => read_json::<PlanRequest>(p, body::refine_scene)?,
         None => PlanRequest {
             scene: scene_input(&a.common)?,
             waypoints: None,
@@ -437,7 +491,7 @@ fn cmd_compare(a: CompareArgs) -> Result<(), String> {
 }
 
 fn cmd_mission(a: MissionArgs) -> Result<(), String> {
-    let req = read_json::<quayplan::mission::MissionRequest>(&a.request)?;
+    let req = read_json::<quayplan::mission::MissionRequest>(&a.request, as_is)?;
     let prepared = quayplan::mission::prepare(&req).map_err(|e| e.to_string())?;
     let r = quayplan::mission::run(&prepared, &|_, _| {}, &quayplan::cancel::Cancel::new())
         .map_err(|e| e.to_string())?;
@@ -597,8 +651,10 @@ fn cmd_healthcheck(url: &str, timeout_s: f64) -> Result<(), String> {
 fn init_logs(format: LogFormat) {
     let filter =
         tracing_subscriber::EnvFilter::try_from_env("RUST_LOG").unwrap_or_else(|_| "info".into());
+    // Colour codes only on a terminal: a log written to a file or a pipe stays plain text.
     let b = tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_writer(std::io::stderr);
     match format {
         LogFormat::Text => b.init(),
