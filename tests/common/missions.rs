@@ -1,5 +1,5 @@
-//! The two acceptance instances of issue 14, shared by tests/missions.rs and
-//! tests/mission_vrp_compare.rs so that the vrp-core comparison runs on exactly the instances the
+//! The two acceptance instances of the fleet missions, shared by tests/missions.rs and
+//! benches/mission_vrp.rs so that the vrp-core comparison runs on exactly the instances the
 //! acceptance tests check.
 #![allow(dead_code)]
 

@@ -2186,9 +2186,7 @@ fn work_input_bytes(work: &Work) -> usize {
     match work {
         Work::Plan(p) => budget::job_input_bytes(Some(&p.scene), 1),
         Work::Comparison(c) => budget::job_input_bytes(Some(&c.scene), c.runs.len()),
-        Work::Mission(m) => {
-            budget::job_input_bytes(Some(m.scene()), budget::MISSION_RUNS)
-        }
+        Work::Mission(m) => budget::job_input_bytes(Some(m.scene()), budget::MISSION_RUNS),
     }
 }
 

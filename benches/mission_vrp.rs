@@ -1,24 +1,19 @@
-//! Issue 14 asks that our own mission heuristic be compared against a maintained VRP solver
-//! (vrp-core) on the same instances. This `#[ignore]` test does that on the two acceptance
-//! instances and prints the figures for BENCHMARKS.md ("Fleet missions (issue 14)"):
-//!
-//! `cargo test --release --test mission_vrp_compare -- --ignored --nocapture`
+//! Our mission heuristic against a maintained VRP solver (vrp-core) on the two acceptance
+//! instances, for BENCHMARKS.md ("Fleet missions"): `cargo bench --bench mission_vrp`.
 //!
 //! The common ground is one travel-time matrix over the mission's nodes (points, then bases):
-//! the estimator's `quick_length` (straight segment when it keeps the margin, else
-//! `BLOCKED_DETOUR` x straight) flown rest to rest at the drone's vmax/amax. A trip costs
+//! the estimator's `quick_length` flown rest to rest at the drone's vmax/amax. A trip costs
 //! `ESTIMATE_FACTOR` x its legs plus the dwell per point, as our heuristic prices trips; vrp-core
 //! gets the unscaled legs, a service time of dwell / factor per point and a tour duration limit of
-//! usable endurance / factor, which is the same budget. Multi-trip: several virtual vehicles per
-//! drone, flown one after another with `swap_s` between them. Both schedules are re-priced on this
-//! matrix (our heuristic prices its legs on the polyline reference, not rest to rest, so its own
-//! estimate differs; its planned figures are printed too).
+//! usable endurance / factor, the same budget. Multi-trip: several virtual vehicles per drone,
+//! flown one after another with `swap_s` between them. Both schedules are re-priced on this
+//! matrix; our planned figures are printed too.
 //!
-//! vrp-core's search is randomised (thread-local RNG), so its figures vary from run to run; this
-//! test asserts only what holds for any valid answer (every point served, every trip within budget
-//! on the matrix).
+//! vrp-core's search is randomised (a thread-local RNG), so its figures vary from run to run;
+//! the run asserts only what holds for any valid answer (every point served, every trip within
+//! budget on the matrix).
 
-#[path = "common/missions.rs"]
+#[path = "../tests/common/missions.rs"]
 mod instances;
 
 use instances::{crane_request, quay8_request};
@@ -323,9 +318,7 @@ fn compare(name: &str, req: &MissionRequest, trips_per_drone: usize) {
     }
 }
 
-#[test]
-#[ignore = "benchmark: runs vrp-core for seconds; figures go to BENCHMARKS.md"]
-fn compare_against_vrp_core() {
+fn main() {
     compare(
         "default crane, 1 drone at start, 300 s",
         &crane_request(MissionOrder::Optimized),
