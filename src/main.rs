@@ -96,7 +96,7 @@ struct ServeArgs {
     #[arg(long, env = "QUAYPLAN_MAX_RETAINED_BYTES")]
     max_retained_bytes: Option<usize>,
     /// The memory bound (bytes of VmHWM) the service keeps: the in-flight memory budget for bodies,
-    /// parses, job inputs and heavy responses is derived from it (see README, "Memory bound").
+    /// parses, job inputs and heavy responses is derived from it (see docs/operations.md, "Memory bound").
     #[arg(long, env = "QUAYPLAN_MEMORY_LIMIT_BYTES", default_value_t = quayplan::service::budget::DEFAULT_MEMORY_LIMIT_BYTES)]
     memory_limit_bytes: usize,
     /// Largest request body in bytes.
