@@ -717,3 +717,93 @@ fn no_ignored_tests() {
         .collect();
     assert!(hits.is_empty(), "ignored tests in {hits:?}");
 }
+
+/// The layers: which folders a file may never import from. The service is HTTP only and nothing
+/// below it knows it; the optimizer knows no crane, route or plan; plots and exports are pure
+/// functions of a result.
+const NEVER: &[(&str, &[&str])] = &[
+    ("src/", &["src/service/"]),
+    (
+        "src/traj/",
+        &[
+            "src/scene/",
+            "src/route/",
+            "src/eval",
+            "src/pipeline",
+            "src/mission/",
+            "src/plot/",
+            "src/export/",
+            "src/sim/",
+            "src/request",
+            "src/report",
+        ],
+    ),
+    ("src/plot/", &["src/export/", "src/mission/", "src/request"]),
+    ("src/export/", &["src/plot/", "src/mission/", "src/request"]),
+    (
+        "src/scene/",
+        &[
+            "src/route/",
+            "src/traj/",
+            "src/eval",
+            "src/pipeline",
+            "src/mission/",
+        ],
+    ),
+];
+
+/// Files that may import what NEVER forbids their folder: the binary, the service itself, and
+/// tests (which may borrow another layer's fixtures).
+fn exempt(from: &str, to: &str) -> bool {
+    from == "src/main.rs"
+        || from.ends_with("#tests")
+        || from.ends_with("/tests.rs")
+        || (to.starts_with("src/service/") && from.starts_with("src/service/"))
+}
+
+#[test]
+fn layers_point_one_way() {
+    let g = read_graph();
+    let mut bad = Vec::new();
+    for ((from, to), line) in file_edges(&g) {
+        for (folder, banned) in NEVER {
+            if from.starts_with(folder)
+                && banned.iter().any(|b| to.starts_with(b))
+                && !exempt(&from, &to)
+            {
+                bad.push(format!("{from}:{line} -> {to}"));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "imports against the layers: {bad:#?}");
+}
+
+/// Names of the math backends in code (comments and strings stripped), per file.
+fn files_naming(word: &str) -> Vec<String> {
+    src_files()
+        .iter()
+        .filter(|p| {
+            let code = strip(&fs::read_to_string(p).unwrap());
+            tokens(&code)
+                .iter()
+                .any(|(t, _)| *t == Tok::Ident(word.to_owned()))
+        })
+        .map(|p| rel(p))
+        .collect()
+}
+
+#[test]
+fn one_boundary_for_the_math_backends() {
+    let glam = files_naming("glam");
+    assert!(
+        glam.iter().all(|f| f == "src/math.rs"),
+        "glam is named only in math.rs: {glam:?}"
+    );
+    let parry = files_naming("parry3d_f64");
+    assert!(
+        parry
+            .iter()
+            .all(|f| f == "src/math.rs" || f == "src/scene/collision.rs"),
+        "parry3d is used only by the collision module and the math boundary: {parry:?}"
+    );
+}
