@@ -1,6 +1,6 @@
-//! Fleet missions (issue 14), at the library level: `mission::prepare` + `mission::run`.
+//! Fleet missions at the library level: `mission::prepare` + `mission::run`.
 //!
-//! The acceptance of the issue: the default crane flown by one drone of 300 s endurance in several
+//! What a mission must do: the default crane flown by one drone of 300 s endurance in several
 //! sorties, each within its budget and passing the plan checks; the 8-crane quay flown by four
 //! drones on distinct pads, every point inspected, separation proven (re-checked here on a finer
 //! grid with the trajectories' own speed bounds), makespan within 1.25 x the balanced bound;

@@ -1,4 +1,4 @@
-//! `POST /v1/missions` end to end (issue 14): the real server on 127.0.0.1:0. These tests assert
+//! `POST /v1/missions` end to end: the real server on 127.0.0.1:0. These tests assert
 //! the contract's properties (every point once, sorties within the usable endurance, the schedule
 //! consistent, problems naming their field), never a particular split into sorties.
 

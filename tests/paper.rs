@@ -1,5 +1,4 @@
-//! The paper's pipeline end to end on the default crane (issue #3), and tracking of the default plan
-//! (issue #7).
+//! The paper's pipeline end to end on the default crane, and tracking of the default plan.
 
 use quayplan::cancel::Cancel;
 use quayplan::pipeline::{self, Method, PlanResult};
@@ -389,7 +388,7 @@ fn quayplan_cruises_down_a_long_straight_leg() {
     assert!(q.metrics.max_speed_mps <= 6.0 * (1.0 + 1e-9));
 }
 
-// ---- issue 11: the flight volume as a hard constraint, and inspection coverage ----
+// ---- the flight volume as a hard constraint, and inspection coverage ----
 
 #[test]
 fn every_trial_stays_in_the_volume_and_quayplan_inspects_all_40_points() {
