@@ -29,7 +29,10 @@ fn a_bad_field_in_a_request_file_is_named_by_its_pointer() {
     let (ok, err) = run(&["plan", "--request", p.to_str().unwrap()]);
     assert!(!ok);
     assert!(err.contains(": /params/vmax_mps: "), "{err}");
-    assert!(!err.contains("column"), "a shape error has no line and column: {err}");
+    assert!(
+        !err.contains("column"),
+        "a shape error has no line and column: {err}"
+    );
 }
 
 #[test]

@@ -692,10 +692,10 @@ fn src_comments_cite_no_issue_numbers() {
     let mut hits = Vec::new();
     for p in src_files() {
         for (n, line) in fs::read_to_string(&p).unwrap().lines().enumerate() {
-            if let Some(at) = line.find("//") {
-                if cites_issue(&line[at..]) {
-                    hits.push(format!("{}:{}", rel(&p), n + 1));
-                }
+            if let Some(at) = line.find("//")
+                && cites_issue(&line[at..])
+            {
+                hits.push(format!("{}:{}", rel(&p), n + 1));
             }
         }
     }
