@@ -167,7 +167,8 @@ pub struct ComparisonResult {
 
 use crate::cancel::{Cancel, Stop};
 use crate::eval::{
-    DENSE_SPACING_M, DenseSamples, clearance_along, evaluate_with, inspections, volume_clearance,
+    DENSE_SPACING_M, DenseSamples, EvalInput, clearance_along, evaluate_with, inspections,
+    volume_clearance,
 };
 use crate::math::{Vec3, arr, v3};
 use crate::request::{
@@ -841,16 +842,16 @@ fn run_legs(
 
     progress(Stage::Evaluate, 0.8);
     cancel.check()?;
-    let mut metrics = evaluate_with(
-        &plan.trajectory,
-        &dense,
-        &route_pts,
-        p.world,
-        margin,
-        p.params.sample_dt_s,
-        &p.params.histogram_edges_m,
-        collisions,
-    );
+    let mut metrics = evaluate_with(&EvalInput {
+        traj: &plan.trajectory,
+        dense: &dense,
+        route: &route_pts,
+        world: p.world,
+        margin_m: margin,
+        sample_dt_s: p.params.sample_dt_s,
+        histogram_edges_m: &p.params.histogram_edges_m,
+        collisions_detected: collisions,
+    });
     metrics.volume_exits = volume_exits;
     metrics.min_volume_clearance_m = if vol.min_clearance_m.is_finite() {
         vol.min_clearance_m

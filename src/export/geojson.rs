@@ -2,9 +2,10 @@
 //! LineStrings and the inspection and vulnerable points as Points with their ids. Positions are
 //! [longitude, latitude, height above the WGS84 ellipsoid] (longitude first, as RFC 7946 says).
 
-use super::{ExportError, ExportInput};
+use super::error::ExportError;
+use super::input::ExportInput;
+use crate::eval::sampling::sample_plan;
 use crate::math::{Vec3, v3};
-use crate::plot::data::sample_plan;
 use serde_json::json;
 
 /// Most trajectory positions in the LineString.

@@ -4,10 +4,11 @@
 //! "absolute" means above sea level, so a viewer draws them off by the local geoid undulation
 //! (near Shanghai, where the geoid is about 10 m above the ellipsoid, 10 m too high).
 
+use super::error::ExportError;
+use super::input::ExportInput;
 use super::xml::{self, Xml};
-use super::{ExportError, ExportInput};
+use crate::eval::sampling::sample_plan;
 use crate::math::{Vec3, v3};
-use crate::plot::data::sample_plan;
 use std::io;
 
 /// Most trajectory positions in the LineString.

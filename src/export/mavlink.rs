@@ -11,8 +11,9 @@
 //! the take-off point (`MAV_FRAME_GLOBAL_RELATIVE_ALT`); the WPL home item 0 carries the take-off's
 //! absolute height in the origin's datum (the WGS84 ellipsoid), frame `MAV_FRAME_GLOBAL`.
 
+use super::error::ExportError;
+use super::input::ExportInput;
 use super::mission::{Vertex, VertexKind};
-use super::{ExportError, ExportInput};
 use crate::math::Vec3;
 use serde_json::{Value, json};
 use std::fmt::Write;

@@ -5,149 +5,26 @@
 //! Each format is one pure function from a plan, its scene and the scene's [`GeoOrigin`] to bytes,
 //! in its own file. The waypoint formats share one [`mission::Mission`].
 
+pub mod error;
 pub mod geojson;
+pub mod input;
 pub mod kml;
 pub mod mavlink;
 pub mod mission;
+pub mod name;
 pub mod samples;
 pub mod setpoints;
 pub mod wpml;
 mod xml;
 
+pub use error::ExportError;
+pub use input::ExportInput;
 pub use mission::inspected_points;
+pub use name::ExportName;
 pub use samples::{CSV_CONTENT_TYPE, MAX_CSV_ROWS, SAMPLES_CSV_HEADER, SamplesCsv, samples_csv};
 
-use crate::geo::GeoOrigin;
 use crate::pipeline::PlanResult;
 use crate::scene::Scene;
-
-/// One geographic export.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ExportName {
-    /// QGroundControl plan file (JSON).
-    MissionPlan,
-    /// The same mission as `QGC WPL 110` text.
-    MissionWaypoints,
-    /// DJI WPML wayline (KMZ).
-    WaylineKmz,
-    /// RFC 7946 GeoJSON.
-    RouteGeojson,
-    /// KML for Google Earth and GIS tools.
-    RouteKml,
-    /// Offboard setpoints (CSV).
-    SetpointsCsv,
-}
-
-impl ExportName {
-    pub const ALL: [ExportName; 6] = [
-        ExportName::MissionPlan,
-        ExportName::MissionWaypoints,
-        ExportName::WaylineKmz,
-        ExportName::RouteGeojson,
-        ExportName::RouteKml,
-        ExportName::SetpointsCsv,
-    ];
-
-    /// The file name, which is also the name in the URL.
-    pub fn file_name(self) -> &'static str {
-        match self {
-            ExportName::MissionPlan => "mission.plan",
-            ExportName::MissionWaypoints => "mission.waypoints",
-            ExportName::WaylineKmz => "wayline.kmz",
-            ExportName::RouteGeojson => "route.geojson",
-            ExportName::RouteKml => "route.kml",
-            ExportName::SetpointsCsv => "setpoints.csv",
-        }
-    }
-
-    /// The media type served with it.
-    pub fn content_type(self) -> &'static str {
-        match self {
-            ExportName::MissionPlan => "application/json",
-            ExportName::MissionWaypoints => "text/plain; charset=utf-8",
-            ExportName::WaylineKmz => "application/vnd.google-earth.kmz",
-            ExportName::RouteGeojson => "application/geo+json",
-            ExportName::RouteKml => "application/vnd.google-earth.kml+xml",
-            ExportName::SetpointsCsv => CSV_CONTENT_TYPE,
-        }
-    }
-}
-
-impl std::str::FromStr for ExportName {
-    type Err = ExportError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        ExportName::ALL
-            .into_iter()
-            .find(|n| n.file_name() == s)
-            .ok_or_else(|| ExportError::UnknownName(s.chars().take(64).collect()))
-    }
-}
-
-/// Why an export did not come out.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum ExportError {
-    #[error(
-        "no export is called {0:?}; the exports are mission.plan, mission.waypoints, wayline.kmz, \
-         route.geojson, route.kml and setpoints.csv"
-    )]
-    UnknownName(String),
-    #[error(
-        "the plan's scene has no geo_origin, so it has no place on Earth: give scene.geo_origin \
-         {{lat_deg, lon_deg, alt_m, y_bearing_deg}} in the plan request"
-    )]
-    NoOrigin,
-    #[error("the plan has no trajectory to export")]
-    Empty,
-    #[error("writing {name} failed: {message}")]
-    Write { name: &'static str, message: String },
-}
-
-impl ExportError {
-    pub(crate) fn write(name: &'static str, e: impl std::fmt::Display) -> Self {
-        ExportError::Write {
-            name,
-            message: e.to_string(),
-        }
-    }
-}
-
-/// Everything an export needs: the plan, its scene, the frame and the mission drawn from them.
-pub struct ExportInput<'a> {
-    pub result: &'a PlanResult,
-    pub scene: &'a Scene,
-    pub origin: GeoOrigin,
-    pub mission: mission::Mission,
-}
-
-impl<'a> ExportInput<'a> {
-    /// Fails without an origin (the scene's) or without a trajectory.
-    pub fn new(result: &'a PlanResult, scene: &'a Scene) -> Result<Self, ExportError> {
-        let origin = scene.geo_origin.ok_or(ExportError::NoOrigin)?;
-        if result.trajectory.is_empty() {
-            return Err(ExportError::Empty);
-        }
-        Ok(ExportInput {
-            result,
-            scene,
-            origin,
-            mission: mission::build(result, scene),
-        })
-    }
-}
-
-impl ExportInput<'_> {
-    /// The inspected points of the mission: (id, inspection position, time), in flight order.
-    pub fn inspections(&self) -> Vec<(String, crate::math::Vec3, f64)> {
-        self.mission
-            .vertices
-            .iter()
-            .filter_map(|v| match &v.kind {
-                mission::VertexKind::Inspection { id, .. } => Some((id.clone(), v.position, v.t_s)),
-                _ => None,
-            })
-            .collect()
-    }
-}
 
 /// One export as bytes.
 pub fn export(name: ExportName, input: &ExportInput<'_>) -> Result<Vec<u8>, ExportError> {
@@ -177,6 +54,7 @@ pub fn export_all(
 pub(crate) mod testing {
     //! A plan with a place on Earth, for the format tests.
     use super::*;
+    use crate::geo::GeoOrigin;
     use crate::plot::fixtures;
 
     pub fn origin() -> GeoOrigin {

@@ -1,7 +1,7 @@
 //! CSV export of a plan's sampled trajectory in the local frame (`GET /v1/plans/{id}/samples.csv`).
 
+use crate::eval::sampling::{RouteDistance, bounded_dt};
 use crate::pipeline::PlanResult;
-use crate::plot::data::{RouteDistance, bounded_dt};
 use std::fmt::Write;
 
 /// The media type of [`samples_csv`] (RFC 4180, with a header row).
@@ -164,7 +164,7 @@ mod tests {
 
     /// The writer before streaming: sample the whole table, then format it.
     fn whole_table(result: &PlanResult, dt: f64) -> String {
-        let s = crate::plot::data::sample_plan(result, dt, MAX_CSV_ROWS);
+        let s = crate::eval::sampling::sample_plan(result, dt, MAX_CSV_ROWS);
         let mut out = format!("{SAMPLES_CSV_HEADER}\n");
         for i in 0..s.len() {
             let (p, v) = (s.pos[i], s.vel[i]);

@@ -5,9 +5,9 @@
 //! `vn_mps, ve_mps, vd_mps` (north, east, down in the tangent plane under the vehicle) and
 //! `heading_deg` (clockwise from true north, from the plan's yaw).
 
-use super::ExportInput;
+use super::input::ExportInput;
 use super::samples::MAX_CSV_ROWS;
-use crate::plot::data::sample_plan;
+use crate::eval::sampling::sample_plan;
 use std::fmt::Write;
 
 /// The header row.

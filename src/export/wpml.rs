@@ -10,9 +10,10 @@
 //! the point's id). Template heights are relative to the take-off point; the executable file uses
 //! heights above the WGS84 ellipsoid (`executeHeightMode` WGS84), the origin's datum.
 
+use super::error::ExportError;
+use super::input::ExportInput;
 use super::mission::{Vertex, VertexKind};
 use super::xml::{self, Xml};
-use super::{ExportError, ExportInput};
 use crate::geo::signed_deg;
 use crate::math::Vec3;
 use std::io::{self, Write};

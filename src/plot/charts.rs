@@ -1,10 +1,13 @@
 //! The time-series and bar plots of one plan: deviation, histogram, speed, tracking.
 
-use super::data::{PlanSamples, decimate_minmax, finite_max, finite_mean, finite_range};
-use super::{
-    BLUE, DrawResult, FONT, GREEN, GREY, HistogramBins, MAX_SERIES_POINTS, ORANGE, PURPLE, RED,
-    fmt_num, fmt_short, fmt_tick, padded, series_legend, ticks,
+use super::data::{decimate_minmax, finite_max, finite_mean, finite_range};
+use super::error::DrawResult;
+use super::kind::HistogramBins;
+use super::style::{
+    BLUE, FONT, GREEN, GREY, MAX_SERIES_POINTS, ORANGE, PURPLE, RED, fmt_num, fmt_short, fmt_tick,
+    padded, series_legend, ticks,
 };
+use crate::eval::sampling::PlanSamples;
 use crate::math::v3;
 use crate::pipeline::PlanResult;
 use crate::sim::Tracking;

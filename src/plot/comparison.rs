@@ -2,9 +2,10 @@
 //! each with the average and the maximum over the successful trials (one bar for a single trial)
 //! and the paper's Table 3 values as black reference lines for corridor and uqp.
 
-use super::{BLUE, DARK, DrawResult, FONT, ORANGE, fmt_num, fmt_tick, series_legend};
+use super::error::DrawResult;
+use super::style::{BLUE, DARK, FONT, ORANGE, fmt_num, fmt_tick, series_legend};
+use crate::paper::PAPER_TABLE3;
 use crate::pipeline::{ComparisonResult, Method, Summary};
-use crate::report::PAPER_TABLE3;
 use plotters::prelude::{
     ChartBuilder, Color, DashedLineSeries, EmptyElement, IntoDrawingArea, PathElement, RGBColor,
     Rectangle, SVGBackend, SeriesLabelPosition, Text, TextStyle, WHITE,

@@ -1,10 +1,10 @@
 //! Figure 7: obstacles, the straight route and the trajectory coloured by its deviation from the
 //! route, in three orthographic views (top x-y, side x-z, front y-z) and a legend panel.
 
-use super::data::{
-    PlanSamples, colormap, convex_hull, finite_max, finite_mean, finite_range, simplify,
-};
-use super::{BLUE, DARK, DrawResult, FONT, GREEN, GREY, fmt_num, padded, ticks};
+use super::data::{colormap, convex_hull, finite_max, finite_mean, finite_range, simplify};
+use super::error::DrawResult;
+use super::style::{BLUE, DARK, FONT, GREEN, GREY, PURPLE, RED, fmt_num, padded, ticks};
+use crate::eval::sampling::PlanSamples;
 use crate::math::{UnitQuat, Vec3, v3};
 use crate::pipeline::PlanResult;
 use crate::scene::{Obstacle, Scene};
@@ -29,9 +29,9 @@ const CLASSES: usize = 16;
 const MAX_MARKERS: usize = 300;
 /// Above this many obstacles only their outlines are drawn, to keep the file small.
 const MAX_FILLED: usize = 400;
-const VULNERABLE: RGBColor = super::RED;
+const VULNERABLE: RGBColor = RED;
 /// Ring around an inspection position the trajectory missed by more than the tolerance.
-const MISSED: RGBColor = super::PURPLE;
+const MISSED: RGBColor = PURPLE;
 const OBSTACLE_FILL: RGBColor = RGBColor(150, 150, 150);
 
 /// One orthographic view: which world axes go right and up.

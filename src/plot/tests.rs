@@ -1,9 +1,12 @@
 //! Structure of every plot: well-formed SVG with title, axis labels with units, legend texts
 //! and the expected series; bounded size for long plans; NotAvailable where it applies.
 
+use super::style::*;
 use super::svgcheck::{Element, parse};
 use super::*;
-use crate::pipeline::{ComparisonResult, Method, MethodComparison, Summary, Trial};
+use crate::eval::sampling;
+use crate::pipeline::{ComparisonResult, Method, MethodComparison, PlanResult, Summary, Trial};
+use plotters::style::RGBColor;
 
 fn check(svg: &str) -> Vec<Element> {
     assert!(svg.starts_with("<svg"), "{}", &svg[..svg.len().min(80)]);
@@ -262,7 +265,7 @@ fn fitted_bins_are_round_and_cover_the_largest_value() {
 #[test]
 fn histogram_fits_its_bins_to_the_flight_by_default() {
     let plan = fixtures::plan(6, false);
-    let s = data::sample_plan(&plan, plan.params.sample_dt_s, MAX_SAMPLES);
+    let s = sampling::sample_plan(&plan, plan.params.sample_dt_s, MAX_SAMPLES);
     let max = data::finite_max(&s.deviation);
     assert!(
         max > 0.0 && max < 5.0,
@@ -305,7 +308,7 @@ fn deviation_plot_marks_the_labelled_waypoints() {
         .map(String::as_str)
         .collect();
     assert!(labelled.len() >= 3, "{:?}", plan.route.labels);
-    let s = data::sample_plan(&plan, plan.params.sample_dt_s, MAX_SAMPLES);
+    let s = sampling::sample_plan(&plan, plan.params.sample_dt_s, MAX_SAMPLES);
     let marks = charts::waypoint_times(&plan, &s);
     assert_eq!(
         marks.iter().map(|m| m.1.as_str()).collect::<Vec<_>>(),
@@ -631,7 +634,7 @@ fn one_trial_comparison_says_so_and_draws_one_bar_per_method() {
 #[test]
 fn sampled_deviation_follows_the_fixture() {
     let plan = fixtures::plan(4, false);
-    let s = data::sample_plan(&plan, 0.05, MAX_SAMPLES);
+    let s = sampling::sample_plan(&plan, 0.05, MAX_SAMPLES);
     assert_eq!(s.deviation[0], 0.0);
     let max = data::finite_max(&s.deviation);
     // Leg 3 bulges 1.5 m in z on a leg that also climbs, so the distance is a bit less.

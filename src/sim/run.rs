@@ -3,7 +3,8 @@
 use super::control::{Controller, Measured, nominal_attitude};
 use super::disturb::Sources;
 use super::model::{self, Plant};
-use super::{AxisError, SimError, SimOptions, Tracking, TrackingSample};
+use super::options::{SimError, SimOptions};
+use super::tracking::{AxisError, Tracking, TrackingSample};
 use crate::cancel::Cancel;
 use crate::math::{Vec3, arr};
 use crate::traj::{FlatState, Trajectory};

@@ -1,0 +1,87 @@
+//! The front door: one plot of a plan or of a comparison as an SVG document.
+
+use super::error::{PlotError, render_error};
+use super::kind::{ComparisonPlotKind, HistogramBins, PlotKind, PlotOptions};
+use super::style::MAX_SAMPLES;
+use super::{charts, comparison, scene};
+use crate::eval::sampling;
+use crate::pipeline::{ComparisonResult, PlanResult};
+use crate::scene::Scene;
+
+/// One plot of a finished plan as an SVG document. `scene` is the scene the plan was made for
+/// (only the `scene` plot uses it).
+pub fn render_plan(
+    kind: PlotKind,
+    scene: &Scene,
+    result: &PlanResult,
+) -> Result<String, PlotError> {
+    render_plan_with(kind, scene, result, PlotOptions::default())
+}
+
+/// [`render_plan`] with options (the histogram's bins).
+pub fn render_plan_with(
+    kind: PlotKind,
+    scene: &Scene,
+    result: &PlanResult,
+    opts: PlotOptions,
+) -> Result<String, PlotError> {
+    let not_available = |reason: &str| PlotError::NotAvailable {
+        kind: kind.as_str(),
+        reason: reason.to_string(),
+    };
+    match kind {
+        PlotKind::Tracking => {
+            let tracking = result.tracking.as_ref().ok_or_else(|| {
+                not_available("the plan was not simulated (set \"simulate\": true)")
+            })?;
+            if tracking.samples.is_empty() {
+                return Err(not_available("the simulation returned no samples"));
+            }
+            charts::tracking(result, tracking).map_err(render_error)
+        }
+        PlotKind::Histogram => {
+            if result.metrics.deviation_histogram.is_empty() {
+                return Err(not_available("the plan has no deviation histogram"));
+            }
+            let samples = match opts.bins {
+                HistogramBins::Fit => {
+                    sampling::sample_plan(result, result.params.sample_dt_s, MAX_SAMPLES)
+                }
+                HistogramBins::Edges => sampling::PlanSamples::default(),
+            };
+            charts::histogram(result, &samples, opts.bins).map_err(render_error)
+        }
+        PlotKind::Scene | PlotKind::Deviation | PlotKind::Speed => {
+            let samples = sampling::sample_plan(result, result.params.sample_dt_s, MAX_SAMPLES);
+            match kind {
+                PlotKind::Scene => scene::draw(scene, result, &samples).map_err(render_error),
+                _ if samples.is_empty() => Err(not_available("the plan has no trajectory")),
+                PlotKind::Deviation => {
+                    if result.route.waypoints.is_empty() {
+                        return Err(not_available("the plan has no route to deviate from"));
+                    }
+                    charts::deviation(result, &samples).map_err(render_error)
+                }
+                _ => charts::speed(result, &samples).map_err(render_error),
+            }
+        }
+    }
+}
+
+/// One plot of a comparison as an SVG document.
+pub fn render_comparison(
+    kind: ComparisonPlotKind,
+    result: &ComparisonResult,
+) -> Result<String, PlotError> {
+    match kind {
+        ComparisonPlotKind::Comparison => {
+            if result.methods.is_empty() {
+                return Err(PlotError::NotAvailable {
+                    kind: kind.as_str(),
+                    reason: "the comparison holds no methods".to_string(),
+                });
+            }
+            comparison::draw(result).map_err(render_error)
+        }
+    }
+}
