@@ -22,7 +22,7 @@ pub use deviation::{arc_length_mean, deviation_pairs, route_anchors};
 pub use histogram::histogram;
 pub use metrics::{HistogramBin, Inspection, Metrics};
 pub use polyline::{PolylineIndex, polyline_length, resample_by_arc_length};
-pub use volume::{VOLUME_TOL_M, VolumeReport, volume_clearance};
+pub use volume::{VOLUME_TOL_M, VolumeReport, volume_clearance, zero_within_round_off};
 
 use crate::math::Vec3;
 use crate::scene::collision::CollisionWorld;
@@ -76,7 +76,9 @@ pub fn evaluate_with(input: &EvalInput<'_>) -> Metrics {
         route_length_m: polyline_length(route),
         duration_s: duration,
         reference_duration_s: 0.0,
-        min_clearance_m: Some(clearance.min_clearance_m).filter(|c| c.is_finite()),
+        min_clearance_m: Some(clearance.min_clearance_m)
+            .filter(|c| c.is_finite())
+            .map(zero_within_round_off),
         max_speed_mps: traj.max_speed(),
         max_accel_mps2: traj.max_accel(),
         segments: traj.len(),

@@ -7,11 +7,24 @@ use crate::traj::Trajectory;
 /// its bounds to about 1e-9 m.
 pub const VOLUME_TOL_M: f64 = 1e-6;
 
+/// A reported clearance closer to zero than [`VOLUME_TOL_M`] reads as exactly 0: it is the
+/// round-off of a path that touches the bound (the Bernstein bound is good to about 1e-12 m, the
+/// solver meets its bounds to about 1e-9 m), and a signed -5e-13 m would read as "outside". A
+/// micrometre is far below any clearance that matters, and the same depth is not an exit.
+pub fn zero_within_round_off(clearance_m: f64) -> f64 {
+    if clearance_m.abs() < VOLUME_TOL_M {
+        0.0
+    } else {
+        clearance_m
+    }
+}
+
 /// What the proven walk over the volume's faces found.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VolumeReport {
     /// Smallest signed distance to the six faces over every instant (negative outside), a proven
-    /// lower bound within 1e-9 m of the true minimum; infinite for an empty trajectory.
+    /// lower bound within 1e-9 m of the true minimum, read through [`zero_within_round_off`];
+    /// infinite for an empty trajectory.
     pub min_clearance_m: f64,
     /// When it happens, seconds from the start.
     pub at_s: f64,
@@ -66,7 +79,7 @@ pub fn volume_clearance(traj: &Trajectory, volume: &FlightVolume) -> VolumeRepor
         t0 += seg.duration_s;
     }
     VolumeReport {
-        min_clearance_m: best,
+        min_clearance_m: zero_within_round_off(best),
         at_s,
         exiting_segments: exiting,
     }
@@ -120,5 +133,31 @@ mod tests {
             }
         }
         assert!(r.min_clearance_m <= scan + 1e-12 && scan - r.min_clearance_m < 1e-6);
+    }
+
+    #[test]
+    fn a_path_that_touches_a_face_reads_exactly_zero() {
+        // z = k (t - t0)^2 on [0, 1] touches the floor z = 0 at t0: the proven bound lands a
+        // round-off below or above 0, which must read as 0 (not -0.000 m, "outside").
+        let v = FlightVolume {
+            min: [0.0, 0.0, 0.0],
+            max: [10.0, 10.0, 10.0],
+        };
+        for (k, t0) in [(2.0, 0.3), (3.0, 0.7), (1.7, 0.41), (0.9, 0.5337)] {
+            let mut c = [[0.0; 8]; 3];
+            c[0][0] = 5.0;
+            c[1][0] = 5.0;
+            c[2][..3].copy_from_slice(&[k * t0 * t0, -2.0 * k * t0, k]);
+            let r = volume_clearance(&traj(&[(c, 1.0)]), &v);
+            assert_eq!(
+                r.min_clearance_m.to_bits(),
+                0.0f64.to_bits(),
+                "{k} {t0}: {r:?}"
+            );
+            assert!(r.exiting_segments.is_empty());
+        }
+        assert_eq!(zero_within_round_off(-5.2027328061102e-13).to_bits(), 0);
+        assert_eq!(zero_within_round_off(-2e-6), -2e-6);
+        assert_eq!(zero_within_round_off(0.25), 0.25);
     }
 }
