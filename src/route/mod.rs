@@ -2,19 +2,13 @@
 //! cutting (`preprocess`).
 //!
 //! A leg between consecutive mission points is kept straight when its exact segment clearance is
-//! at least the safety margin; the experts chose these points, and A* only repairs their
-//! "misjudgments" (the paper's Figure 2). A blocked leg is replaced by a 3-D A* path on the
-//! occupancy grid of the flight volume, shortcut by line of sight against the exact geometry.
-//!
-//! Safety of the grid: clearance is 1-Lipschitz, and every point of an edge between neighbouring
-//! cell centres is within half a cell diagonal (`sqrt(3)/2 * resolution`) of one of its ends. So a
-//! cell is called free when its centre's clearance is at least `required + sqrt(3)/2 * resolution`,
-//! and then every edge between free cells keeps `required`. The search first asks for
-//! `required = margin + clearance_bonus` and, only when no such path exists, for `margin` alone.
-//! A passage narrower than about `2 (margin + sqrt(3)/2 resolution)` is not found at the given
-//! resolution; a finer `resolution_m` finds it.
+//! at least the safety margin. A blocked leg is replaced by a 3-D A* path on the occupancy grid of
+//! the flight volume, shortcut by line of sight against the exact geometry; the search asks for
+//! the margin plus a clearance bonus first, then for the margin alone.
+//! Why the grid keeps the margin, and what it cannot find: docs/route.md.
 
 pub mod astar;
+pub mod bench;
 pub mod grid;
 pub mod preprocess;
 

@@ -1,22 +1,11 @@
 //! The paper's preprocessing (section 5.2): isosceles corner cutting, then midpoint sampling.
 //!
-//! Reading of Figure 5 and the formula `l = d / (2 cos(beta/2))`: at a corner B between A and C,
-//! beta is the direction change, the angle between B - A and C - B. The triangle D-B-E has its apex
-//! at B with apex angle pi - beta (the supplement of the direction change, i.e. the interior angle
-//! A-B-C), D on BA and E on BC at the waist length l from B. Its base is then
-//! |DE| = 2 l sin((pi - beta)/2) = 2 l cos(beta/2) = d: **d is the length of the base**, the new
-//! short leg that replaces the two waists. The path A-B-C becomes A-D-E-C only when
-//! - DE keeps the safety margin (exact segment clearance, "ensuring that the bottom edge does
-//!   not collide"); A-D and E-C lie on the old legs, which were already safe;
-//! - l is at most half of each adjacent leg, so cuts at successive corners never overlap;
-//! - the corner is a real one: beta above [`MIN_TURN_RAD`] (nearly straight corners need no cut)
-//!   and below pi - [`MIN_TURN_RAD`] (a reversal would need an unbounded l);
-//! - the corner is not marked `keep` (dwell points, where the vehicle must pass through B).
-//!
-//! Corners are cut against the original neighbours, so the result does not depend on the order
-//! of processing. Labels: D and E are unlabelled and a cut corner's label moves to the midpoint
-//! of DE, which the midpoint sampling inserts anyway and which is the new path's closest point to
-//! B (the foot of the triangle's altitude). Midpoints are otherwise unlabelled.
+//! At a corner B between A and C, the path A-B-C becomes A-D-E-C, with D and E on the legs at the
+//! waist length `l = d / (2 cos(beta/2))` from B (beta the direction change, d = |DE|), when DE
+//! keeps the safety margin, l is at most half of each adjacent leg, beta lies between
+//! [`MIN_TURN_RAD`] and pi - [`MIN_TURN_RAD`], and the corner is not marked `keep`. Corners are
+//! cut against the original neighbours; a cut corner's label moves to the midpoint of DE.
+//! Reading of Figure 5 and the conditions: docs/route.md.
 
 use crate::math::Vec3;
 use crate::scene::collision::CollisionWorld;

@@ -1,18 +1,10 @@
 //! The only user of parry3d: clearance, segment and swept tests.
 //!
-//! Every obstacle is kept twice: once as an axis-aligned bounding box (AABB) and a bounding sphere,
-//! which give cheap lower bounds on the distance, and once as the exact shape. Point queries on
-//! boxes, cylinders and capsules are closed-form (they are the hot path of the A* occupancy test);
-//! segment queries on boxes and cylinders, and every query on meshes, go through parry3d.
-//!
-//! Conventions:
-//! - distances are Euclidean, in metres, and 0 inside (or touching) an obstacle;
-//! - the ground z = 0 is not an obstacle (the vehicle takes off from it); the flight volume is a
-//!   separate constraint ([`super::FlightVolume::contains`]);
-//! - with no obstacles at all every clearance is `f64::INFINITY`;
-//! - a mesh is solid (0 inside) when it is closed (every edge shared by exactly two triangles;
-//!   its winding is made outward from the sign of its volume), otherwise it is a surface and only
-//!   its triangles count.
+//! Every obstacle is kept as a bounding box and sphere (cheap lower bounds on the distance) and as
+//! its exact shape. Point queries on boxes, cylinders and capsules are closed-form; the other
+//! queries go through parry3d. Distances are Euclidean, in metres, and 0 inside (or touching) an
+//! obstacle; the ground is not an obstacle; with no obstacles every clearance is infinite.
+//! Conventions in full (meshes, the flight volume): docs/scene.md.
 
 use super::{Obstacle, Scene};
 use crate::math::{PPose, UnitQuat, Vec3, point_segment_distance, pose, to_parry, v3};

@@ -1,27 +1,11 @@
 //! The parametric ship-to-shore (STS) quay crane and the built-in default scene.
 //!
-//! Frame (the paper's Figure 3): x runs across the quay, from the water (small x, the boom's side)
-//! to the land (large x); y runs along the quay, which is the direction the crane travels on its
-//! rails; z is up from the quay deck (z = 0). The seaside rail is the line x = `rail_x_m`, the
-//! landside rail is x = `rail_x_m + rail_gauge_m`. Several cranes on one quay therefore stand side
-//! by side along y (see [`quay`]).
-//!
-//! With the defaults the crane is 132 m long (x from 55 to 187), 22 m wide (y from 84 to 106, the
-//! outer faces of the two frames) and 70 m high, and the paper's start (120, 95, 0) and end
-//! (151, 95, 0) are on the deck between the seaside and between the landside legs.
-//!
-//! Structure, per frame (the "L" frame at the low-y side, "R" at the high-y side): a seaside and
-//! a landside leg, a sill beam joining them, the boom (seaside of the seaside leg) and the girder
-//! (landside of it) at `boom_height_m`, the A-frame (a front and a rear strut up to the apex), two
-//! forestays from the apex to the boom and a backstay to the girder's landside end. Shared by both
-//! frames: the two portal beams on top of the legs, the apex cross beam, the end beams of boom and
-//! girder, the machinery house on the backreach and the trolley.
-//!
-//! Vulnerable points: 20 per frame at the joints where fatigue cracks start, numbered along a
-//! flight that climbs the seaside leg, flies out along the boom and back under it, climbs the
-//! A-frame, follows the backstay down to the girder end and comes back down the landside leg.
-//! The expert order is start, L1..L20, R20..R1, end: the R frame is flown in reverse, so the
-//! vehicle crosses between frames once, at the landside legs.
+//! Frame (the paper's Figure 3): x runs across the quay from the water to the land, y along the
+//! quay (the direction the crane travels on its rails), z up from the deck. Several cranes on one
+//! quay stand side by side along y (see [`quay`]). With the defaults the crane is 132 m long,
+//! 22 m wide and 70 m high, and has 20 vulnerable points per frame (L1..L20, R1..R20), flown in
+//! the expert order start, L1..L20, R20..R1, end.
+//! The structure, member by member, and the points' order: docs/scene.md.
 
 use super::validate::FieldError;
 use super::{FlightVolume, Obstacle, Scene, VulnerablePoint};

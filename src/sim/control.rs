@@ -1,25 +1,9 @@
 //! The geometric tracking controller on SE(3) of Lee, Leok and McClamroch (2010), in the z-up form of
 //! the paper's section 3, with the desired attitude, body rates and body angular acceleration from
-//! differential flatness.
-//!
-//! ```text
-//! e_x = x - x_d,  e_v = v - v_d
-//! F   = -k_x e_x - k_v e_v + m g e3 + m x_d''          (desired force, world)
-//! f   = F . R e3                                        (u1)
-//! b3d = F / |F|,  b1c = (cos psi, sin psi, 0),  b2d = b3d x b1c / |b3d x b1c|,  b1d = b2d x b3d
-//! e_R = 1/2 (R_d^T R - R^T R_d)^v,  e_W = W - R^T R_d W_d
-//! M   = -k_R e_R - k_W e_W + W x J W - J (W^ R^T R_d W_d - R^T R_d W_d')   ([u2, u3, u4])
-//! ```
-//!
-//! The gains are diagonal (per world axis for k_x, k_v, per body axis for k_R, k_W); Lee's are the
-//! scalar case.
-//!
-//! W_d and W_d' are the first and second derivatives of R_d(t) = [b1d b2d b3d]: with the columns'
-//! derivatives, W_d = (b3.b2', b1.b3', b2.b1') and W_d' = (b3'.b2' + b3.b2'', b1'.b3' + b1.b3'',
-//! b2'.b1' + b2.b1''), exact for R_d^T R_d' = W_d^ and R_d' = R_d W_d^. The columns' derivatives come
-//! from F, F' and F'' and from psi, psi', psi''. Two choices for F' and F'' ([`FeedForward`]):
-//! the full one differentiates F along the closed loop (jerk, snap and the error dynamics), the
-//! nominal one uses m x_d''' and m x_d'''' only.
+//! differential flatness. The gains are diagonal (per world axis for k_x, k_v, per body axis for
+//! k_R, k_W). [`FeedForward`] picks how F' and F'' are formed: along the closed loop, or from the
+//! nominal jerk and snap only.
+//! Control law and the derivatives of the desired attitude: docs/sim.md.
 
 use super::model::{G, Vehicle};
 use crate::math::{Mat3, Vec3};

@@ -1,24 +1,9 @@
 //! Seeded disturbances: wind with gusts acting through aerodynamic drag, sensor noise, an initial
-//! offset.
-//!
-//! - Drag: F = 1/2 rho C_d A |v_rel| v_rel with v_rel = wind - v (quadratic, isotropic, C_d A from
-//!   the vehicle).
-//! - Gusts: per world axis a first-order Gauss-Markov process (exponentially correlated, i.e.
-//!   first-order low-pass filtered white Gaussian noise) with standard deviation `gust_std_mps` and
-//!   correlation time `gust_time_constant_s`, sampled exactly at each control step:
-//!   g_{k+1} = a g_k + sigma sqrt(1 - a^2) n_k, a = exp(-dt / tau). This is the first-order
-//!   shaping filter of the Dryden longitudinal spectrum with a fixed time constant L / V instead of
-//!   the altitude- and speed-dependent one. It starts from its stationary distribution.
-//! - Sensor noise: zero-mean Gaussian errors on the state the controller sees. Position, velocity
-//!   and attitude (a rotation R exp([delta]x), delta per body axis) come from a state estimator,
-//!   whose errors are slow: each component is a first-order Gauss-Markov process with correlation
-//!   time `estimate_time_constant_s` and the given standard deviation. The body rates come from
-//!   the gyro: white noise, drawn anew at every control step. Errors are measured on the true
-//!   state.
-//!
-//! Every random number comes from [`SplitMix64`](crate::rng::SplitMix64), so the same seed gives a
-//! bit-identical run. Gusts and sensor noise draw from two streams split from the seed, so turning
-//! the sensor noise on or off leaves the gusts unchanged.
+//! offset. Gusts and the state estimator's errors are first-order Gauss-Markov processes, the
+//! gyro's noise is white. Every random number comes from [`SplitMix64`](crate::rng::SplitMix64),
+//! so the same seed gives a bit-identical run; gusts and sensor noise draw from two streams split
+//! from the seed, so turning the sensor noise on or off leaves the gusts as they are.
+//! The models: docs/sim.md.
 
 use super::control::Measured;
 use crate::math::{Mat3, UnitQuat, Vec3};

@@ -1,18 +1,7 @@
 //! The rigid-body quadrotor of the paper's section 3 (z-up world), its rotors and their mixer, and
-//! one RK4 step.
-//!
-//! Equations (world frame W with z up, body frame B, R = R_WB):
-//!
-//! ```text
-//! m r'' = -m g z_W + u1 z_B + F_drag          (translation)
-//! J w'  = -w x J w + [u2, u3, u4]             (rotation, body frame)
-//! q'    = 1/2 q (x) (0, w)                    (attitude as a unit quaternion)
-//! W_i'  = (W_cmd,i - W_i) / tau_m             (first-order rotor speed lag)
-//! ```
-//!
-//! with `u1 = sum k_f W_i^2`, and the torques from the rotor positions and spin directions. The
-//! paper's flattened text prints `m g z_W`; with z_W = +z up gravity is `-m g z_W`. Rotor gyroscopic
-//! effects, blade flapping and rotor drag are not modelled.
+//! one RK4 step: translation under gravity, thrust and drag, rotation under the body torques,
+//! the attitude as a unit quaternion and a first-order lag on each rotor's speed.
+//! Equations: docs/sim.md.
 
 use crate::math::{Mat3, UnitQuat, Vec3};
 use nalgebra::{Matrix4, Quaternion, SVector, Vector4};
