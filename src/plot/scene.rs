@@ -198,8 +198,14 @@ pub(super) fn draw(scene: &Scene, result: &PlanResult, s: &PlanSamples) -> DrawR
         );
         let inner = root.titled(&title, (FONT, 24))?;
         let cells = inner.split_evenly((2, 2));
+        let drawing = Drawing {
+            scene,
+            result,
+            samples: s,
+            prep: &prep,
+        };
         for (k, view) in VIEWS.iter().enumerate() {
-            draw_view(&cells[k], k, view, scene, result, s, &prep)?;
+            draw_view(&cells[k], k, view, &drawing)?;
         }
         draw_legend(&cells[3], result, s, &prep)?;
         root.present()?;
@@ -212,16 +218,23 @@ pub(super) fn class_color(class: usize) -> RGBColor {
     RGBColor(r, g, b)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn draw_view(
-    area: &Area<'_>,
-    k: usize,
-    view: &View,
-    scene: &Scene,
-    result: &PlanResult,
-    s: &PlanSamples,
-    prep: &Prepared,
-) -> DrawResult<()> {
+/// What every view of the scene plot draws from: the scene, the plan, its samples and what
+/// [`draw`] worked out from them once.
+struct Drawing<'a> {
+    scene: &'a Scene,
+    result: &'a PlanResult,
+    samples: &'a PlanSamples,
+    prep: &'a Prepared,
+}
+
+/// View `k` of the plot (top, side or front) in its cell.
+fn draw_view(area: &Area<'_>, k: usize, view: &View, d: &Drawing<'_>) -> DrawResult<()> {
+    let Drawing {
+        scene,
+        result,
+        samples: s,
+        prep,
+    } = *d;
     let route: Vec<(f64, f64)> = result
         .route
         .waypoints
