@@ -1,8 +1,10 @@
-//! Synthetic plans for the plot and export tests: hand-made degree-7 segments along a zig-zag
+//! Synthetic plans for the plot and export tests and the example plots: hand-made degree-7 segments along a zig-zag
 //! route, each leg bulging up from the straight line so the deviation is known.
 
 use crate::eval::{HistogramBin, Metrics};
-use crate::pipeline::{Method, PlanParams, PlanResult, RouteOut};
+use crate::pipeline::{
+    ComparisonResult, Method, MethodComparison, PlanParams, PlanResult, RouteOut, Summary, Trial,
+};
 use crate::scene::{FlightVolume, Obstacle, Scene, VulnerablePoint};
 use crate::sim::{Tracking, TrackingSample};
 use crate::traj::poly::Segment;
@@ -245,5 +247,45 @@ pub fn plan(legs: usize, simulate: bool) -> PlanResult {
         solver: SolveReport::default(),
         timing_ms: BTreeMap::new(),
         tracking,
+    }
+}
+
+/// A method's summary, its figures scaled by `scale`.
+pub fn summary(scale: f64) -> Summary {
+    Summary {
+        collisions_detected: 1.0 * scale,
+        mean_deviation_m: 0.5 * scale,
+        max_deviation_m: 2.0 * scale,
+        length_m: 300.0 * scale,
+        duration_s: 90.0,
+        min_clearance_m: Some(1.5),
+        share_first_bin: 0.9,
+        points_inspected: 38.0,
+        points_missed: 2.0,
+    }
+}
+
+/// A three-trial comparison of every method, one corridor trial failed.
+pub fn comparison() -> ComparisonResult {
+    ComparisonResult {
+        trials: 3,
+        seed: 10,
+        params: params(),
+        methods: Method::ALL
+            .iter()
+            .enumerate()
+            .map(|(i, m)| MethodComparison {
+                method: *m,
+                trials: (0..3)
+                    .map(|k| Trial {
+                        seed: 10 + k,
+                        metrics: (i != 2 || k != 1).then(Default::default),
+                        error: (i == 2 && k == 1).then(|| "corridor infeasible".to_string()),
+                    })
+                    .collect(),
+                average: summary(1.0 + i as f64),
+                maximum: summary(1.5 + i as f64),
+            })
+            .collect(),
     }
 }

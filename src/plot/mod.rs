@@ -8,8 +8,8 @@ mod charts;
 mod comparison;
 pub(crate) mod data;
 pub mod error;
-#[cfg(test)]
-pub(crate) mod fixtures;
+pub mod examples;
+pub mod fixtures;
 pub mod kind;
 mod render;
 mod scene;

@@ -5,7 +5,7 @@ use super::style::*;
 use super::svgcheck::{Element, parse};
 use super::*;
 use crate::eval::sampling;
-use crate::pipeline::{ComparisonResult, Method, MethodComparison, PlanResult, Summary, Trial};
+use crate::pipeline::{ComparisonResult, PlanResult};
 use plotters::style::RGBColor;
 
 fn check(svg: &str) -> Vec<Element> {
@@ -361,7 +361,7 @@ fn no_plot_text_is_under_the_minimum_size() {
     for trials in [1, 3] {
         let c = ComparisonResult {
             trials,
-            ..comparison()
+            ..fixtures::comparison()
         };
         check_svg(
             &format!("comparison of {trials}"),
@@ -500,47 +500,9 @@ fn long_plan_renders_under_size_bound() {
     }
 }
 
-fn summary(scale: f64) -> Summary {
-    Summary {
-        collisions_detected: 1.0 * scale,
-        mean_deviation_m: 0.5 * scale,
-        max_deviation_m: 2.0 * scale,
-        length_m: 300.0 * scale,
-        duration_s: 90.0,
-        min_clearance_m: Some(1.5),
-        share_first_bin: 0.9,
-        points_inspected: 38.0,
-        points_missed: 2.0,
-    }
-}
-
-fn comparison() -> ComparisonResult {
-    ComparisonResult {
-        trials: 3,
-        seed: 10,
-        params: fixtures::params(),
-        methods: Method::ALL
-            .iter()
-            .enumerate()
-            .map(|(i, m)| MethodComparison {
-                method: *m,
-                trials: (0..3)
-                    .map(|k| Trial {
-                        seed: 10 + k,
-                        metrics: (i != 2 || k != 1).then(Default::default),
-                        error: (i == 2 && k == 1).then(|| "corridor infeasible".to_string()),
-                    })
-                    .collect(),
-                average: summary(1.0 + i as f64),
-                maximum: summary(1.5 + i as f64),
-            })
-            .collect(),
-    }
-}
-
 #[test]
 fn comparison_plot_has_four_panels_with_grouped_bars() {
-    let svg = render_comparison(ComparisonPlotKind::Comparison, &comparison()).unwrap();
+    let svg = render_comparison(ComparisonPlotKind::Comparison, &fixtures::comparison()).unwrap();
     let e = check(&svg);
     assert_texts(
         &e,
@@ -592,7 +554,7 @@ fn comparison_plot_has_four_panels_with_grouped_bars() {
     assert_eq!(comparison::count_tick(&1.9999999), "2");
     let empty = ComparisonResult {
         methods: Vec::new(),
-        ..comparison()
+        ..fixtures::comparison()
     };
     assert!(matches!(
         render_comparison(ComparisonPlotKind::Comparison, &empty),
@@ -604,7 +566,7 @@ fn comparison_plot_has_four_panels_with_grouped_bars() {
 fn one_trial_comparison_says_so_and_draws_one_bar_per_method() {
     let c = ComparisonResult {
         trials: 1,
-        ..comparison()
+        ..fixtures::comparison()
     };
     let svg = render_comparison(ComparisonPlotKind::Comparison, &c).unwrap();
     let e = check(&svg);
@@ -747,32 +709,4 @@ mod web {
             }
         }
     }
-}
-
-/// `cargo test --lib plot::tests::write_examples -- --ignored` writes every plot of the fixtures
-/// to `$TMPDIR/quayplan-plots/` for looking at.
-#[test]
-#[ignore]
-fn write_examples() {
-    let dir = std::env::temp_dir().join("quayplan-plots");
-    std::fs::create_dir_all(&dir).unwrap();
-    let plan = fixtures::plan(12, true);
-    for k in PlotKind::ALL {
-        let svg = render_plan(k, &fixtures::scene(), &plan).unwrap();
-        std::fs::write(dir.join(format!("{k}.svg")), svg).unwrap();
-    }
-    let svg = render_comparison(ComparisonPlotKind::Comparison, &comparison()).unwrap();
-    std::fs::write(dir.join("comparison.svg"), svg).unwrap();
-    let long = fixtures::plan(2_000, false);
-    for k in [PlotKind::Scene, PlotKind::Deviation] {
-        let svg = render_plan(k, &fixtures::scene(), &long).unwrap();
-        std::fs::write(dir.join(format!("{k}-2000.svg")), svg).unwrap();
-    }
-    let job = serde_json::json!({"id": "example", "status": "succeeded", "result": plan});
-    std::fs::write(dir.join("job.json"), job.to_string()).unwrap();
-    std::fs::write(
-        dir.join("samples.csv"),
-        crate::export::samples_csv(&plan, 0.1),
-    )
-    .unwrap();
 }

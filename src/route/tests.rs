@@ -224,33 +224,6 @@ fn cancelled_routing_stops() {
     assert_eq!(r.unwrap_err(), RouteError::Stopped(Stop::Cancelled));
 }
 
-/// `cargo test --release --lib route_timing -- --ignored --nocapture`
-#[test]
-#[ignore]
-fn route_timing() {
-    let s = default_scene();
-    let world = CollisionWorld::new(&s).unwrap();
-    let mission = s.mission().unwrap();
-    let opts = opts_for(&s);
-    let t = std::time::Instant::now();
-    let n = 20;
-    let mut r = None;
-    for _ in 0..n {
-        r = Some(plan_route(&world, &s.volume, &mission, &opts, &Cancel::new()).unwrap());
-    }
-    let per = t.elapsed().as_secs_f64() * 1e3 / n as f64;
-    let r = r.unwrap();
-    let t2 = std::time::Instant::now();
-    let (p, _) = preprocess::preprocess(&world, &r.waypoints, &r.labels, &[], 4.0, opts.margin_m);
-    let pre = t2.elapsed().as_secs_f64() * 1e3;
-    println!(
-        "route of the default mission: {per:.2} ms ({} waypoints, {} expansions); preprocess {pre:.3} ms -> {} points",
-        r.waypoints.len(),
-        r.expanded_nodes,
-        p.len()
-    );
-}
-
 #[test]
 fn very_narrow_slot_needs_the_exact_edge_attempt() {
     // A 3.4 m slot: 1.7 m clearance at its centre, under the margin plus half a cell diagonal
