@@ -1,10 +1,10 @@
 //! Figure 7: obstacles, the straight route and the trajectory coloured by its deviation from the
 //! route, in three orthographic views (top x-y, side x-z, front y-z) and a legend panel.
 
-use super::data::{
-    PlanSamples, colormap, convex_hull, finite_max, finite_mean, finite_range, simplify,
-};
-use super::{BLUE, DARK, DrawResult, FONT, GREEN, GREY, fmt_num, padded, ticks};
+use super::data::{colormap, convex_hull, finite_max, finite_mean, finite_range, simplify};
+use super::error::DrawResult;
+use super::style::{BLUE, DARK, FONT, GREEN, GREY, PURPLE, RED, fmt_num, padded, ticks};
+use crate::eval::sampling::PlanSamples;
 use crate::math::{UnitQuat, Vec3, v3};
 use crate::pipeline::PlanResult;
 use crate::scene::{Obstacle, Scene};
@@ -29,9 +29,9 @@ const CLASSES: usize = 16;
 const MAX_MARKERS: usize = 300;
 /// Above this many obstacles only their outlines are drawn, to keep the file small.
 const MAX_FILLED: usize = 400;
-const VULNERABLE: RGBColor = super::RED;
+const VULNERABLE: RGBColor = RED;
 /// Ring around an inspection position the trajectory missed by more than the tolerance.
-const MISSED: RGBColor = super::PURPLE;
+const MISSED: RGBColor = PURPLE;
 const OBSTACLE_FILL: RGBColor = RGBColor(150, 150, 150);
 
 /// One orthographic view: which world axes go right and up.
@@ -198,8 +198,14 @@ pub(super) fn draw(scene: &Scene, result: &PlanResult, s: &PlanSamples) -> DrawR
         );
         let inner = root.titled(&title, (FONT, 24))?;
         let cells = inner.split_evenly((2, 2));
+        let drawing = Drawing {
+            scene,
+            result,
+            samples: s,
+            prep: &prep,
+        };
         for (k, view) in VIEWS.iter().enumerate() {
-            draw_view(&cells[k], k, view, scene, result, s, &prep)?;
+            draw_view(&cells[k], k, view, &drawing)?;
         }
         draw_legend(&cells[3], result, s, &prep)?;
         root.present()?;
@@ -212,16 +218,23 @@ pub(super) fn class_color(class: usize) -> RGBColor {
     RGBColor(r, g, b)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn draw_view(
-    area: &Area<'_>,
-    k: usize,
-    view: &View,
-    scene: &Scene,
-    result: &PlanResult,
-    s: &PlanSamples,
-    prep: &Prepared,
-) -> DrawResult<()> {
+/// What every view of the scene plot draws from: the scene, the plan, its samples and what
+/// [`draw`] worked out from them once.
+struct Drawing<'a> {
+    scene: &'a Scene,
+    result: &'a PlanResult,
+    samples: &'a PlanSamples,
+    prep: &'a Prepared,
+}
+
+/// View `k` of the plot (top, side or front) in its cell.
+fn draw_view(area: &Area<'_>, k: usize, view: &View, d: &Drawing<'_>) -> DrawResult<()> {
+    let Drawing {
+        scene,
+        result,
+        samples: s,
+        prep,
+    } = *d;
     let route: Vec<(f64, f64)> = result
         .route
         .waypoints
