@@ -656,7 +656,7 @@ fn cmd_serve(a: ServeArgs) -> Result<(), String> {
     if a.api_keys_file.is_some() && !cfg.api_keys.enabled() {
         return Err("--api-keys-file holds no key".into());
     }
-    cfg.cors = service::door::Cors::parse(a.cors_origins.as_deref().unwrap_or(""))
+    cfg.cors = service::middleware::cors::Cors::parse(a.cors_origins.as_deref().unwrap_or(""))
         .map_err(|e| e.to_string())?;
     cfg.metrics_addr = a.metrics_addr.filter(|s| !s.trim().is_empty());
     let rt = tokio::runtime::Builder::new_multi_thread()

@@ -4,7 +4,7 @@
 mod common;
 use common::*;
 use quayplan::service::auth::ApiKeys;
-use quayplan::service::door::Cors;
+use quayplan::service::middleware::cors::Cors;
 use quayplan::service::{AppState, ServiceConfig};
 use serde_json::{Value, json};
 use std::collections::HashSet;
@@ -434,7 +434,10 @@ async fn every_kind_of_answer_carries_the_security_headers() {
     assert!(!csp.contains("http"), "{csp}");
     // JSON, a problem, a 405, the document, metrics.
     let r = c.get(s.url("/healthz")).send().await.unwrap();
-    assert_eq!(assert_secured(&r, "json"), quayplan::service::door::CSP_API);
+    assert_eq!(
+        assert_secured(&r, "json"),
+        quayplan::service::middleware::security::CSP_API
+    );
     let r = c.get(s.url("/v1/plans/nope")).send().await.unwrap();
     assert_eq!(r.status(), 404);
     assert_secured(&r, "problem");

@@ -267,20 +267,6 @@ pub async fn gate(State(gate): State<Arc<Gate>>, req: Request, next: Next) -> Re
     next.run(req).await
 }
 
-/// The page's helper: asks for the API key when the service answers 401, and adds it to the
-/// page's API calls (served open, like the page).
-#[utoipa::path(get, path = "/auth.js", tag = "web", responses((status = 200, description = "JavaScript", content_type = "text/javascript", body = String)))]
-pub async fn auth_js() -> Response {
-    let mut r = Response::new(axum::body::Body::from(include_str!("web/auth.js")));
-    r.headers_mut().insert(
-        header::CONTENT_TYPE,
-        HeaderValue::from_static("text/javascript; charset=utf-8"),
-    );
-    r.headers_mut()
-        .insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
-    r
-}
-
 /// Names of the two security schemes in the OpenAPI document.
 pub const SCHEME_BEARER: &str = "bearer";
 pub const SCHEME_HEADER: &str = "apiKey";

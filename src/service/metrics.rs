@@ -1,7 +1,7 @@
 //! A small Prometheus text-format registry: counters, gauges and fixed-bucket histograms.
 //! Written here rather than pulled in, because the service needs six series and no push gateway.
 
-use super::jobs::{JobKind, JobStatus};
+use super::job::{JobKind, JobStatus};
 use axum::http::Method;
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -67,11 +67,14 @@ struct Inner {
     running: usize,
 }
 
-/// The service's metrics.
+/// The service's Prometheus registry: request, job, queue and stage series.
 #[derive(Default)]
-pub struct Metrics {
+pub struct Registry {
     inner: Mutex<Inner>,
 }
+
+/// The name the job store imports the registry by.
+pub use Registry as Metrics;
 
 fn esc(s: &str) -> String {
     s.replace('\\', "\\\\")
@@ -79,7 +82,7 @@ fn esc(s: &str) -> String {
         .replace('\n', "\\n")
 }
 
-impl Metrics {
+impl Registry {
     /// Counts one answered request. The labels are bounded by construction: the method is one of
     /// the nine standard ones or `other` (any token is a valid HTTP method, and a client may send
     /// 60 KB of one), and the route is a matched route template (`/v1/plans/{id}`, never the raw
@@ -88,7 +91,7 @@ impl Metrics {
         self.request_labelled(route, method_label(method), status, seconds)
     }
 
-    /// [`Metrics::request`] with the method already folded by [`method_label`] (the middleware
+    /// [`Registry::request`] with the method already folded by [`method_label`] (the middleware
     /// takes the label before the request moves on, rather than clone a method that may be 60 KB).
     pub fn request_labelled(
         &self,
@@ -227,7 +230,7 @@ mod tests {
 
     #[test]
     fn hostile_methods_and_paths_fold_into_other() {
-        let m = Metrics::default();
+        let m = Registry::default();
         for i in 0..500 {
             let token = format!("X{}{i}", "A".repeat(1000));
             let method = Method::from_bytes(token.as_bytes()).unwrap();
@@ -253,7 +256,7 @@ mod tests {
 
     #[test]
     fn route_labels_are_capped() {
-        let m = Metrics::default();
+        let m = Registry::default();
         for i in 0..1000 {
             m.request(Some(&format!("/r{i}")), &Method::GET, 200, 0.001);
         }

@@ -1,6 +1,7 @@
 //! Unit tests that need the test-only fault-injection hook (compiled in only under cfg(test)).
 
-use super::jobs::{JobKind, JobStatus, PANIC_SCENE, Work};
+use super::job::{JobKind, JobStatus, PreparedJob};
+use super::run::PANIC_SCENE;
 use super::{AppState, ServiceConfig, app};
 use crate::pipeline;
 use crate::request::PlanRequest;
@@ -32,7 +33,7 @@ async fn a_panicking_job_fails_with_500_and_the_worker_keeps_serving() {
     bad.scene.name = Some(PANIC_SCENE.into());
     let id = state
         .jobs
-        .submit(JobKind::Plan, Work::Plan(Box::new(bad)), None)
+        .submit(JobKind::Plan, PreparedJob::Plan(Box::new(bad)), None)
         .unwrap();
     let st = state.clone();
     let idc = id.clone();
@@ -67,7 +68,7 @@ async fn a_panicking_job_fails_with_500_and_the_worker_keeps_serving() {
         .jobs
         .submit(
             JobKind::Plan,
-            Work::Plan(Box::new(good)),
+            PreparedJob::Plan(Box::new(good)),
             Some(Arc::new(crate::scene::quay_crane::default_scene())),
         )
         .unwrap();
