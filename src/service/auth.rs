@@ -1,7 +1,7 @@
 //! Optional API-key authentication for `/v1/*` (and `/metrics` on the main listener).
 //!
 //! Keys come from `QUAYPLAN_API_KEYS` (comma-separated) and/or `--api-keys-file` (one key per
-//! line, `#` comments). With no key configured the service is open, as before. With keys, a
+//! line, `#` comments). With no key configured the service is open. With keys, a
 //! request to `/v1/*` must carry one as `Authorization: Bearer <key>` or `X-API-Key: <key>`:
 //! none or a malformed one answers 401 with `WWW-Authenticate: Bearer realm="quayplan"`, a key
 //! that is not configured answers 403. The comparison runs in time that depends only on the

@@ -7,19 +7,8 @@
 //! When a permit cannot be had the request is refused at once (admission control): 503 with
 //! `Retry-After` for transient request memory, 429 for job inputs (the queue is full in bytes), and
 //! 413 for a single request that could never fit. Nothing waits for memory, so nothing can pile up.
-//!
-//! # The bound and how the limits derive from it
-//! The deployment gives the process `memory_limit_bytes` (512 MiB by default, the pod's limit).
-//! [`Limits::derive`] splits it:
-//!
-//! | slice | default (2 workers) | what |
-//! |---|---|---|
-//! | base | 64 MiB | code, runtime, threads, allocator slack, the default scene |
-//! | retained | bound / 4 = 128 MiB | finished results kept for clients (`max_retained_bytes`) |
-//! | per worker | 24 MiB each | a running job's scratch that is not its input (grid, QP, result) |
-//! | budget | the rest, 272 MiB | bodies, parses, job inputs, responses in flight |
-//!
-//! The budget is never below [`MIN_BUDGET_BYTES`]; with many workers the operator raises the bound.
+//! [`Limits::derive`] splits the process's memory bound into the budget and the rest; the split
+//! and where the factors below come from: docs/service.md.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -37,13 +26,11 @@ pub const MIN_BUDGET_BYTES: usize = 32 * MIB;
 
 /// Bytes the typed parse of a body may take at its peak, per body byte: the body itself, serde's
 /// buffered `Content` of an internally tagged obstacle (a mesh's numbers, about 5 times their
-/// text), the typed values and the doubling of growing vectors. Measured with
-/// `benches/memory_attack.py` (see BENCHMARKS.md).
+/// text), the typed values and the doubling of growing vectors (docs/service.md).
 pub const PARSE_FACTOR: usize = 8;
 /// A job input's bytes per byte of its scene's meshes, at the peak of its validation: the request's
 /// copy, the prepared scene, the job's shared copy, the collision world (parry's triangle mesh with
-/// its BVH) and the validation's scratch. Measured: one 200,000-triangle scene (4.8 MB of mesh)
-/// peaks at about 92 MB over the idle process, so 20 (see BENCHMARKS.md).
+/// its BVH) and the validation's scratch (docs/service.md).
 pub const MESH_INPUT_FACTOR: usize = 20;
 /// Each further run of a comparison (one per method) holds its own scene copy and world.
 pub const MESH_RUN_FACTOR: usize = 8;
@@ -59,7 +46,7 @@ pub const PLOT_BYTES: usize = 16 * MIB;
 /// What one streamed CSV download holds: its sampler and a few chunks in flight.
 pub const CSV_STREAM_BYTES: usize = 2 * MIB;
 
-/// How the stated bound is split (see the module docs).
+/// How the stated bound is split (docs/service.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Limits {
     pub memory_limit_bytes: usize,

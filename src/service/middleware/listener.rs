@@ -33,7 +33,7 @@ pub struct ProblemIo<I> {
     /// After a rewritten answer: on shutdown, what is left of the client's request is read and
     /// dropped (up to [`LINGER_BYTES`], for at most [`LINGER`]) before the socket closes. A socket
     /// closed with unread input sends a reset, and the client's stack may then drop the answer
-    /// it had already received (seen under load with a 500 KB head).
+    /// it had already received.
     linger: Option<Linger>,
 }
 

@@ -31,7 +31,7 @@ pub async fn catch_panic(req: Request, next: Next) -> Response {
 
 /// The longest request target answered normally (path and query, in bytes); longer ones get a 414
 /// problem here. (Past 65,534 bytes hyper answers 414 itself, before any handler runs;
-/// [`door::ProblemListener`] gives that answer its problem body.)
+/// [`super::listener::ProblemListener`] gives that answer its problem body.)
 pub const MAX_URI_BYTES: usize = 16 * 1024;
 
 /// Any error answer that is not problem+json yet (axum's 405, a bad path or query) becomes one.
