@@ -8,10 +8,12 @@ use crate::service::state::AppState;
 use crate::service::store::Unavailable;
 use std::sync::Arc;
 
+/// The job store could not be reached: 503, retry in a second.
 pub(super) fn unavailable(_: Unavailable) -> ApiError {
     ApiError::Unavailable { retry_after_s: 1 }
 }
 
+/// The job of this kind with this id (an expired id answers as expired, whatever its kind).
 pub(super) async fn find(state: &AppState, kind: JobKind, id: &str) -> Result<Snapshot, ApiError> {
     match state.jobs.fetch(id).await.map_err(unavailable)? {
         Some(s) if s.kind == kind || s.status == JobStatus::Expired => Ok(s),
@@ -22,6 +24,7 @@ pub(super) async fn find(state: &AppState, kind: JobKind, id: &str) -> Result<Sn
     }
 }
 
+/// A succeeded job's typed result and its scene, for the routes that draw or export it.
 pub(super) async fn succeeded(
     state: &AppState,
     kind: JobKind,

@@ -12,6 +12,7 @@ use crate::service::state::AppState;
 use axum::http::{HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 
+/// The typed view's fields, in the order the JSON has them.
 #[derive(serde::Serialize)]
 struct View<'a, R: serde::Serialize> {
     id: &'a str,
@@ -23,6 +24,7 @@ struct View<'a, R: serde::Serialize> {
     error: Option<&'a Problem>,
     links: Links,
 }
+
 /// A job's view as JSON bytes: the typed result serialized, or a stored one spliced in.
 fn view_bytes(s: &Snapshot, kind: JobKind) -> Vec<u8> {
     let (plan, comparison, mission) = match &s.output {
