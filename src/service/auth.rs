@@ -1,7 +1,7 @@
 //! Optional API-key authentication for `/v1/*` (and `/metrics` on the main listener).
 //!
 //! Keys come from `QUAYPLAN_API_KEYS` (comma-separated) and/or `--api-keys-file` (one key per
-//! line, `#` comments). With no key configured the service is open, as before. With keys, a
+//! line, `#` comments). With no key configured the service is open. With keys, a
 //! request to `/v1/*` must carry one as `Authorization: Bearer <key>` or `X-API-Key: <key>`:
 //! none or a malformed one answers 401 with `WWW-Authenticate: Bearer realm="quayplan"`, a key
 //! that is not configured answers 403. The comparison runs in time that depends only on the
@@ -265,20 +265,6 @@ pub async fn gate(State(gate): State<Arc<Gate>>, req: Request, next: Next) -> Re
         };
     }
     next.run(req).await
-}
-
-/// The page's helper: asks for the API key when the service answers 401, and adds it to the
-/// page's API calls (served open, like the page).
-#[utoipa::path(get, path = "/auth.js", tag = "web", responses((status = 200, description = "JavaScript", content_type = "text/javascript", body = String)))]
-pub async fn auth_js() -> Response {
-    let mut r = Response::new(axum::body::Body::from(include_str!("web/auth.js")));
-    r.headers_mut().insert(
-        header::CONTENT_TYPE,
-        HeaderValue::from_static("text/javascript; charset=utf-8"),
-    );
-    r.headers_mut()
-        .insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
-    r
 }
 
 /// Names of the two security schemes in the OpenAPI document.
