@@ -1,0 +1,195 @@
+//! Submitting a job (one script queues it, or also delivers it to this replica's direct run)
+//! and cancelling one.
+
+use super::record::kind_str;
+use super::scripts::{SubmitAnswer, SubmitCall, Submitted, submit_cmd};
+use super::store::RedisStore;
+use super::timing;
+use super::work::{DirectRun, PREPARED_MAX_BYTES, PreparedWork};
+use crate::cancel::Cancel;
+use crate::service::jobs::{JobStatus, Snapshot, SubmitError};
+use crate::service::store::{NewJob, Unavailable};
+use redis::Value;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+impl RedisStore {
+    pub(super) async fn enqueue_async(&self, job: NewJob) -> Result<String, SubmitError> {
+        if self.draining.load(Ordering::SeqCst) {
+            return Err(SubmitError::ShuttingDown);
+        }
+        if !self.up.load(Ordering::SeqCst) {
+            return Err(SubmitError::Unavailable);
+        }
+        let Some(request) = job.request else {
+            // Another replica could not run it: this store needs the request body.
+            return Err(SubmitError::Unavailable);
+        };
+        let id = uuid::Uuid::new_v4().simple().to_string();
+        timing::step(&id, "accepted");
+        let key = job.idempotency_key.unwrap_or_default();
+        // A client waits and a worker slot of this replica is free: the plan starts now, beside
+        // the submit script, whose round trip (and fsync) is then off the client's path. The
+        // script delivers the entry to this replica's direct consumer in the same step, or
+        // answers that it did not (a job was waiting, the queue is full, the key is known).
+        let direct = match (job.wait && self.slots.try_take(), self.me.upgrade()) {
+            (true, Some(me)) => {
+                let cancel = Cancel::new();
+                let (tx, rx) = std::sync::mpsc::channel();
+                let run = DirectRun {
+                    id: id.clone(),
+                    work: job.work,
+                    hold: job.hold,
+                    cancel: cancel.clone(),
+                    entry: rx,
+                };
+                if self.to_direct.lock().unwrap().send(run).is_err() {
+                    // The direct threads have stopped: this replica is shutting down.
+                    self.slots.free();
+                    return Err(SubmitError::ShuttingDown);
+                }
+                Some((me, cancel, tx))
+            }
+            (slot, _) => {
+                if slot {
+                    self.slots.free();
+                }
+                // Kept for this replica's own worker, before the entry exists (the worker may
+                // take it before the script's answer is back here).
+                if job
+                    .hold
+                    .as_ref()
+                    .is_none_or(|h| h.bytes() <= PREPARED_MAX_BYTES)
+                {
+                    let work = PreparedWork {
+                        id: id.clone(),
+                        work: job.work,
+                        hold: job.hold,
+                        at: Instant::now(),
+                    };
+                    let max = self.cfg.workers.max(1) * 2;
+                    self.prepared.lock().unwrap().keep(work, max);
+                }
+                None
+            }
+        };
+        let cmd = submit_cmd(
+            &self.keys,
+            SubmitCall {
+                id: &id,
+                kind: kind_str(job.kind),
+                request,
+                key: &key,
+                bound: self.cfg.queue.max(1),
+                job_ttl_s: self.job_ttl_s(),
+                key_ttl_s: self.result_ttl_s(),
+                direct_consumer: match direct {
+                    Some(_) => self.direct_consumer(),
+                    None => String::new(),
+                },
+            },
+        );
+        type Answer = redis::RedisResult<SubmitAnswer>;
+        let r: Answer = match direct {
+            Some((me, cancel, tx)) => {
+                // In a task of its own, so that the direct run learns the answer even if this
+                // request is dropped meanwhile (its client gone): had the entry been delivered
+                // to this replica with nobody told, it would wait for the lease.
+                let run = id.clone();
+                let task = self.rt.spawn(async move {
+                    let mut conn = me.conn();
+                    let r: Answer = cmd.query_async(&mut conn).await;
+                    match &r {
+                        Ok(a) if a.outcome == Submitted::Delivered => {
+                            // Cancellable by a client from now on (nobody knew the id before).
+                            me.cancels.lock().unwrap().insert(run, cancel);
+                            me.stats.direct_runs.fetch_add(1, Ordering::Relaxed);
+                            let _ = tx.send(Some(a.entry.clone()));
+                        }
+                        _ => {
+                            // Not this replica's to run: the direct run stops. A worker takes
+                            // the entry if it was queued, and parses the stored request.
+                            cancel.cancel();
+                            let _ = tx.send(None);
+                        }
+                    }
+                    r
+                });
+                task.await.unwrap_or_else(|_| {
+                    Err(redis::RedisError::from((
+                        redis::ErrorKind::Client,
+                        "the submit task did not finish",
+                    )))
+                })
+            }
+            None => {
+                let mut conn = self.conn();
+                let r: Answer = cmd.query_async(&mut conn).await;
+                if !matches!(&r, Ok(a) if a.outcome == Submitted::Queued) {
+                    // Not queued, or an existing job answered: no worker will ask for it.
+                    let _ = self.prepared.lock().unwrap().take(&id);
+                }
+                r
+            }
+        };
+        match r {
+            Ok(a) => match a.outcome {
+                Submitted::QueueFull => Err(SubmitError::QueueFull),
+                Submitted::Delivered => {
+                    timing::step(&a.id, "queued");
+                    Ok(a.id)
+                }
+                Submitted::Queued | Submitted::Existing => {
+                    timing::step(&a.id, "queued");
+                    self.stats.waiting.fetch_add(1, Ordering::Relaxed);
+                    Ok(a.id)
+                }
+            },
+            Err(e) => {
+                tracing::warn!(error = %e, "could not queue the job on Redis");
+                Err(SubmitError::Unavailable)
+            }
+        }
+    }
+
+    pub(super) async fn cancel_async(
+        &self,
+        id: &str,
+    ) -> Result<Option<Result<Snapshot, JobStatus>>, Unavailable> {
+        // Read from Redis itself: whether the job is still queued decides what is written.
+        let Some(snap) = self.fetch_from(id, false).await? else {
+            return Ok(None);
+        };
+        if snap.status.is_final() {
+            return Ok(Some(Err(snap.status)));
+        }
+        let mut conn = self.conn();
+        let r: redis::RedisResult<Value> = redis::pipe()
+            .cmd("SET")
+            .arg(self.keys.cancel(id))
+            .arg("1")
+            .arg("EX")
+            .arg(self.job_ttl_s())
+            .ignore()
+            .cmd("PUBLISH")
+            .arg(&self.keys.channel)
+            .arg(format!("c:{id}"))
+            .ignore()
+            .query_async(&mut conn)
+            .await;
+        r.map_err(|_| Unavailable)?;
+        if snap.status == JobStatus::Queued {
+            // Final at once, as with the memory store; the worker that takes the entry skips it.
+            self.write_final_async(&mut conn, id, snap.kind, JobStatus::Cancelled)
+                .await
+                .map_err(|_| Unavailable)?;
+            return match self.fetch_from(id, false).await? {
+                Some(s) if s.status == JobStatus::Cancelled => Ok(Some(Ok(s))),
+                Some(s) if s.status.is_final() => Ok(Some(Err(s.status))),
+                Some(s) => Ok(Some(Ok(s))),
+                None => Ok(None),
+            };
+        }
+        Ok(Some(Ok(snap)))
+    }
+}
