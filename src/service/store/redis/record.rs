@@ -313,14 +313,14 @@ mod tests {
     fn a_record_of_one_json_document_still_reads() {
         // The single-document form: the result inside the header's object.
         let plan = uqp_plan();
-        let old = serde_json::to_vec(&serde_json::json!({
+        let whole = serde_json::to_vec(&serde_json::json!({
             "kind": "plan",
             "status": "succeeded",
             "progress": done_progress(),
             "plan": plan,
         }))
         .unwrap();
-        let s = record_snapshot("x", old).unwrap();
+        let s = record_snapshot("x", whole).unwrap();
         let Some(Output::Plan(p)) = s.output else {
             panic!("a single-document record's plan is read typed");
         };
