@@ -1,7 +1,7 @@
 //! Wire types of the HTTP layer that are not library types: job views, links, health.
 
 use super::error::Problem;
-use super::jobs::{JobKind, JobStatus, Output, Progress, Snapshot};
+use super::job::{JobKind, JobStatus, Output, Progress, Snapshot};
 use crate::mission::MissionResult;
 use crate::pipeline::{ComparisonResult, PlanResult};
 use serde::{Deserialize, Serialize};

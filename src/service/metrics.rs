@@ -73,9 +73,6 @@ pub struct Registry {
     inner: Mutex<Inner>,
 }
 
-/// The name the job store imports the registry by.
-pub use Registry as Metrics;
-
 fn esc(s: &str) -> String {
     s.replace('\\', "\\\\")
         .replace('"', "\\\"")

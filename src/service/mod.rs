@@ -9,7 +9,6 @@ pub mod config;
 pub mod dto;
 pub mod error;
 pub mod job;
-pub mod jobs;
 pub mod metrics;
 pub mod middleware;
 pub mod queue;
@@ -23,7 +22,7 @@ pub use state::AppState;
 
 use axum::Router;
 use middleware::listener::ProblemListener;
-use routes::{defaults, events, files, jobs as job_routes, ops, scenes, web};
+use routes::{defaults, events, files, jobs, ops, scenes, web};
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -52,17 +51,14 @@ struct ApiDoc;
 /// The routes that make up the API, with their OpenAPI operations: the single list both come from.
 fn api_router() -> OpenApiRouter<AppState> {
     OpenApiRouter::with_openapi(ApiDoc::openapi())
-        .routes(routes!(job_routes::create_plan))
-        .routes(routes!(job_routes::get_plan, job_routes::cancel_plan))
+        .routes(routes!(jobs::create_plan))
+        .routes(routes!(jobs::get_plan, jobs::cancel_plan))
         .routes(routes!(events::plan_events))
-        .routes(routes!(job_routes::create_comparison))
-        .routes(routes!(
-            job_routes::get_comparison,
-            job_routes::cancel_comparison
-        ))
+        .routes(routes!(jobs::create_comparison))
+        .routes(routes!(jobs::get_comparison, jobs::cancel_comparison))
         .routes(routes!(events::comparison_events))
-        .routes(routes!(job_routes::create_mission))
-        .routes(routes!(job_routes::get_mission, job_routes::cancel_mission))
+        .routes(routes!(jobs::create_mission))
+        .routes(routes!(jobs::get_mission, jobs::cancel_mission))
         .routes(routes!(events::mission_events))
         .routes(routes!(scenes::default_scene))
         .routes(routes!(scenes::quay_crane_scene))

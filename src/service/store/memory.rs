@@ -1,10 +1,11 @@
-//! The embedded store: today's queue, worker threads and job table ([`Jobs`] in `jobs.rs`, the
-//! engine, unchanged) behind [`JobStore`], plus the `Idempotency-Key` table.
+//! The embedded store: the in-process queue, worker threads and job table ([`MemoryQueue`])
+//! behind [`JobStore`], plus the `Idempotency-Key` table.
 
 use super::{BoxFut, JobStore, NewJob, Unavailable};
 use crate::scene::Scene;
-use crate::service::jobs::{JobConfig, JobKind, JobStatus, Jobs, Snapshot, SubmitError, Work};
-use crate::service::metrics::Metrics;
+use crate::service::job::{JobConfig, JobKind, JobStatus, PreparedJob, Snapshot, SubmitError};
+use crate::service::metrics::Registry;
+use crate::service::queue::MemoryQueue;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -14,7 +15,7 @@ use tokio::sync::watch;
 const MAX_KEYS: usize = 100_000;
 
 pub struct MemoryStore {
-    jobs: Arc<Jobs>,
+    jobs: Arc<MemoryQueue>,
     /// Idempotency key -> (job id, when first seen).
     keys: Arc<Keys>,
 }
@@ -23,20 +24,20 @@ type Keys = Mutex<HashMap<String, (String, Instant)>>;
 
 impl MemoryStore {
     /// Starts the worker pool.
-    pub fn start(cfg: JobConfig, metrics: Arc<Metrics>) -> Arc<MemoryStore> {
+    pub fn start(cfg: JobConfig, metrics: Arc<Registry>) -> Arc<MemoryStore> {
         Arc::new(MemoryStore {
-            jobs: Jobs::start(cfg, metrics),
+            jobs: MemoryQueue::start(cfg, metrics),
             keys: Arc::new(Mutex::new(HashMap::new())),
         })
     }
 
     /// The engine underneath.
-    pub fn jobs(&self) -> &Arc<Jobs> {
+    pub fn jobs(&self) -> &Arc<MemoryQueue> {
         &self.jobs
     }
 }
 
-fn submit_keyed(jobs: &Jobs, keys: &Keys, job: NewJob) -> Result<String, SubmitError> {
+fn submit_keyed(jobs: &MemoryQueue, keys: &Keys, job: NewJob) -> Result<String, SubmitError> {
     let Some(key) = job.idempotency_key else {
         return jobs.submit_held(job.kind, job.work, job.scene, job.started, job.hold);
     };
@@ -132,7 +133,7 @@ impl JobStore for MemoryStore {
     fn submit(
         &self,
         kind: JobKind,
-        work: Work,
+        work: PreparedJob,
         scene: Option<Arc<Scene>>,
     ) -> Result<String, SubmitError> {
         self.jobs.submit(kind, work, scene)

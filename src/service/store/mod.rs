@@ -1,7 +1,7 @@
 //! The job store: one interface, two engines, chosen by configuration.
 //!
 //! - [`memory`]: the embedded default (`quayplan serve` needs nothing else): the queue, the worker
-//!   threads and the job table of one process ([`super::jobs::Jobs`]).
+//!   threads and the job table of one process ([`crate::service::queue::MemoryQueue`]).
 //! - [`redis`]: jobs on Redis 7 (`QUAYPLAN_REDIS_URL=redis://...`): a Stream with a consumer group
 //!   as the queue, results written once with a TTL, progress and cancellation over pub/sub, so any
 //!   replica answers for any job and a dead replica's jobs are claimed by the others.
@@ -13,8 +13,8 @@
 pub mod memory;
 pub mod redis;
 
-use super::jobs::{JobConfig, JobKind, JobStatus, Snapshot, SubmitError, Work};
 use crate::scene::Scene;
+use crate::service::job::{JobConfig, JobKind, JobStatus, PreparedJob, Snapshot, SubmitError};
 use std::future::Future;
 use std::pin::Pin;
 use std::sync::Arc;
@@ -32,7 +32,7 @@ pub struct Unavailable;
 pub struct NewJob {
     pub kind: JobKind,
     /// The prepared work (the memory store runs it as is).
-    pub work: Work,
+    pub work: PreparedJob,
     pub scene: Option<Arc<Scene>>,
     /// The request body exactly as received: what another replica parses and prepares again to
     /// run the job (same bytes, same parser, so the same result). `None` when the store does not
@@ -93,7 +93,7 @@ pub trait JobStore: Send + Sync {
     fn submit(
         &self,
         kind: JobKind,
-        work: Work,
+        work: PreparedJob,
         scene: Option<Arc<Scene>>,
     ) -> Result<String, SubmitError>;
 }

@@ -3,7 +3,7 @@
 //! the second stays correct: docs/redis-store.md ("Polls").
 
 use crate::service::budget::Permit;
-use crate::service::jobs::Snapshot;
+use crate::service::job::Snapshot;
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
@@ -128,7 +128,7 @@ impl StateCache {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::service::jobs::{JobKind, JobStatus};
+    use crate::service::job::{JobKind, JobStatus};
     use crate::service::store::redis::record::queued_progress;
 
     fn state(id: &str, status: JobStatus) -> Snapshot {

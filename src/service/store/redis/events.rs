@@ -5,7 +5,7 @@
 use super::record::record_snapshot;
 use super::store::RedisStore;
 use super::timing;
-use crate::service::jobs::Snapshot;
+use crate::service::job::Snapshot;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;

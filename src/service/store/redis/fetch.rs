@@ -3,7 +3,7 @@
 
 use super::record::{done_progress, parse_kind, parse_status, record_snapshot, stored_progress};
 use super::store::RedisStore;
-use crate::service::jobs::{JobKind, JobStatus, Snapshot};
+use crate::service::job::{JobKind, JobStatus, Snapshot};
 use crate::service::store::Unavailable;
 use redis::{FromRedisValue, ParsingError, Value};
 use std::sync::atomic::Ordering;

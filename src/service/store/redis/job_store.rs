@@ -2,7 +2,7 @@
 
 use super::store::RedisStore;
 use crate::scene::Scene;
-use crate::service::jobs::{JobConfig, JobKind, JobStatus, Snapshot, SubmitError, Work};
+use crate::service::job::{JobConfig, JobKind, JobStatus, PreparedJob, Snapshot, SubmitError};
 use crate::service::store::{BoxFut, JobStore, NewJob, Unavailable};
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -80,7 +80,7 @@ impl JobStore for RedisStore {
     fn submit(
         &self,
         _kind: JobKind,
-        _work: Work,
+        _work: PreparedJob,
         _scene: Option<Arc<Scene>>,
     ) -> Result<String, SubmitError> {
         // Without the request body another replica could not run the job.

@@ -3,7 +3,7 @@
 
 use super::config::PROGRESS_EVERY;
 use super::store::RedisStore;
-use crate::service::jobs::Progress;
+use crate::service::job::Progress;
 use redis::Value;
 use std::collections::HashMap;
 use std::sync::Arc;

@@ -4,7 +4,7 @@
 use crate::pipeline::{ComparisonResult, PlanResult, Stage};
 use crate::scene::Scene;
 use crate::service::error::Problem;
-use crate::service::jobs::{JobKind, JobStatus, Output, Progress, Snapshot, StoredOutput};
+use crate::service::job::{JobKind, JobStatus, Output, Progress, Snapshot, StoredOutput};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 

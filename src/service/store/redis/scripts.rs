@@ -3,7 +3,7 @@
 
 use super::config::MAX_ATTEMPTS;
 use super::keys::{GROUP, Keys};
-use crate::service::jobs::JobStatus;
+use crate::service::job::JobStatus;
 use redis::{FromRedisValue, ParsingError, Value};
 
 /// Queues a job atomically: idempotency key, cluster-wide bound, job hash, stream entry.

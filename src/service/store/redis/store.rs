@@ -10,8 +10,8 @@ use super::slots::Slots;
 use super::work::{DirectRun, PreparedCache};
 use crate::cancel::Cancel;
 use crate::service::budget::Budget;
-use crate::service::jobs::{JobConfig, Progress};
-use crate::service::metrics::Metrics;
+use crate::service::job::{JobConfig, Progress};
+use crate::service::metrics::Registry;
 use redis::Client;
 use redis::aio::ConnectionManager;
 use std::collections::HashMap;
@@ -32,7 +32,7 @@ pub struct RedisStore {
     pub(super) rt: tokio::runtime::Handle,
     /// This replica's name in the consumer group (its workers and direct runs add a suffix).
     pub(super) consumer: String,
-    pub(super) metrics: Arc<Metrics>,
+    pub(super) metrics: Arc<Registry>,
     /// Redis answered the last ping.
     pub(super) up: AtomicBool,
     pub(super) draining: AtomicBool,
@@ -68,7 +68,7 @@ impl RedisStore {
     pub fn start(
         cfg: JobConfig,
         rcfg: RedisConfig,
-        metrics: Arc<Metrics>,
+        metrics: Arc<Registry>,
         budget: Arc<Budget>,
     ) -> Result<Arc<RedisStore>, String> {
         // TCP_NODELAY: without it Nagle's algorithm holds a pipelined command back until the

@@ -7,7 +7,7 @@ use super::store::RedisStore;
 use super::timing;
 use super::work::{DirectRun, PREPARED_MAX_BYTES, PreparedWork};
 use crate::cancel::Cancel;
-use crate::service::jobs::{JobStatus, Snapshot, SubmitError};
+use crate::service::job::{JobStatus, Snapshot, SubmitError};
 use crate::service::store::{NewJob, Unavailable};
 use redis::Value;
 use std::sync::atomic::Ordering;

@@ -6,7 +6,7 @@ use crate::pipeline::{self, PlanError};
 use crate::request::{CompareRequest, PlanRequest};
 use crate::scene::Scene;
 use crate::service::budget::{self, Permit};
-use crate::service::jobs::{JobKind, Work};
+use crate::service::job::{JobKind, PreparedJob};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
@@ -18,7 +18,7 @@ pub const PREPARED_MAX_BYTES: usize = 2 * budget::JOB_INPUT_FIXED_BYTES;
 /// The work a handler of this replica prepared for a job it queued, with its memory permit.
 pub struct PreparedWork {
     pub id: String,
-    pub work: Work,
+    pub work: PreparedJob,
     pub hold: Option<Permit>,
     pub at: Instant,
 }
@@ -52,32 +52,32 @@ impl PreparedCache {
 /// A job handed to a direct-run thread.
 pub struct DirectRun {
     pub id: String,
-    pub work: Work,
+    pub work: PreparedJob,
     pub hold: Option<Permit>,
     pub cancel: Cancel,
     /// Where the submit script's answer comes: the job's stream entry, or `None`: not ours.
     pub entry: std::sync::mpsc::Receiver<Option<String>>,
 }
 
-pub fn kind_of(work: &Work) -> JobKind {
+pub fn kind_of(work: &PreparedJob) -> JobKind {
     match work {
-        Work::Plan(_) => JobKind::Plan,
-        Work::Comparison(_) => JobKind::Comparison,
-        Work::Mission(_) => JobKind::Mission,
+        PreparedJob::Plan(_) => JobKind::Plan,
+        PreparedJob::Comparison(_) => JobKind::Comparison,
+        PreparedJob::Mission(_) => JobKind::Mission,
     }
 }
 
 /// The scene the work runs in (kept in a succeeded job's record).
-pub fn scene_of(work: &Work) -> Scene {
+pub fn scene_of(work: &PreparedJob) -> Scene {
     match work {
-        Work::Plan(p) => p.scene.clone(),
-        Work::Comparison(c) => c.scene.clone(),
-        Work::Mission(m) => m.scene().clone(),
+        PreparedJob::Plan(p) => p.scene.clone(),
+        PreparedJob::Comparison(c) => c.scene.clone(),
+        PreparedJob::Mission(m) => m.scene().clone(),
     }
 }
 
 /// Parses the stored request body and prepares it, as the handler did on the replica that took it.
-pub fn prepare(kind: JobKind, body: &[u8]) -> Result<Work, PlanError> {
+pub fn prepare(kind: JobKind, body: &[u8]) -> Result<PreparedJob, PlanError> {
     let invalid = |e: serde_json::Error| {
         PlanError::Invalid(vec![crate::request::FieldIssue::new(
             "",
@@ -87,26 +87,26 @@ pub fn prepare(kind: JobKind, body: &[u8]) -> Result<Work, PlanError> {
     Ok(match kind {
         JobKind::Plan => {
             let req: PlanRequest = serde_json::from_slice(body).map_err(invalid)?;
-            Work::Plan(Box::new(pipeline::prepare(&req)?))
+            PreparedJob::Plan(Box::new(pipeline::prepare(&req)?))
         }
         JobKind::Comparison => {
             let req: CompareRequest = serde_json::from_slice(body).map_err(invalid)?;
-            Work::Comparison(Box::new(pipeline::prepare_compare(&req)?))
+            PreparedJob::Comparison(Box::new(pipeline::prepare_compare(&req)?))
         }
         JobKind::Mission => {
             let req: crate::mission::MissionRequest =
                 serde_json::from_slice(body).map_err(invalid)?;
-            Work::Mission(Box::new(crate::mission::prepare(&req)?))
+            PreparedJob::Mission(Box::new(crate::mission::prepare(&req)?))
         }
     })
 }
 
 /// The memory a prepared job's input holds (as the handler counts it; the default scene's own
 /// share is counted too, a slight over-estimate).
-pub fn work_input_bytes(work: &Work) -> usize {
+pub fn work_input_bytes(work: &PreparedJob) -> usize {
     match work {
-        Work::Plan(p) => budget::job_input_bytes(Some(&p.scene), 1),
-        Work::Comparison(c) => budget::job_input_bytes(Some(&c.scene), c.runs.len()),
-        Work::Mission(m) => budget::job_input_bytes(Some(m.scene()), budget::MISSION_RUNS),
+        PreparedJob::Plan(p) => budget::job_input_bytes(Some(&p.scene), 1),
+        PreparedJob::Comparison(c) => budget::job_input_bytes(Some(&c.scene), c.runs.len()),
+        PreparedJob::Mission(m) => budget::job_input_bytes(Some(m.scene()), budget::MISSION_RUNS),
     }
 }
