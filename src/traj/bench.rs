@@ -1,11 +1,15 @@
-//! Timing helpers for the trajectory engine, shared by `benches/traj.rs` and `quayplan bench traj`.
+//! Timing helpers for the trajectory engine, shared by `benches/traj.rs`, `quayplan bench traj` and
+//! `quayplan bench engine`.
 //!
 //! Waypoints and durations are generated from the seed before the clock starts; only the solve is
 //! timed. The figure is the median over `repeats`.
 
-use super::corridor;
+use super::corridor::{self, CorridorProblem};
+use super::error::TrajError;
 use super::minsnap::{self, Banded, Ends};
-use super::{Corridor, CorridorMode, Segment, Solver};
+use super::poly::Segment;
+use super::timing;
+use super::types::{Corridor, CorridorMode, Solver, TimeAllocation, TrajPlan};
 use crate::math::Vec3;
 use crate::rng::SplitMix64;
 use serde::Serialize;
@@ -62,7 +66,7 @@ pub fn corridor_problem(segments: usize, seed: u64) -> (Vec<Vec3>, Vec<f64>) {
         p += d * rng.uniform(5.0, 20.0);
         w.push(p);
     }
-    let t = super::timing::allocate(&w, super::TimeAllocation::Heuristic, seed, 6.0, 3.0);
+    let t = timing::allocate(&w, TimeAllocation::Heuristic, seed, 6.0, 3.0);
     (w, t)
 }
 
@@ -159,14 +163,15 @@ impl CorridorCase {
         }
     }
 
-    pub fn run(&self) -> Result<super::TrajPlan, super::TrajError> {
-        corridor::solve(
+    pub fn run(&self) -> Result<TrajPlan, TrajError> {
+        let boundary = Default::default();
+        corridor::solve(&CorridorProblem::new(
             &self.waypoints,
             &self.durations,
-            &Default::default(),
+            &boundary,
             &[],
             &self.corridor,
-        )
+        ))
     }
 }
 
@@ -233,6 +238,38 @@ pub fn corridor(
     }
 }
 
+/// The engine figures of BENCHMARKS.md, one line each to `out` (JSON per timing): the banded UQP
+/// at 10 to 1e6 segments, the dense reference at 1000, their ratios, and the corridor QP at 50,
+/// 150 and 500 segments in both modes. Behind `quayplan bench engine`.
+pub fn engine_figures(mut out: impl FnMut(&str)) {
+    let mut banded = std::collections::BTreeMap::new();
+    for m in [10, 100, 1000, 10_000, 100_000, 1_000_000] {
+        let reps = if m >= 1_000_000 { 9 } else { 21 };
+        let r = uqp(m, Solver::Banded, reps, 1);
+        out(&to_json(&r));
+        banded.insert(m, r.seconds);
+    }
+    let d = uqp(1000, Solver::Dense, 3, 1);
+    out(&to_json(&d));
+    out(&format!(
+        "ratio t(1e6)/t(1e5) = {:.2}",
+        banded[&1_000_000] / banded[&100_000]
+    ));
+    out(&format!(
+        "ratio dense/banded at 1000 = {:.0}",
+        d.seconds / banded[&1000]
+    ));
+    for m in [50, 150, 500] {
+        for mode in [CorridorMode::Exact, CorridorMode::Sampled] {
+            out(&to_json(&corridor(m, mode, 9, 1)));
+        }
+    }
+}
+
+fn to_json(r: &impl Serialize) -> String {
+    serde_json::to_string(r).expect("a timing serializes")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -257,37 +294,5 @@ mod tests {
         );
         let c = corridor(6, CorridorMode::Exact, 1, 2);
         assert_eq!(c.status, "solved");
-    }
-
-    /// The figures in BENCHMARKS.md:
-    /// `cargo test --release --lib traj::bench::tests::perf -- --ignored --nocapture`
-    #[test]
-    #[ignore]
-    fn perf() {
-        let mut banded = std::collections::BTreeMap::new();
-        for m in [10, 100, 1000, 10_000, 100_000, 1_000_000] {
-            let reps = if m >= 1_000_000 { 9 } else { 21 };
-            let r = uqp(m, Solver::Banded, reps, 1);
-            println!("{}", serde_json::to_string(&r).unwrap());
-            banded.insert(m, r.seconds);
-        }
-        let d = uqp(1000, Solver::Dense, 3, 1);
-        println!("{}", serde_json::to_string(&d).unwrap());
-        println!(
-            "ratio t(1e6)/t(1e5) = {:.2}",
-            banded[&1_000_000] / banded[&100_000]
-        );
-        println!(
-            "ratio dense/banded at 1000 = {:.0}",
-            d.seconds / banded[&1000]
-        );
-        for m in [50, 150, 500] {
-            for mode in [CorridorMode::Exact, CorridorMode::Sampled] {
-                println!(
-                    "{}",
-                    serde_json::to_string(&corridor(m, mode, 9, 1)).unwrap()
-                );
-            }
-        }
     }
 }

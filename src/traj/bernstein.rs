@@ -109,8 +109,8 @@ pub fn max_on_interval(c: &[f64], duration: f64, rel_tol: f64) -> MaxBound {
     }
     let eval_unit = |tau: f64| unit.iter().rev().fold(0.0, |acc, &k| acc * tau + k);
     // (upper bound, lo, hi, offset of the control values in `arena`) on a max-heap by upper bound.
-    // The control values of every piece live in one growing arena instead of a `Vec` each (two
-    // allocations per subdivision before); the arithmetic and the heap order are unchanged.
+    // The control values of every piece live in one growing arena rather than a `Vec` each, so a
+    // subdivision allocates nothing.
     struct Item(f64, f64, f64, usize);
     impl PartialEq for Item {
         fn eq(&self, o: &Self) -> bool {

@@ -15,8 +15,9 @@
 #![allow(clippy::needless_range_loop)] // index-heavy small linear algebra reads best with indices
 
 use super::basis::{Basis, basis};
+use super::error::TrajError;
 use super::poly::{Coeffs, NCOEF, Poly, Segment, Trajectory, falling};
-use super::{Boundary, Solver, TrajError};
+use super::types::{Boundary, Solver};
 use crate::math::Vec3;
 
 /// Result of the UQP: the trajectory (yaw zero) and its snap cost.

@@ -137,7 +137,15 @@ impl Segment {
         let (a, b) = (0.0, self.duration_s);
         let (fa, fm, fb) = (f(a), f(0.5 * (a + b)), f(b));
         let whole = (b - a) / 6.0 * (fa + 4.0 * fm + fb);
-        adaptive_simpson(&f, a, b, fa, fm, fb, whole, 1e-9 * (1.0 + whole), 40)
+        let panel = SimpsonPanel {
+            a,
+            b,
+            fa,
+            fm,
+            fb,
+            whole,
+        };
+        adaptive_simpson(&f, panel, 1e-9 * (1.0 + whole), 40)
     }
 
     /// The same path flown `factor` times slower: p(t) -> p(t / factor).
@@ -163,18 +171,27 @@ impl Segment {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn adaptive_simpson(
-    f: &impl Fn(f64) -> f64,
+/// An interval [a, b] of adaptive Simpson quadrature: f at both ends and the midpoint, and the
+/// Simpson estimate over it.
+#[derive(Clone, Copy)]
+struct SimpsonPanel {
     a: f64,
     b: f64,
     fa: f64,
     fm: f64,
     fb: f64,
     whole: f64,
-    tol: f64,
-    depth: u32,
-) -> f64 {
+}
+
+fn adaptive_simpson(f: &impl Fn(f64) -> f64, p: SimpsonPanel, tol: f64, depth: u32) -> f64 {
+    let SimpsonPanel {
+        a,
+        b,
+        fa,
+        fm,
+        fb,
+        whole,
+    } = p;
     let m = 0.5 * (a + b);
     let (lm, rm) = (0.5 * (a + m), 0.5 * (m + b));
     let (flm, frm) = (f(lm), f(rm));
@@ -184,8 +201,24 @@ fn adaptive_simpson(
     if depth == 0 || delta.abs() <= 15.0 * tol {
         return left + right + delta / 15.0;
     }
-    adaptive_simpson(f, a, m, fa, flm, fm, left, 0.5 * tol, depth - 1)
-        + adaptive_simpson(f, m, b, fm, frm, fb, right, 0.5 * tol, depth - 1)
+    let left_panel = SimpsonPanel {
+        a,
+        b: m,
+        fa,
+        fm: flm,
+        fb: fm,
+        whole: left,
+    };
+    let right_panel = SimpsonPanel {
+        a: m,
+        b,
+        fa: fm,
+        fm: frm,
+        fb,
+        whole: right,
+    };
+    adaptive_simpson(f, left_panel, 0.5 * tol, depth - 1)
+        + adaptive_simpson(f, right_panel, 0.5 * tol, depth - 1)
 }
 
 /// One timed sample of a trajectory.

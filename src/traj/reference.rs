@@ -8,12 +8,10 @@
 //! neighbouring vertices never overlap): r <= min(L_in, L_out) / (2 tan h). A straight vertex
 //! (h = 0) has no cap, a reversal (h = 90 degrees) a cap of 0.
 //!
-//! A forward pass (v_k <= sqrt(v_{k-1}^2 + 2 amax L)) and a backward pass (the same from the end)
-//! give the fastest speed at every vertex, and each leg is then flown on its trapezoidal (or
-//! triangular) profile between its two vertex speeds. The length is the polyline's: the arcs only
-//! cap the speed. The trajectory engine cannot beat this bound by much (it keeps continuity up to
-//! jerk or snap, where the point mass jumps its acceleration), so it is the yardstick
-//! `Metrics.reference_duration_s` reports against.
+//! A forward and a backward pass (v_k <= sqrt(v_{k-1}^2 + 2 amax L)) give the fastest speed at every
+//! vertex; each leg is flown on its trapezoidal (or triangular) profile between them. The engine
+//! keeps continuity up to jerk or snap where the point mass jumps its acceleration, so it cannot
+//! beat this bound by much: the yardstick `Metrics.reference_duration_s` reports against.
 
 use crate::math::Vec3;
 

@@ -9,8 +9,12 @@
 //! objective decreases monotonically. J is homogeneous of degree -7 in T (at rest at both ends), so
 //! rho only fixes the overall time scale; the final rescale sets it to the vehicle's limits anyway.
 
+use super::corridor::cones::{Limits, at_rest_pieces, cone_ratio};
+use super::corridor::{CostWeights, Gap, SNAP};
+use super::error::TrajError;
 use super::minsnap::{self, Banded, Ends};
-use super::{Boundary, TimeAllocation, TrajError, TrajOptions, TrajPlan, Trajectory};
+use super::poly::{Segment, Trajectory};
+use super::types::{Boundary, Objective, TimeAllocation, TrajOptions, TrajPlan};
 use crate::cancel::Cancel;
 use crate::math::Vec3;
 use crate::rng::SplitMix64;
@@ -66,18 +70,30 @@ pub const T_MAX: f64 = 1e4;
 /// Stop when an accepted step lowers the objective by less than this fraction.
 pub const REL_TOL: f64 = 1e-6;
 
-/// Gradient descent on J*(T) + rho * sum(T) from `durations` (validated inputs). At most `max_iters`
-/// accepted steps.
-#[allow(clippy::too_many_arguments)]
-pub fn descend(
-    waypoints: &[Vec3],
-    durations: &[f64],
-    boundary: &Boundary,
-    dwell: &[usize],
-    rho: f64,
-    max_iters: usize,
-    cancel: &Cancel,
-) -> Result<Descent, TrajError> {
+/// What the descent works on: the UQP's legs and conditions, the weight of time and the step budget.
+#[derive(Clone, Copy, Debug)]
+pub struct DescentProblem<'a> {
+    pub waypoints: &'a [Vec3],
+    /// Where the descent starts.
+    pub durations: &'a [f64],
+    pub boundary: &'a Boundary,
+    pub dwell: &'a [usize],
+    /// Weight of total time in J(T) + rho * sum(T).
+    pub rho: f64,
+    /// At most this many accepted steps.
+    pub max_iters: usize,
+}
+
+/// Gradient descent on J*(T) + rho * sum(T) from `p.durations` (validated inputs).
+pub fn descend(p: &DescentProblem, cancel: &Cancel) -> Result<Descent, TrajError> {
+    let DescentProblem {
+        waypoints,
+        durations,
+        boundary,
+        dwell,
+        rho,
+        max_iters,
+    } = *p;
     let dwell = minsnap::check_problem(waypoints, durations, dwell)?;
     let pos: Vec<[f64; 3]> = waypoints.iter().map(|w| [w.x, w.y, w.z]).collect();
     let (start, end) = minsnap::boundary_ends(boundary);
@@ -169,7 +185,7 @@ pub fn limit_scale(traj: &Trajectory, vmax: f64, amax: f64) -> f64 {
 }
 
 /// How many times slower one segment must fly to meet vmax and amax (below 1: it could go faster).
-pub fn segment_limit_ratio(seg: &crate::traj::Segment, vmax: f64, amax: f64) -> f64 {
+pub fn segment_limit_ratio(seg: &Segment, vmax: f64, amax: f64) -> f64 {
     let v = seg.max_norm(1).upper;
     let a = seg.max_norm(2).upper;
     let k = (v / vmax).max((a / amax).sqrt());
@@ -185,30 +201,23 @@ pub fn limit_ratios(traj: &Trajectory, vmax: f64, amax: f64) -> Vec<f64> {
 }
 
 /// The share of amax the `fastest` allocation plans with. A degree-7 piece cannot jump its
-/// acceleration the way the point mass does. On the default crane (up to 6 rounds) the re-timing
-/// ends at nearly the same flight from 0.4 to 1.0 (217.8 / 216.2 / 216.7 / 217.5 s at 0.4 / 0.6 /
-/// 0.8 / 1.0), so the start matters little; 0.6 gave the shortest.
+/// acceleration the way the point mass does; the re-timing ends at nearly the same flight for
+/// shares from 0.4 to 1.0, and 0.6 gave the shortest (docs/timing.md).
 pub const FASTEST_ACCEL_SHARE: f64 = 0.6;
-/// At most this many re-timing solves for `fastest` (each one more QP). On the default crane the
-/// flight after 2 / 3 / 6 rounds was 217.0 / 216.2 / 216.2 s with minimum snap, and with minimum
-/// jerk 3 / 4 / 6 rounds fly 209.8 / 209.4 / 208.2 s. With free corners (issue 16) and the first
-/// gain [`FASTEST_GAIN`], 2 rounds fly 195.95 s (1.119x the reference) in three QPs where 3 rounds
-/// at gain 1 flew 195.75 s in four: the fourth QP bought 0.1 % of flight for a third more plan time
-/// (the whole default plan, interleaved on one VM: 130-133 ms against 168-242 ms median).
+/// At most this many re-timing solves for `fastest` (each one more QP). With free corners and the
+/// first gain [`FASTEST_GAIN`], a third round buys about 0.1 % of flight for a third more plan
+/// time (docs/timing.md).
 pub const FASTEST_MAX_ROUNDS: usize = 2;
 /// The first round's gain g in [`fastest`] (halved after a rejected round). At g = 1 a segment's
 /// duration moves all the way to the one that would put it at the worst ratio, and the path then
-/// changes enough that the next round overshoots: on the default crane (share 0.6) gain 1 goes
-/// 217.7 -> 198.1 -> 196.7 s in two rounds, gain 0.8 217.7 -> 199.3 -> 195.9 s, gain 0.6 -> 202.7
-/// -> 197.5 s. Over the three other cranes and the eight random scenes of `tests/fastest.rs`, 0.8
-/// with 2 rounds flies 0.2 % longer than gain 1 with 3 rounds in the median and 1.9 % at most
-/// (random 2: 65.2 against 64.0 s); 0.7 and 0.9 did no better.
+/// changes enough that the next round overshoots; 0.8 with two rounds flies about as short as
+/// gain 1 with three (the comparison over the scenes of `tests/fastest.rs`: docs/timing.md).
 pub const FASTEST_GAIN: f64 = 0.8;
 /// Stop when a round shortens the flight by less than this fraction.
 pub const FASTEST_REL_TOL: f64 = 2e-3;
 
 /// Initial durations for `Objective::Fastest`: the time-optimal reference profile over the
-/// waypoints themselves ([`super::reference::profile`]) at `FASTEST_ACCEL_SHARE` of amax, with the
+/// waypoints themselves ([`profile`]) at `FASTEST_ACCEL_SHARE` of amax, with the
 /// corner caps from each vertex's narrower corridor half-width (no corridor: only the legs limit the
 /// radius), a stop at dwell points, and the boundary speeds at the ends.
 pub fn allocate_fastest(waypoints: &[Vec3], opts: &TrajOptions, dwell: &[usize]) -> Vec<f64> {
@@ -255,34 +264,29 @@ pub fn allocate_fastest(waypoints: &[Vec3], opts: &TrajOptions, dwell: &[usize])
         .collect()
 }
 
-/// The corridor QP's objective for `fastest`: minimum jerk (with the same continuity and
-/// corridor). At fixed durations, minimum snap turns every speed change into a bell-shaped
-/// acceleration pulse; penalising jerk instead lets the acceleration stay flatter, so the same
-/// re-timing ends at a shorter flight. On the default crane (3 rounds) snap / jerk / acceleration
-/// fly 216.2 / 209.8 / 217.1 s (acceleration: max deviation 0.53 m, it cuts the corners), and
-/// jerk mixed with 0.3 snap, 0.3 acceleration, 0.1 or 1 velocity 211.6 / 210.4 / 209.1 / 212.7 s.
-/// With free corners (the pipeline's `joint_boxes`, issue 16) half an acceleration weight helps a
-/// little more: on the default crane jerk alone / + 0.1 / 0.3 / 0.5 / 1 acceleration fly 196.9 /
-/// 196.6 / 196.0 / 195.8 / 196.3 s, + 0.3 snap 199.3 s, snap alone 202.5 s.
-pub const FASTEST_COST: super::corridor::CostWeights = [0.0, 0.0, 0.5, 1.0, 0.0];
+/// The corridor QP's objective for `fastest`: minimum jerk plus half an acceleration weight (with
+/// the same continuity and corridor). At fixed durations, minimum snap turns every speed change
+/// into a bell-shaped acceleration pulse; penalising jerk instead lets the acceleration stay
+/// flatter, so the same re-timing ends at a shorter flight, and with free corners (the pipeline's
+/// `joint_boxes`) half an acceleration weight shortens it a little more (the weights compared:
+/// docs/timing.md).
+pub const FASTEST_COST: CostWeights = [0.0, 0.0, 0.5, 1.0, 0.0];
 
-/// The corridor QP's objective per [`Objective`]: minimum snap for `balanced` (unchanged),
-/// [`FASTEST_COST`] for `fastest`.
-pub fn cost_weights(objective: super::Objective) -> super::corridor::CostWeights {
+/// The corridor QP's objective per [`Objective`]: minimum snap for `balanced`, [`FASTEST_COST`]
+/// for `fastest`.
+pub fn cost_weights(objective: Objective) -> CostWeights {
     match objective {
-        super::Objective::Balanced => super::corridor::SNAP,
-        super::Objective::Fastest => FASTEST_COST,
+        Objective::Balanced => SNAP,
+        Objective::Fastest => FASTEST_COST,
     }
 }
 
-/// The corridor QP's duality gap per [`Objective`](super::Objective):
-/// [`Gap::Fine`](super::corridor::Gap::Fine) for `balanced` (unchanged),
-/// [`Gap::Coarse`](super::corridor::Gap::Coarse) for `fastest`, whose three QPs were three
-/// quarters of its plan time.
-pub fn qp_gap(objective: super::Objective) -> super::corridor::Gap {
+/// The corridor QP's duality gap per [`Objective`]: [`Gap::Fine`] for `balanced`, [`Gap::Coarse`]
+/// for `fastest`, whose QPs are most of its plan time.
+pub fn qp_gap(objective: Objective) -> Gap {
     match objective {
-        super::Objective::Balanced => super::corridor::Gap::Fine,
-        super::Objective::Fastest => super::corridor::Gap::Coarse,
+        Objective::Balanced => Gap::Fine,
+        Objective::Fastest => Gap::Coarse,
     }
 }
 
@@ -359,10 +363,9 @@ pub fn fastest(
     })
 }
 
-/// SOCP solves of [`tighten`] after the re-timing of [`fastest`] (0: off, the default). Measured on
-/// the default crane (BENCHMARKS.md, issue 16): 2 / 3 / 8 solves fly 207.2 / 207.0 / 206.6 s against
-/// 209.8 s without, but each solve (52 cones per piece) costs about 8 corridor QPs, so it stays off
-/// until the plan budget allows it.
+/// SOCP solves of [`tighten`] after the re-timing of [`fastest`] (0: off, the default). Each solve
+/// (52 cones per piece) costs about 8 corridor QPs for a flight about 1 % shorter (BENCHMARKS.md),
+/// so it stays off until the plan budget allows it.
 pub const FASTEST_TIGHTEN_SOLVES: usize = 0;
 
 /// What [`tighten`] found: the plan (solved at `durations`) and the SOCP solves made.
@@ -373,9 +376,9 @@ pub struct Tightened {
 }
 
 /// Shrinks the durations of a plan with the kinematic limits inside the QP (`solve` must hold
-/// |v| <= vmax and |a| <= amax as constraints, [`super::kinematic`]). Starts from `plan` at
+/// |v| <= vmax and |a| <= amax as constraints, [`cones`](super::corridor::cones)). Starts from `plan` at
 /// `durations` rescaled to the proven limits; then each solve tries T_i k_i^g, k_i the piece's
-/// [`super::kinematic::cone_ratio`] in the best plan so far (below 1 where its cones have slack,
+/// [`cone_ratio`] in the best plan so far (below 1 where its cones have slack,
 /// 1 where one is active). A feasible trial that flies shorter after the uniform rescale is kept;
 /// otherwise g halves. At most `max_solves` solves; the best plan is returned, never one slower
 /// than the start.
@@ -388,17 +391,17 @@ pub fn tighten(
     cancel: &Cancel,
 ) -> Result<Tightened, TrajError> {
     let (vmax, amax) = (opts.vmax_mps, opts.amax_mps2);
-    let limits = super::kinematic::Limits {
+    let limits = Limits {
         vmax_mps: vmax,
         amax_mps2: amax,
     };
-    let at_rest = super::kinematic::at_rest_pieces(durations.len(), &opts.boundary, &opts.dwell);
+    let at_rest = at_rest_pieces(durations.len(), &opts.boundary, &opts.dwell);
     let cone_ratios = |p: &TrajPlan| -> Vec<f64> {
         p.trajectory
             .segments
             .iter()
             .zip(&at_rest)
-            .map(|(s, &r)| super::kinematic::cone_ratio(s, &limits, r))
+            .map(|(s, &r)| cone_ratio(s, &limits, r))
             .collect()
     };
     let k0 = limit_scale(&plan.trajectory, vmax, amax);
@@ -465,7 +468,18 @@ mod tests {
     fn descent_decreases_monotonically() {
         let (w, _) = random_case(15, 31);
         let t = allocate(&w, TimeAllocation::Random, 3, 6.0, 3.0);
-        let d = descend(&w, &t, &Boundary::default(), &[5], 1.0, 40, &Cancel::new()).unwrap();
+        let d = descend(
+            &DescentProblem {
+                waypoints: &w,
+                durations: &t,
+                boundary: &Boundary::default(),
+                dwell: &[5],
+                rho: 1.0,
+                max_iters: 40,
+            },
+            &Cancel::new(),
+        )
+        .unwrap();
         assert!(d.iterations > 0);
         assert!(d.objective_end < d.objective_start);
         for p in d.history.windows(2) {
@@ -479,7 +493,18 @@ mod tests {
         // Two segments, rest to rest: with many iterations the gradient of J + rho sum T vanishes.
         let (w, _) = random_case(3, 32);
         let t = vec![2.0; 3];
-        let d = descend(&w, &t, &Boundary::default(), &[], 1.0, 2000, &Cancel::new()).unwrap();
+        let d = descend(
+            &DescentProblem {
+                waypoints: &w,
+                durations: &t,
+                boundary: &Boundary::default(),
+                dwell: &[],
+                rho: 1.0,
+                max_iters: 2000,
+            },
+            &Cancel::new(),
+        )
+        .unwrap();
         let pos: Vec<[f64; 3]> = w.iter().map(|p| [p.x, p.y, p.z]).collect();
         let ends = Ends {
             start: [[0.0; 3]; 3],
@@ -499,15 +524,25 @@ mod tests {
         let (w, t) = random_case(5, 33);
         let c = Cancel::new();
         c.cancel();
-        let e = descend(&w, &t, &Boundary::default(), &[], 1.0, 10, &c).unwrap_err();
+        let e = descend(
+            &DescentProblem {
+                waypoints: &w,
+                durations: &t,
+                boundary: &Boundary::default(),
+                dwell: &[],
+                rho: 1.0,
+                max_iters: 10,
+            },
+            &c,
+        )
+        .unwrap_err();
         assert!(matches!(e, TrajError::Stopped(_)));
     }
 
     #[test]
     fn tightening_never_flies_slower_and_keeps_the_limits() {
-        use crate::traj::corridor::solve_limited;
-        use crate::traj::kinematic::Limits;
-        use crate::traj::{Corridor, CorridorMode};
+        use crate::traj::corridor::{self, CorridorProblem};
+        use crate::traj::types::{Corridor, CorridorMode};
         let (w, t) = random_case(8, 42);
         let c = Corridor {
             mode: CorridorMode::Exact,
@@ -518,7 +553,7 @@ mod tests {
         };
         let opts = TrajOptions {
             corridor: Some(c.clone()),
-            objective: crate::traj::Objective::Fastest,
+            objective: Objective::Fastest,
             ..Default::default()
         };
         let b = Boundary::default();
@@ -527,7 +562,8 @@ mod tests {
             amax_mps2: opts.amax_mps2,
         };
         let start =
-            super::super::corridor::solve_weighted(&w, &t, &b, &[], &c, &FASTEST_COST).unwrap();
+            corridor::solve(&CorridorProblem::new(&w, &t, &b, &[], &c).with_weights(FASTEST_COST))
+                .unwrap();
         let k = limit_scale(&start.trajectory, opts.vmax_mps, opts.amax_mps2);
         let before: f64 = t.iter().sum::<f64>() * k;
         let r = tighten(
@@ -535,7 +571,13 @@ mod tests {
             t.clone(),
             &opts,
             3,
-            |d| solve_limited(&w, d, &b, &[], &c, &FASTEST_COST, Some(&l)),
+            |d| {
+                corridor::solve(
+                    &CorridorProblem::new(&w, d, &b, &[], &c)
+                        .with_weights(FASTEST_COST)
+                        .with_limits(l),
+                )
+            },
             &Cancel::new(),
         )
         .unwrap();

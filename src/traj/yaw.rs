@@ -4,8 +4,8 @@
 //! are mapped into (-pi, pi]. The polynomial is at rest (rate, acceleration, jerk zero) at both ends
 //! and at dwell waypoints, and C6 elsewhere.
 
-use super::TrajError;
 use super::basis::basis;
+use super::error::TrajError;
 use super::minsnap::{Banded, Ends, hermite_to_poly};
 use super::poly::Poly;
 use std::f64::consts::{PI, TAU};

@@ -1,19 +1,15 @@
-//! The kinematic limits as exact convex constraints of the corridor QP (issue 16).
-//!
-//! In normalised time tau = t / T_i a degree-7 piece with Bernstein control points c_0..c_7 (per
-//! axis, relative to the leg start) has the velocity control points v_k = 7 / T_i (c_{k+1} - c_k),
-//! k = 0..6, and the acceleration control points a_k = 42 / T_i^2 (c_{k+2} - 2 c_{k+1} + c_k),
-//! k = 0..5, all linear in the QP's variables at fixed durations. The velocity (acceleration) is the
-//! Bernstein polynomial of its control points, so it lies in their convex hull: |v_k| <= vmax for
-//! every k proves |v(t)| <= vmax for every t, and the same for the acceleration. Each bound is a
-//! second-order cone (clarabel's `SecondOrderConeT(4)`, rows s = b - A x, s_0 >= |s_1..3|), 13 per
-//! piece. The rows are divided by the limit, so each cone reads (1, v_k / vmax) and its entries
-//! stay O(1). Constant acceleration and cruise are exactly representable (equal control points),
-//! so the hull is tight where a time-optimal flight spends its time.
+//! The kinematic limits as exact convex constraints of the corridor QP: second-order cones on the
+//! Bernstein control points of every piece's velocity and acceleration, over [`PARTS`] equal
+//! sub-intervals, so that |v(t)| <= vmax and |a(t)| <= amax hold for every t by the convex hull
+//! property. Each cone is `SecondOrderConeT(4)` (rows s = b - A x, s_0 >= |s_1..3|), divided by the
+//! limit so its entries stay O(1). Derivation: docs/corridor.md, "The kinematic cones".
 
-use super::corridor::var;
-use super::poly::{DEGREE, NCOEF};
+use super::layout::var;
 use crate::math::Vec3;
+use crate::traj::bernstein::power_to_bernstein;
+use crate::traj::minsnap::{boundary_at_rest, unit_coeffs};
+use crate::traj::poly::{DEGREE, NCOEF, Segment};
+use crate::traj::types::Boundary;
 
 /// The bounds the cones hold, |v| <= vmax_mps and |a| <= amax_mps2 (both positive and finite).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -25,7 +21,7 @@ pub struct Limits {
 /// Velocity and acceleration cones per piece.
 pub const CONES_PER_PIECE: usize = DEGREE + (DEGREE - 1);
 
-/// Sparse rows of the cones, s = b - A x with x the raw inner control points (`corridor::var`),
+/// Sparse rows of the cones, s = b - A x with x the raw inner control points ([`var`]),
 /// rows numbered from 0, 4 per cone.
 #[derive(Default)]
 pub struct ConeRows {
@@ -185,9 +181,7 @@ pub fn cone_rows(durations: &[f64], rel: &[Vec3], l: &Limits, pinned: &[bool]) -
 /// How many times slower a piece must fly for its own cones to hold (below 1: it has slack): the
 /// largest of |v_k| / vmax and sqrt(|a_k| / amax) over the control points the cones bound (the
 /// [`parts`] sub-intervals), from its power-form coefficients over physical time.
-pub fn cone_ratio(seg: &super::poly::Segment, l: &Limits, pinned: bool) -> f64 {
-    use super::bernstein::power_to_bernstein;
-    use super::minsnap::unit_coeffs;
+pub fn cone_ratio(seg: &Segment, l: &Limits, pinned: bool) -> f64 {
     let t = seg.duration_s;
     let ctrl: Vec<Vec<f64>> = [&seg.coeffs.x, &seg.coeffs.y, &seg.coeffs.z]
         .iter()
@@ -210,14 +204,13 @@ pub fn cone_ratio(seg: &super::poly::Segment, l: &Limits, pinned: bool) -> f64 {
 }
 
 /// Per piece: does it start or end at rest (the boundary at rest at that end, or a dwell joint)?
-pub fn at_rest_pieces(m: usize, boundary: &super::Boundary, dwell: &[usize]) -> Vec<bool> {
-    use super::minsnap::boundary_at_rest;
-    let rest_start = boundary_at_rest(&super::Boundary {
+pub fn at_rest_pieces(m: usize, boundary: &Boundary, dwell: &[usize]) -> Vec<bool> {
+    let rest_start = boundary_at_rest(&Boundary {
         end_vel: Vec3::zeros(),
         end_acc: Vec3::zeros(),
         ..boundary.clone()
     });
-    let rest_end = boundary_at_rest(&super::Boundary {
+    let rest_end = boundary_at_rest(&Boundary {
         start_vel: Vec3::zeros(),
         start_acc: Vec3::zeros(),
         ..boundary.clone()
@@ -234,7 +227,7 @@ pub fn at_rest_pieces(m: usize, boundary: &super::Boundary, dwell: &[usize]) -> 
 mod tests {
     use super::*;
     use crate::traj::bernstein::binom;
-    use crate::traj::corridor::{solve_limited, solve_weighted};
+    use crate::traj::corridor::{CorridorProblem, solve};
     use crate::traj::minsnap::tests::random_case;
     use crate::traj::timing::FASTEST_COST;
     use crate::traj::{Boundary, Corridor, CorridorMode};
@@ -280,7 +273,8 @@ mod tests {
             at_rest,
             [true, false, true, true, false, false, false, true]
         );
-        let free = solve_weighted(&w, &t, &b, &[3], &c, &FASTEST_COST).unwrap();
+        let free =
+            solve(&CorridorProblem::new(&w, &t, &b, &[3], &c).with_weights(FASTEST_COST)).unwrap();
         // The largest speed and acceleration over the control points the cones bound, separately.
         let hull = |l: &Limits| {
             free.trajectory
@@ -307,9 +301,13 @@ mod tests {
                     vmax_mps: f * hv,
                     amax_mps2: f * ha,
                 };
-                solve_limited(&w, &t, &b, &[3], &c, &FASTEST_COST, Some(&l))
-                    .ok()
-                    .map(|p| (l, p))
+                solve(
+                    &CorridorProblem::new(&w, &t, &b, &[3], &c)
+                        .with_weights(FASTEST_COST)
+                        .with_limits(l),
+                )
+                .ok()
+                .map(|p| (l, p))
             })
             .expect("limits 0.5 % below the plain hull are feasible");
         assert!(hull(&l) > 1.0);
@@ -338,7 +336,8 @@ mod tests {
             assert!(tr.continuity_jump(k) < 1e-6, "order {k}");
         }
         // `None` is the plain QP; with the cones the answer differs (they bind).
-        let none = solve_limited(&w, &t, &b, &[3], &c, &FASTEST_COST, None).unwrap();
+        let none =
+            solve(&CorridorProblem::new(&w, &t, &b, &[3], &c).with_weights(FASTEST_COST)).unwrap();
         assert_eq!(none.trajectory, free.trajectory);
         assert_ne!(lim.trajectory, free.trajectory);
         // Limits nothing can meet at these durations are a typed error, not a bad plan.
@@ -347,7 +346,11 @@ mod tests {
             amax_mps2: 1e-3,
         };
         assert!(matches!(
-            solve_limited(&w, &t, &b, &[3], &c, &FASTEST_COST, Some(&tiny)),
+            solve(
+                &CorridorProblem::new(&w, &t, &b, &[3], &c)
+                    .with_weights(FASTEST_COST)
+                    .with_limits(tiny)
+            ),
             Err(crate::traj::TrajError::CorridorInfeasible { .. }
                 | crate::traj::TrajError::Solver { .. })
         ));
