@@ -219,6 +219,9 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The engine figures of BENCHMARKS.md: the UQP from 10 to 1e6 segments, the dense reference at
+    /// 1000 and the corridor QP at 50-500 segments in both modes, one JSON line each.
+    Engine,
     /// The whole default-scene plan (route, preprocessing, optimization, collision loop, evaluation).
     Plan {
         #[arg(long, value_enum, default_value_t = MethodArg::Quayplan)]
@@ -549,6 +552,7 @@ fn cmd_bench(what: BenchCommand) -> Result<(), String> {
                 );
             }
         }
+        BenchCommand::Engine => quayplan::traj::bench::engine_figures(|l| println!("{l}")),
         BenchCommand::Plan {
             method,
             repeats,
