@@ -1,3 +1,5 @@
+#![allow(clippy::needless_range_loop)] // index-heavy checks read best with indices
+
 use super::qp::CACHED;
 use super::*;
 use crate::math::Vec3;
