@@ -205,8 +205,8 @@ pub fn limit_ratios(traj: &Trajectory, vmax: f64, amax: f64) -> Vec<f64> {
 /// shares from 0.4 to 1.0, and 0.6 gave the shortest (docs/timing.md).
 pub const FASTEST_ACCEL_SHARE: f64 = 0.6;
 /// At most this many re-timing solves for `fastest` (each one more QP). With free corners and the
-/// first gain [`FASTEST_GAIN`], a third round buys about 0.1 % of flight for a third more plan
-/// time (docs/timing.md).
+/// first gain [`FASTEST_GAIN`], a third round buys little flight for a third more plan time
+/// (docs/timing.md).
 pub const FASTEST_MAX_ROUNDS: usize = 2;
 /// The first round's gain g in [`fastest`] (halved after a rejected round). At g = 1 a segment's
 /// duration moves all the way to the one that would put it at the worst ratio, and the path then
@@ -364,7 +364,7 @@ pub fn fastest(
 }
 
 /// SOCP solves of [`tighten`] after the re-timing of [`fastest`] (0: off, the default). Each solve
-/// (52 cones per piece) costs about 8 corridor QPs for a flight about 1 % shorter (BENCHMARKS.md),
+/// (52 cones per piece) costs about 8 corridor QPs for a slightly shorter flight (docs/timing.md),
 /// so it stays off until the plan budget allows it.
 pub const FASTEST_TIGHTEN_SOLVES: usize = 0;
 
