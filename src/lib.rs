@@ -10,6 +10,7 @@ pub mod export;
 pub mod geo;
 pub mod math;
 pub mod mission;
+pub mod params;
 pub mod pipeline;
 pub mod plot;
 pub mod report;

@@ -463,15 +463,16 @@ fn plan_spec(p: &PreparedMission, s: &Spec, cancel: &Cancel) -> Result<Planned, 
     legs.push(("base".to_string(), d.base));
     legs.extend(s.points.iter().map(|&i| p.points[i].clone()));
     legs.push(("base".to_string(), d.base));
-    let plan = crate::pipeline::plan_legs(
-        &p.scene,
-        &p.world,
-        &legs,
-        Method::Quayplan,
-        &d.params,
-        cancel,
-    )
-    .map_err(|e| match e {
+    let flight = crate::pipeline::FlightProblem {
+        scene: &p.scene,
+        world: &p.world,
+        points: &legs,
+        method: Method::Quayplan,
+        params: &d.params,
+        simulate: false,
+        waypoints_given: false,
+    };
+    let plan = crate::pipeline::run_flight(&flight, &|_, _| {}, cancel).map_err(|e| match e {
         PlanError::Infeasible { pointer, message } => PlanError::Infeasible {
             pointer,
             message: format!(

@@ -1,0 +1,201 @@
+//! The stage runner: route, preprocess, optimize with the collision loop, evaluate, simulate,
+//! each a named step, timed and reported as progress.
+
+use super::clock::StageClock;
+use super::error::PlanError;
+use super::flight::FlightProblem;
+use super::optimize::{ClearPlan, optimize_until_clear};
+use super::prepare::Prepared;
+use super::preprocess::preprocess;
+use super::resolve::{grid_too_large, mission_pointer};
+use super::types::{PlanResult, RouteOut, Stage};
+use crate::cancel::Cancel;
+use crate::eval::{Inspection, Metrics, evaluate_with, inspections};
+use crate::math::{Vec3, arr};
+use crate::route::{self, RouteOptions};
+use crate::sim::Tracking;
+use crate::traj::Trajectory;
+
+/// The route the trajectory follows: the A* route through the points, duplicates merged.
+struct MergedRoute {
+    points: Vec<Vec3>,
+    labels: Vec<Option<String>>,
+}
+
+/// Runs a prepared plan: route, preprocess, optimize, collision loop, evaluate, simulate.
+pub fn run(
+    p: &Prepared,
+    progress: &dyn Fn(Stage, f64),
+    cancel: &Cancel,
+) -> Result<PlanResult, PlanError> {
+    run_flight(&FlightProblem::from(p), progress, cancel)
+}
+
+/// Plans one flight (labelled points in flight order) with the given method and parameters: the
+/// same stages, metrics and checks as `POST /v1/plans`. Missions plan every sortie through this,
+/// with points already checked (in the volume, clear of the margin).
+pub fn run_flight(
+    p: &FlightProblem<'_>,
+    progress: &dyn Fn(Stage, f64),
+    cancel: &Cancel,
+) -> Result<PlanResult, PlanError> {
+    let mut clock = StageClock::start();
+
+    progress(Stage::Route, 0.05);
+    cancel.check()?;
+    let route = merged_route(p, cancel)?;
+    clock.lap("route");
+
+    progress(Stage::Preprocess, 0.15);
+    cancel.check()?;
+    let waypoints = preprocess(p, &route.points, &route.labels);
+    clock.lap("preprocess");
+
+    let clear = optimize_until_clear(p, waypoints, progress, &mut clock, cancel)?;
+
+    progress(Stage::Evaluate, 0.8);
+    cancel.check()?;
+    let (metrics, inspections) = evaluate(p, &route, &clear);
+    clock.lap("evaluate");
+
+    let tracking = if p.simulate {
+        progress(Stage::Simulate, 0.9);
+        let t = simulate(p, &clear.plan.trajectory, cancel)?;
+        clock.lap("simulate");
+        Some(t)
+    } else {
+        None
+    };
+    progress(Stage::Done, 1.0);
+    let timing_ms = clock.finish();
+    Ok(PlanResult {
+        method: p.method,
+        params: p.params.clone(),
+        route: RouteOut {
+            waypoints: route.points.iter().map(arr).collect(),
+            labels: route.labels,
+        },
+        trajectory: clear.plan.trajectory,
+        metrics,
+        inspections,
+        solver: clear.plan.report,
+        timing_ms,
+        tracking,
+    })
+}
+
+/// The route stage: A* between consecutive points where the straight leg is blocked, then
+/// points within 1 mm merged.
+fn merged_route(p: &FlightProblem<'_>, cancel: &Cancel) -> Result<MergedRoute, PlanError> {
+    let opts = RouteOptions {
+        resolution_m: p.params.grid_resolution_m,
+        margin_m: p.params.safety_margin_m,
+        ..RouteOptions::default()
+    };
+    let route = route::plan_route(p.world, &p.scene.volume, p.points, &opts, cancel)
+        .map_err(|e| route_error(e, p))?;
+    let (points, labels) =
+        route::preprocess::merge_duplicates(&route.waypoints, &route.labels, 1e-3);
+    Ok(MergedRoute { points, labels })
+}
+
+/// The evaluate stage: the paper's metrics against the route, the volume clearance, the
+/// inspections and the time of the point-mass reference.
+fn evaluate(
+    p: &FlightProblem<'_>,
+    route: &MergedRoute,
+    clear: &ClearPlan,
+) -> (Metrics, Vec<Inspection>) {
+    let (route_pts, route_labels) = (&route.points, &route.labels);
+    let (plan, dense, vol) = (&clear.plan, &clear.dense, &clear.volume);
+    let mut metrics = evaluate_with(
+        &plan.trajectory,
+        dense,
+        route_pts,
+        p.world,
+        p.params.safety_margin_m,
+        p.params.sample_dt_s,
+        &p.params.histogram_edges_m,
+        clear.collisions,
+    );
+    metrics.volume_exits = clear.volume_exits;
+    metrics.min_volume_clearance_m = if vol.min_clearance_m.is_finite() {
+        vol.min_clearance_m
+    } else {
+        0.0
+    };
+    let is_point = |id: &str| p.scene.vulnerable_points.iter().any(|v| v.id == id);
+    let (inspections, inspected, missed) = inspections(
+        &plan.trajectory,
+        dense,
+        route_pts,
+        route_labels,
+        &is_point,
+        p.params.inspection_tolerance_m,
+    );
+    metrics.points_inspected = inspected;
+    metrics.points_missed = missed;
+    metrics.reference_duration_s = crate::traj::reference::reference(
+        route_pts,
+        p.params.corridor_width_m,
+        p.params.vmax_mps,
+        p.params.amax_mps2,
+    )
+    .duration_s;
+    (metrics, inspections)
+}
+
+/// The simulate stage: the trajectory flown by the quadrotor model, with the request's
+/// disturbances, seeded by `params.seed`.
+fn simulate(
+    p: &FlightProblem<'_>,
+    trajectory: &Trajectory,
+    cancel: &Cancel,
+) -> Result<Tracking, PlanError> {
+    let opts = crate::sim::SimOptions {
+        sample_dt_s: p.params.sample_dt_s.max(0.01),
+        seed: p.params.seed,
+        disturbances: p
+            .params
+            .simulation
+            .as_ref()
+            .map(|s| s.disturbances())
+            .unwrap_or_default(),
+        ..Default::default()
+    };
+    crate::sim::simulate(trajectory, &opts, cancel).map_err(|e| match e {
+        crate::sim::SimError::Stopped(s) => PlanError::Stopped(s),
+        other => PlanError::Infeasible {
+            pointer: Some("/simulate".into()),
+            message: other.to_string(),
+        },
+    })
+}
+
+/// A routing failure as a plan error, naming the request field of the point or the grid.
+fn route_error(e: route::RouteError, p: &FlightProblem<'_>) -> PlanError {
+    use route::RouteError as R;
+    match e {
+        R::Stopped(s) => PlanError::Stopped(s),
+        R::PointInObstacle { id, clearance_m } => PlanError::Infeasible {
+            pointer: mission_pointer(p.waypoints_given, p.scene, p.points, &id),
+            message: format!("point {id} is inside an obstacle (clearance {clearance_m:.2} m)"),
+        },
+        R::OutOfVolume { id } => PlanError::Infeasible {
+            pointer: mission_pointer(p.waypoints_given, p.scene, p.points, &id),
+            message: format!("point {id} is outside the flight volume"),
+        },
+        R::Unreachable { from, to } => PlanError::Infeasible {
+            pointer: mission_pointer(p.waypoints_given, p.scene, p.points, &to),
+            message: format!("no collision-free path from {from} to {to}"),
+        },
+        R::InvalidOptions(message) => PlanError::Infeasible {
+            pointer: Some("/params/grid_resolution_m".into()),
+            message,
+        },
+        R::TooLarge { cells, max_cells } => PlanError::Infeasible {
+            pointer: Some("/params/grid_resolution_m".into()),
+            message: grid_too_large(cells, max_cells, p.scene),
+        },
+    }
+}
