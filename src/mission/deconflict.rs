@@ -1,11 +1,12 @@
 //! Departure times that keep airborne drones `separation_m` apart at every instant, proven.
 //!
 //! Every sortie is sampled at `dt` in its own mission time (the dwell inserted as hovers, see
-//! `mod.rs`), and departures are whole multiples of `dt`, so two sorties' samples fall on the same
-//! instants. Between two samples each drone moves at most `v dt / 2` from the nearer one, where `v`
-//! is its trajectory's proven speed bound (`Metrics::max_speed_mps`, a Bernstein enclosure; 0 while
-//! hovering), so on [t_k, t_k+1] the distance is at least min(d_k, d_k+1) - (v1 + v2) dt / 2. That
-//! bound, not the sampled distance, is what must reach the separation and what the mission reports.
+//! docs/missions.md), and departures are whole multiples of `dt`, so two sorties' samples fall on
+//! the same instants. Between two samples each drone moves at most `v dt / 2` from the nearer one,
+//! where `v` is its trajectory's proven speed bound (`Metrics::max_speed_mps`, a Bernstein
+//! enclosure; 0 while hovering), so on [t_k, t_k+1] the distance is at least
+//! min(d_k, d_k+1) - (v1 + v2) dt / 2. That bound, not the sampled distance, is what must reach
+//! the separation and what the mission reports.
 //!
 //! The schedule is greedy and deterministic: the drone whose next sortie is ready first (ties: the
 //! lower drone index) takes off at the first instant, in steps of `STEP_S`, at which that sortie

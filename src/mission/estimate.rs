@@ -9,7 +9,7 @@
 //!
 //! Times are the point-mass reference of `traj::reference` (trapezoids under vmax and amax, corner
 //! caps from the corridor width) over the concatenated paths: a lower bound on what the engine
-//! flies, scaled by a calibrated factor (see `mod.rs`) before it is compared with a battery.
+//! flies, scaled by a calibrated factor (`ESTIMATE_FACTOR`) before it is compared with a battery.
 
 use crate::cancel::{Cancel, Stop};
 use crate::math::Vec3;

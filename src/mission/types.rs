@@ -1,4 +1,4 @@
-//! The mission contract: the wire types of `POST /v1/missions` and `quayplan mission` (issue 14).
+//! The mission contract: the wire types of `POST /v1/missions` and `quayplan mission`.
 //!
 //! A mission splits the inspection of a scene's vulnerable points into battery-limited sorties
 //! over a fleet of drones, each sortie a full plan (the same pipeline and checks as

@@ -22,6 +22,7 @@ pub use crate::params::{DEFAULT_INSPECTION_TOLERANCE_M, Method, PlanParams};
 pub use clock::StageClock;
 pub use compare::{PreparedCompare, prepare_compare, run_compare};
 pub use error::PlanError;
+pub(crate) use error::invalid;
 pub use flight::FlightProblem;
 pub use prepare::{Prepared, prepare};
 pub(crate) use resolve::grid_too_large;
