@@ -133,7 +133,8 @@ pub fn prepare(req: &MissionRequest) -> Result<PreparedMission, PlanError> {
     );
     let dwell_s = range(&mut issues, "/dwell_s".into(), req.dwell_s, 0.0, 600.0, 2.0);
     let mut drones = resolve_fleet(&req.fleet, &scene, &params, &mut issues);
-    let (points, pointers) = points_to_inspect(req.points.as_deref(), &scene, &mut issues)?;
+    let PointsToInspect { points, pointers } =
+        points_to_inspect(req.points.as_deref(), &scene, &mut issues)?;
     if !issues.is_empty() {
         return Err(PlanError::Invalid(issues));
     }
@@ -271,15 +272,22 @@ fn resolve_fleet(
     drones
 }
 
-/// The points to inspect, labelled, and per point the request field that names it: the listed
-/// `points`, or every vulnerable point in expert order. An issue per bad entry.
-#[allow(clippy::type_complexity)]
+/// The points a mission inspects, in the given order.
+struct PointsToInspect {
+    /// Labelled positions.
+    points: Vec<(String, Vec3)>,
+    /// Per point: the request field that names it.
+    pointers: Vec<String>,
+}
+
+/// The points to inspect: the listed `points`, or every vulnerable point in expert order. An
+/// issue per bad entry (and no points).
 fn points_to_inspect(
     listed: Option<&[WaypointInput]>,
     scene: &Scene,
     issues: &mut Vec<FieldIssue>,
-) -> Result<(Vec<(String, Vec3)>, Vec<String>), PlanError> {
-    Ok(match listed {
+) -> Result<PointsToInspect, PlanError> {
+    let (points, pointers) = match listed {
         Some(list) => {
             if list.is_empty() || list.len() > crate::request::limits::MAX_WAYPOINTS {
                 issues.push(FieldIssue::new(
@@ -352,7 +360,8 @@ fn points_to_inspect(
                 (Vec::new(), Vec::new())
             }
         },
-    })
+    };
+    Ok(PointsToInspect { points, pointers })
 }
 
 /// Every point outside the volume or inside the safety margin, and every base inside it.
