@@ -11,6 +11,7 @@ pub mod geo;
 pub mod math;
 pub mod mission;
 pub mod paper;
+pub mod params;
 pub mod pipeline;
 pub mod plot;
 pub mod report;
