@@ -6,7 +6,9 @@
 
 pub mod cancel;
 pub mod eval;
+pub mod examples;
 pub mod export;
+pub mod fixtures;
 pub mod geo;
 pub mod math;
 pub mod mission;

@@ -41,7 +41,13 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Benchmarks: the trajectory engine or the whole plan.
+    /// Write every plot of the synthetic fixture plans, a job view and its samples to DIR, for
+    /// looking at how the plots draw.
+    Examples {
+        #[arg(value_name = "DIR")]
+        dir: PathBuf,
+    },
+    /// Benchmarks: the trajectory engine, the route, the whole plan.
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
@@ -243,6 +249,11 @@ enum BenchCommand {
     /// The engine figures of BENCHMARKS.md: the UQP from 10 to 1e6 segments, the dense reference at
     /// 1000 and the corridor QP at 50-500 segments in both modes, one JSON line each.
     Engine,
+    /// The default scene's A* route and its corner-cut preprocessing (mean times), one JSON line.
+    Route {
+        #[arg(long, default_value_t = 20)]
+        repeats: usize,
+    },
     /// The whole default-scene plan (route, preprocessing, optimization, collision loop, evaluation).
     Plan {
         #[arg(long, value_enum, default_value_t = MethodArg::Quayplan)]
@@ -607,6 +618,10 @@ fn cmd_bench(what: BenchCommand) -> Result<(), String> {
             }
         }
         BenchCommand::Engine => quayplan::traj::bench::engine_figures(|l| println!("{l}")),
+        BenchCommand::Route { repeats } => {
+            let r = quayplan::route::bench::route_timing(repeats)?;
+            println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
+        }
         BenchCommand::Plan {
             method,
             repeats,
@@ -734,6 +749,11 @@ fn main() -> ExitCode {
         Command::Plan(a) => cmd_plan(a),
         Command::Compare(a) => cmd_compare(a),
         Command::Mission(a) => cmd_mission(a),
+        Command::Examples { dir } => quayplan::examples::write_examples(&dir).map(|files| {
+            for f in files {
+                println!("wrote {}", f.display());
+            }
+        }),
         Command::Scene { out } => {
             let s = serde_json::to_string_pretty(&quayplan::scene::quay_crane::default_scene())
                 .unwrap_or_default();

@@ -379,7 +379,7 @@ mod tests {
         let r = ComparisonResult {
             trials: 2,
             seed: 1,
-            params: crate::plot::fixtures::params(),
+            params: crate::fixtures::params(),
             methods,
         };
         assert_eq!(best_trial(&r.methods[0]).unwrap().0, 2);

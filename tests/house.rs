@@ -1,5 +1,5 @@
 //! The house rules, checked on the source tree: no file in `src/` over 1,000 lines, no import
-//! circle between files, no `#[ignore]` test, no issue numbers in `src/` comments, and module
+//! circle between files, no ignored test, no issue numbers in `src/` comments, and module
 //! headers (the leading `//!` block) under 15 lines.
 //!
 //! The import graph is read from the text: every `use` tree and every `crate::`, `super::`,

@@ -357,7 +357,7 @@ pub fn build(result: &PlanResult, scene: &Scene) -> Mission {
 mod tests {
     use super::*;
     use crate::export::testing;
-    use crate::plot::fixtures;
+    use crate::fixtures;
 
     #[test]
     fn legs_stay_within_the_tolerance_at_every_sample() {

@@ -54,8 +54,8 @@ pub fn export_all(
 pub(crate) mod testing {
     //! A plan with a place on Earth, for the format tests.
     use super::*;
+    use crate::fixtures;
     use crate::geo::GeoOrigin;
-    use crate::plot::fixtures;
 
     pub fn origin() -> GeoOrigin {
         GeoOrigin {
@@ -110,7 +110,7 @@ mod tests {
     #[test]
     fn without_an_origin_there_is_no_export() {
         let plan = testing::plan();
-        let scene = crate::plot::fixtures::scene();
+        let scene = crate::fixtures::scene();
         assert_eq!(export_all(&plan, &scene).err(), Some(ExportError::NoOrigin));
         let all = export_all(&plan, &testing::scene()).unwrap();
         assert_eq!(all.len(), 6);

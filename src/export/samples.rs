@@ -126,7 +126,7 @@ fn cell(out: &mut String, v: f64, last: bool) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plot::fixtures;
+    use crate::fixtures;
 
     fn rows(csv: &str) -> Vec<Vec<&str>> {
         csv.lines()

@@ -8,8 +8,6 @@ mod charts;
 mod comparison;
 pub(crate) mod data;
 pub mod error;
-pub mod examples;
-pub mod fixtures;
 pub mod kind;
 mod render;
 mod scene;

@@ -5,6 +5,7 @@ use super::style::*;
 use super::svgcheck::{Element, parse};
 use super::*;
 use crate::eval::sampling;
+use crate::fixtures;
 use crate::pipeline::{ComparisonResult, PlanResult};
 use plotters::style::RGBColor;
 

@@ -1,8 +1,8 @@
-//! Every plot of the synthetic fixture plans written to a folder, for looking at them.
+//! Every plot of the synthetic fixture plans, with a job view and its samples, written to a
+//! folder for looking at them (`quayplan examples DIR`).
 
-use super::fixtures;
-use super::kind::{ComparisonPlotKind, PlotKind};
-use super::render::{render_comparison, render_plan};
+use crate::fixtures;
+use crate::plot::{ComparisonPlotKind, PlotKind, render_comparison, render_plan};
 use std::path::{Path, PathBuf};
 
 /// Writes to `dir` (made if missing) every plot of the 12-leg fixture plan with its simulated

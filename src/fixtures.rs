@@ -1,5 +1,6 @@
-//! Synthetic plans for the plot and export tests and the example plots: hand-made degree-7 segments along a zig-zag
-//! route, each leg bulging up from the straight line so the deviation is known.
+//! Synthetic plans for the plot and export tests and the example plots: hand-made degree-7
+//! segments along a zig-zag route, each leg bulging up from the straight line so the deviation is
+//! known.
 
 use crate::eval::{HistogramBin, Metrics};
 use crate::pipeline::{
