@@ -37,7 +37,7 @@ fn main() {
         });
     }
     println!(
-        "| scene | pieces | reference | balanced (before) | fastest | fastest / reference | max dev | rounds | optimize ms (balanced) |"
+        "| scene | pieces | reference | balanced | fastest | fastest / reference | max dev | rounds | optimize ms (balanced) |"
     );
     println!("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |");
     let only = std::env::var("QP_ONLY").unwrap_or_default();
