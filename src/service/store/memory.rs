@@ -74,8 +74,8 @@ impl JobStore for MemoryStore {
     fn enqueue(&self, job: NewJob) -> BoxFut<'_, Result<String, SubmitError>> {
         let (jobs, keys) = (self.jobs.clone(), self.keys.clone());
         Box::pin(async move {
-            // As before the store: a refused submission drops its (possibly large) prepared work,
-            // which is done off the async threads.
+            // A refused submission drops its (possibly large) prepared work, and dropping it is work
+            // done off the async threads.
             tokio::task::spawn_blocking(move || submit_keyed(&jobs, &keys, job))
                 .await
                 .unwrap_or(Err(SubmitError::ShuttingDown))
