@@ -1,5 +1,5 @@
-//! Regression tests of the API contract (issue 12, "Contract bugs"): each answer the issue found
-//! wrong, asked again of the real server, plus the OpenAPI shapes generated clients rely on.
+//! Regression tests of the API contract: each answer once found wrong, asked again of the real
+//! server, plus the OpenAPI shapes generated clients rely on.
 
 mod common;
 use common::*;

@@ -1,4 +1,4 @@
-//! The door, end to end on the real server: request ids and trace context, API keys, the
+//! The middleware, end to end on the real server: request ids and trace context, API keys, the
 //! separate metrics listener, CORS, and the security headers on every kind of answer.
 
 mod common;

@@ -1,4 +1,4 @@
-//! Overload, disconnects, shutdown under load and resource bounds (issue #6), against the real
+//! Overload, disconnects, shutdown under load and resource bounds against the real
 //! server on 127.0.0.1:0 with a small pool (2 workers, queue 4).
 //!
 //! These tests assert behaviour, not speed: latencies are measured and printed (run with
@@ -503,7 +503,7 @@ async fn expensive_requests_are_refused_or_time_limited() {
     s.shutdown().await.unwrap();
 }
 
-// ---- the memory budget (issue 12): admission control, streaming, bounded labels ----
+// ---- the memory budget: admission control, streaming, bounded labels ----
 
 /// A problem+json answer with a Retry-After of at least 1 s.
 async fn assert_budget_problem(r: reqwest::Response, status: u16) {

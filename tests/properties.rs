@@ -729,8 +729,7 @@ fn two_thousand_waypoints() {
 /// Found by the property test: waypoints that all coincide (or lie within the 1 mm merge
 /// tolerance) pass `prepare`, so the POST answers 202, and the job then fails inside as
 /// "infeasible: need at least 2 waypoints, got 1" with no pointer. A request error like this
-/// belongs in `prepare` (422 at the POST, pointer `/waypoints`). The fix is in
-/// `pipeline::resolve_mission`, outside this branch's files: left for the pipeline's owner.
+/// belongs in `prepare` (422 at the POST, pointer `/waypoints`), and `prepare` refuses it.
 #[test]
 fn coinciding_waypoints_are_refused_before_queueing() {
     for pts in [

@@ -8,7 +8,7 @@ use quayplan::request::SceneInput;
 use quayplan::scene::Scene;
 use quayplan::scene::quay_crane::{QuayCraneParams, quay};
 
-/// A drone with the reserve (0.2) and swap (180 s).
+/// A drone with the acceptance instances' reserve (0.2) and swap (180 s).
 pub fn drone(id: &str, base: BaseInput, endurance_s: f64) -> DroneInput {
     DroneInput {
         id: id.into(),
