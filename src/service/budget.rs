@@ -268,9 +268,13 @@ pub fn lower_thread_priority() {
 
 /// The bytes a scene's meshes and points hold (the part that scales with the request).
 pub fn scene_bytes(scene: &crate::scene::Scene) -> usize {
+    obstacle_bytes(&scene.obstacles) + scene.vulnerable_points.len() * 64
+}
+
+/// The bytes a scene's obstacles hold: each obstacle, plus a mesh's vertices and triangles.
+pub fn obstacle_bytes(obstacles: &[crate::scene::Obstacle]) -> usize {
     use crate::scene::Obstacle;
-    scene
-        .obstacles
+    obstacles
         .iter()
         .map(|o| {
             std::mem::size_of::<Obstacle>()
@@ -284,7 +288,6 @@ pub fn scene_bytes(scene: &crate::scene::Scene) -> usize {
                 }
         })
         .sum::<usize>()
-        + scene.vulnerable_points.len() * 64
 }
 
 /// What a job with this (optional, inline) scene holds while it is queued or running.

@@ -243,22 +243,8 @@ pub fn snapshot_bytes(s: &Snapshot) -> usize {
                 .sum::<usize>()
     });
     let scene = s.scene.as_ref().map_or(0, |sc| {
-        use crate::scene::Obstacle;
         size_of::<Scene>()
-            + sc.obstacles
-                .iter()
-                .map(|o| {
-                    size_of::<Obstacle>()
-                        + match o {
-                            Obstacle::Mesh {
-                                vertices,
-                                triangles,
-                                ..
-                            } => vertices.len() * 24 + triangles.len() * 12,
-                            _ => 0,
-                        }
-                })
-                .sum::<usize>()
+            + super::budget::obstacle_bytes(&sc.obstacles)
             + sc.vulnerable_points.len() * (size_of::<crate::scene::VulnerablePoint>() + 8)
     });
     size_of::<Snapshot>() + s.id.len() + output + error + scene
