@@ -1,17 +1,16 @@
-//! Departure times that keep airborne drones `separation_m` apart at every instant, proven.
+//! Departure times that keep drones `separation_m` apart at every instant, proven.
 //!
-//! Every sortie is sampled at `dt` in its own mission time (the dwell inserted as hovers, see
-//! docs/missions.md), and departures are whole multiples of `dt`, so two sorties' samples fall on
-//! the same instants. Between two samples each drone moves at most `v dt / 2` from the nearer one,
-//! where `v` is its trajectory's proven speed bound (`Metrics::max_speed_mps`, a Bernstein
-//! enclosure; 0 while hovering), so on [t_k, t_k+1] the distance is at least
-//! min(d_k, d_k+1) - (v1 + v2) dt / 2. That bound, not the sampled distance, is what must reach
-//! the separation and what the mission reports.
+//! Every sortie is sampled at `dt` in its own mission time (the dwell inserted as hovers), and
+//! departures are whole multiples of `dt`, so two sorties' samples fall on the same instants.
+//! Between two samples each drone moves at most `v dt / 2` from the nearer one (`v` its proven
+//! speed bound), so the distance is at least min(d_k, d_k+1) - (v1 + v2) dt / 2: that bound is
+//! what must reach the separation. A parked drone is on its pad whenever it is not flying; every
+//! sortie is planned around the other pads, so `pad_distance` proves it once, for all times.
 //!
 //! The schedule is greedy and deterministic: the drone whose next sortie is ready first (ties: the
 //! lower drone index) takes off at the first instant, in steps of `STEP_S`, at which that sortie
 //! keeps the separation from every sortie already scheduled. It terminates: once it departs after
-//! every scheduled landing nothing overlaps.
+//! every scheduled landing nothing overlaps. Derivation: docs/missions.md.
 
 use crate::cancel::{Cancel, Stop};
 use crate::math::Vec3;
@@ -84,6 +83,21 @@ pub fn min_distance(a: &Flight, a0: i64, b: &Flight, b0: i64, dt: f64) -> Option
         prev = cur;
     }
     Some(best.max(0.0))
+}
+
+/// The proven least distance between flight `a` and a drone parked at `pad`, at any departure.
+pub fn pad_distance(a: &Flight, pad: &Vec3, dt: f64) -> f64 {
+    let slack = a.vmax_mps * dt / 2.0;
+    let d = |q: &Vec3| (q - pad).norm();
+    match a.samples.as_slice() {
+        [] => f64::INFINITY,
+        [only] => d(only),
+        s => s
+            .windows(2)
+            .map(|w| d(&w[0]).min(d(&w[1])) - slack)
+            .fold(f64::INFINITY, f64::min)
+            .max(0.0),
+    }
 }
 
 /// Departure tick of every flight. `per_drone[d]` lists drone d's flights in flying order; a drone

@@ -8,9 +8,12 @@
 //! schedule the departures (`deconflict`). The algorithm and the dwell: docs/missions.md.
 
 pub mod assign;
+mod bound;
 pub mod deconflict;
 pub mod energy;
 pub mod estimate;
+pub mod minmax;
+mod pads;
 mod prepare;
 mod run;
 mod sortie;
@@ -20,5 +23,5 @@ pub mod types;
 
 pub use prepare::{MAX_DRONES, PreparedMission, prepare};
 pub use run::{SEPARATION_DT_S, run};
-pub use trips::ESTIMATE_FACTOR;
+pub use trips::{ESTIMATE_FACTOR, EstimatedSchedule, estimated_schedule};
 pub use types::*;

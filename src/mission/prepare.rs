@@ -3,7 +3,8 @@
 
 use super::energy::{Battery, planning_power_w, usable_seconds};
 use super::estimate;
-use super::types::{BaseInput, DroneInput, MissionOrder, MissionRequest};
+use super::pads::{Pad, pad_issues};
+use super::types::{BaseInput, DroneInput, MissionObjective, MissionOrder, MissionRequest};
 use crate::energy::wind::{Wind, plan_wind};
 use crate::math::{Vec3, v3};
 use crate::params::{FieldIssue, Method, PlanParams};
@@ -39,6 +40,7 @@ pub struct PreparedMission {
     /// Per point: the request field naming it.
     pub(super) pointers: Vec<String>,
     pub(super) order: MissionOrder,
+    pub(super) objective: MissionObjective,
     pub(super) drones: Vec<Drone>,
     /// Distinct base positions (estimator nodes n.. n + bases).
     pub(super) bases: Vec<Vec3>,
@@ -148,7 +150,7 @@ pub fn prepare(req: &MissionRequest) -> Result<PreparedMission, PlanError> {
         .map_err(|e| invalid(format!("/scene/obstacles/{}", e.index), e.message))?;
     // Every point photographed from a viewpoint that sees it, as a plan's.
     let points = crate::pipeline::repair_viewpoints(&scene, &world, &params, &points);
-    let issues = clearance_issues(
+    let mut issues = clearance_issues(
         &scene,
         &world,
         &points,
@@ -156,6 +158,20 @@ pub fn prepare(req: &MissionRequest) -> Result<PreparedMission, PlanError> {
         &drones,
         params.safety_margin_m,
     );
+    let pads: Vec<Pad<'_>> = drones
+        .iter()
+        .map(|d| Pad {
+            id: &d.id,
+            base: d.base,
+        })
+        .collect();
+    issues.extend(pad_issues(
+        &points,
+        &pointers,
+        &pads,
+        separation_m,
+        params.safety_margin_m,
+    ));
     if !issues.is_empty() {
         return Err(PlanError::Invalid(issues));
     }
@@ -175,6 +191,7 @@ pub fn prepare(req: &MissionRequest) -> Result<PreparedMission, PlanError> {
         points,
         pointers,
         order: req.order.unwrap_or_default(),
+        objective: req.objective.unwrap_or_default(),
         drones,
         bases,
         separation_m,

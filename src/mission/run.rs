@@ -1,10 +1,10 @@
 //! A mission run step by step: estimate, order, cut and assign (`trips`), plan and repair the
-//! sorties (`sortie`), deconflict the departures (`deconflict`), and the result.
+//! sorties (`sortie`, around the other drones' pads), deconflict the departures (`deconflict`), and the result.
 
 use super::deconflict;
 use super::prepare::PreparedMission;
 use super::sortie::{PlannedSortie, SortieSpec, plan_sorties};
-use super::trips::{best_assignment, estimate, tour_costs};
+use super::trips::{best_assignment, estimate, improve_assignment, tour_costs};
 use super::types::{MissionMetrics, MissionResult, Sortie};
 use crate::cancel::Cancel;
 use crate::math::arr;
@@ -19,7 +19,7 @@ struct Departures {
     depart: Vec<i64>,
     /// Per drone: its sorties, in flight order.
     per_drone: Vec<Vec<usize>>,
-    /// The least proven distance between two airborne drones (None without overlap in time).
+    /// The least proven distance between two drones, airborne or parked (None with one drone).
     min_separation_m: Option<f64>,
 }
 
@@ -40,6 +40,7 @@ pub fn run(
     let costs = tour_costs(p, &mut est, cancel)?;
     clock.lap("estimate");
     let assignment = best_assignment(p, &est, &costs, cancel)?;
+    let assignment = improve_assignment(p, &mut est, assignment, cancel)?;
     clock.lap("assign");
 
     let (specs, planned) = plan_sorties(p, &assignment, progress, cancel)?;
@@ -99,6 +100,21 @@ fn deconflict_sorties(
             {
                 min_sep = Some(min_sep.map_or(m, |x| x.min(m)));
             }
+        }
+    }
+    // Parked drones: every flight against every other drone's pad, and the pads themselves.
+    for (k, f) in flights.iter().enumerate() {
+        for (e, other) in p.drones.iter().enumerate() {
+            if e != specs[k].drone {
+                let m = deconflict::pad_distance(f, &other.base, dt);
+                min_sep = Some(min_sep.map_or(m, |x| x.min(m)));
+            }
+        }
+    }
+    for a in 0..nd {
+        for b in a + 1..nd {
+            let m = (p.drones[a].base - p.drones[b].base).norm();
+            min_sep = Some(min_sep.map_or(m, |x| x.min(m)));
         }
     }
     Ok(Departures {
@@ -186,6 +202,7 @@ fn mission_result(
             .filter_map(|d| d.battery.map(|b| b.usable_wh))
             .reduce(f64::min),
         balanced_bound_s: (total_flight_s + swaps) / nd as f64,
+        lower_bound_s: super::bound::lower_bound_s(p),
         min_separation_m: departures.min_separation_m,
         points_total: n,
         points_inspected,

@@ -1,9 +1,11 @@
 //! The sorties planned with the real pipeline (base, points, base; method quayplan), on all
 //! cores, and repaired: a sortie over its drone's usable endurance (or usable energy, for a
 //! battery given in Wh) is cut in two at half its flight time and both halves are planned
-//! again, until every sortie fits.
+//! again, until every sortie fits. Each drone's sorties are planned around the other drones'
+//! pads (`pads`).
 
 use super::energy::{sizing_energy_wh, sortie_energy_wh};
+use super::pads::{Pad, PadWorlds};
 use super::prepare::PreparedMission;
 use super::trips::Assignment;
 use crate::cancel::Cancel;
@@ -54,6 +56,20 @@ pub(super) fn plan_sorties(
         })
         .collect();
     let mut planned: Vec<Option<PlannedSortie>> = (0..specs.len()).map(|_| None).collect();
+    let bases: Vec<Pad<'_>> = p
+        .drones
+        .iter()
+        .map(|d| Pad {
+            id: &d.id,
+            base: d.base,
+        })
+        .collect();
+    let pads = PadWorlds::new(&p.scene, &bases, p.separation_m).map_err(|message| {
+        PlanError::Infeasible {
+            pointer: Some("/fleet".into()),
+            message,
+        }
+    })?;
     let mut round = 0;
     loop {
         progress(
@@ -66,7 +82,7 @@ pub(super) fn plan_sorties(
             break;
         }
         let refs: Vec<&SortieSpec> = todo.iter().map(|&k| &specs[k]).collect();
-        let results = plan_in_parallel(p, &refs, cancel)?;
+        let results = plan_in_parallel(p, &pads, &refs, cancel)?;
         for (k, r) in todo.iter().zip(results) {
             planned[*k] = Some(r);
         }
@@ -152,6 +168,7 @@ fn cut_in_two(
 /// Plans one sortie: from the drone's base over its points and back, and when it passes each.
 fn plan_sortie(
     p: &PreparedMission,
+    pads: &PadWorlds,
     s: &SortieSpec,
     cancel: &Cancel,
 ) -> Result<PlannedSortie, PlanError> {
@@ -161,8 +178,8 @@ fn plan_sortie(
     legs.extend(s.points.iter().map(|&i| p.points[i].clone()));
     legs.push(("base".to_string(), d.base));
     let flight = FlightProblem {
-        scene: &p.scene,
-        world: &p.world,
+        scene: pads.scene(s.drone),
+        world: pads.world(s.drone),
         points: &legs,
         method: Method::Quayplan,
         params: &d.params,
@@ -211,6 +228,7 @@ fn plan_sortie(
 /// thread planned what. The first error in spec order wins.
 fn plan_in_parallel(
     p: &PreparedMission,
+    pads: &PadWorlds,
     specs: &[&SortieSpec],
     cancel: &Cancel,
 ) -> Result<Vec<PlannedSortie>, PlanError> {
@@ -231,7 +249,7 @@ fn plan_in_parallel(
                     if k >= specs.len() {
                         break;
                     }
-                    let r = plan_sortie(p, specs[k], cancel);
+                    let r = plan_sortie(p, pads, specs[k], cancel);
                     let failed = r.is_err();
                     slots.lock().unwrap_or_else(|e| e.into_inner())[k] = Some(r);
                     if failed {

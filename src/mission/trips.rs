@@ -6,9 +6,10 @@
 
 use super::assign;
 use super::estimate::{self, Paths};
+use super::minmax::{self, Goal, SearchDrone};
 use super::prepare::PreparedMission;
 use super::tour;
-use super::types::MissionOrder;
+use super::types::{MissionObjective, MissionOrder};
 use crate::cancel::Cancel;
 use crate::math::Vec3;
 use crate::pipeline::PlanError;
@@ -48,11 +49,117 @@ pub(super) struct Assignment {
 }
 
 impl Assignment {
-    /// A smaller makespan wins; at the same makespan (within 1e-9 s), a smaller total.
-    fn beats(&self, other: &Assignment) -> bool {
-        self.makespan_s < other.makespan_s - 1e-9
-            || (self.makespan_s <= other.makespan_s + 1e-9 && self.total_s < other.total_s - 1e-9)
+    /// With the makespan objective a smaller makespan wins, then (within 1e-9 s) a smaller
+    /// total; with `total_flight` the reverse.
+    fn beats(&self, other: &Assignment, objective: MissionObjective) -> bool {
+        let (a, b, c, d) = match objective {
+            MissionObjective::Makespan => (
+                self.makespan_s,
+                self.total_s,
+                other.makespan_s,
+                other.total_s,
+            ),
+            MissionObjective::TotalFlight => (
+                self.total_s,
+                self.makespan_s,
+                other.total_s,
+                other.makespan_s,
+            ),
+        };
+        a < c - 1e-9 || (a <= c + 1e-9 && b < d - 1e-9)
     }
+}
+
+/// The search's objective for the mission's.
+fn goal(objective: MissionObjective) -> Goal {
+    match objective {
+        MissionObjective::Makespan => Goal::Makespan,
+        MissionObjective::TotalFlight => Goal::TotalFlight,
+    }
+}
+
+/// The speed at which a drone is taken to pass a point between two legs: the reference's cap on
+/// a right-angle corner within the corridor, sqrt(amax r) with r = delta (1 + sqrt 2), at most
+/// vmax.
+fn corner_speed_mps(vmax: f64, amax: f64, corridor_width_m: f64) -> f64 {
+    (amax * corridor_width_m.max(0.0) * (1.0 + std::f64::consts::SQRT_2))
+        .sqrt()
+        .min(vmax)
+}
+
+/// The search's view of the fleet: base legs, limits, budgets.
+pub(super) fn search_drones(p: &PreparedMission, est: &Estimates<'_>) -> Vec<SearchDrone> {
+    p.drones
+        .iter()
+        .enumerate()
+        .map(|(k, d)| SearchDrone {
+            base_leg: est.base_leg[k].clone(),
+            vmax_mps: d.params.vmax_mps,
+            amax_mps2: d.params.amax_mps2,
+            corner_mps: corner_speed_mps(
+                d.params.vmax_mps,
+                d.params.amax_mps2,
+                p.params.corridor_width_m,
+            ),
+            usable_s: d.usable_s,
+            swap_s: d.swap_s,
+        })
+        .collect()
+}
+
+/// The improve step: the assignment's trips, per drone, improved by the local search of
+/// `minmax` under the mission's objective.
+pub(super) fn improve_assignment(
+    p: &PreparedMission,
+    est: &mut Estimates<'_>,
+    a: Assignment,
+    cancel: &Cancel,
+) -> Result<Assignment, PlanError> {
+    // `expert` keeps the experts' sequence: its trips are the split's, never reordered.
+    if p.order == MissionOrder::Expert {
+        return Ok(a);
+    }
+    let nd = p.drones.len();
+    let mut start: minmax::Trips = vec![Vec::new(); nd];
+    for (t, &d) in a.trips.into_iter().zip(&a.drones) {
+        start[d].push(t);
+    }
+    let drones = search_drones(p, est);
+    let problem = minmax::Problem {
+        paths: &mut est.paths,
+        drones: &drones,
+        n: p.points.len(),
+        dwell_s: p.dwell_s,
+        factor: ESTIMATE_FACTOR,
+        goal: goal(p.objective),
+    };
+    let better = minmax::improve(problem, start, cancel)?;
+    let score = minmax::score(
+        minmax::Problem {
+            paths: &mut est.paths,
+            drones: &drones,
+            n: p.points.len(),
+            dwell_s: p.dwell_s,
+            factor: ESTIMATE_FACTOR,
+            goal: goal(p.objective),
+        },
+        better.clone(),
+        cancel,
+    );
+    let mut trips = Vec::new();
+    let mut of = Vec::new();
+    for (d, ts) in better.into_iter().enumerate() {
+        for t in ts.into_iter().filter(|t| !t.is_empty()) {
+            trips.push(t);
+            of.push(d);
+        }
+    }
+    Ok(Assignment {
+        trips,
+        drones: of,
+        makespan_s: score.makespan_s,
+        total_s: score.total_s,
+    })
 }
 
 fn unreachable_point(p: &PreparedMission, i: usize) -> PlanError {
@@ -190,7 +297,7 @@ pub(super) fn best_assignment(
             let Some(c) = prices.assignment(cap, &swap) else {
                 continue;
             };
-            if best.as_ref().is_none_or(|b| c.beats(b)) {
+            if best.as_ref().is_none_or(|b| c.beats(b, p.objective)) {
                 best = Some(c);
             }
         }
@@ -293,4 +400,70 @@ impl TripPrices<'_> {
             total_s,
         })
     }
+}
+
+/// The estimated schedule of a mission and the travel times it was found on, for comparisons
+/// with other solvers (benches/mission_ortools.rs): no sortie is planned.
+pub struct EstimatedSchedule {
+    /// Per drone: its trips, point indices in the given order.
+    pub trips: Vec<Vec<Vec<usize>>>,
+    pub makespan_s: f64,
+    pub total_s: f64,
+    /// Per drone and point: the base leg, rest to rest, seconds (unscaled).
+    pub base_leg_s: Vec<Vec<f64>>,
+    /// Per drone: row-major n x n legs between points, flown through, seconds (unscaled).
+    pub leg_s: Vec<Vec<f64>>,
+    pub dwell_s: f64,
+    /// A trip costs `factor` times its legs plus the dwell per point.
+    pub factor: f64,
+    pub usable_s: Vec<f64>,
+    pub swap_s: Vec<f64>,
+}
+
+/// Estimate, order, assign and improve, as `run` does, without planning the sorties.
+pub fn estimated_schedule(
+    p: &PreparedMission,
+    cancel: &Cancel,
+) -> Result<EstimatedSchedule, PlanError> {
+    let mut est = estimate(p, cancel)?;
+    let costs = tour_costs(p, &mut est, cancel)?;
+    let a = best_assignment(p, &est, &costs, cancel)?;
+    let a = improve_assignment(p, &mut est, a, cancel)?;
+    let nd = p.drones.len();
+    let n = p.points.len();
+    let mut trips = vec![Vec::new(); nd];
+    for (t, &d) in a.trips.iter().zip(&a.drones) {
+        trips[d].push(t.clone());
+    }
+    let drones = search_drones(p, &est);
+    let mut leg_s = Vec::with_capacity(nd);
+    for d in &drones {
+        let mut m = vec![0.0; n * n];
+        for i in 0..n {
+            for j in i + 1..n {
+                let l = est.paths.quick_length(i, j, cancel)?;
+                let t = crate::traj::reference::leg_time(
+                    l,
+                    d.corner_mps,
+                    d.corner_mps,
+                    d.vmax_mps,
+                    d.amax_mps2,
+                );
+                m[i * n + j] = t;
+                m[j * n + i] = t;
+            }
+        }
+        leg_s.push(m);
+    }
+    Ok(EstimatedSchedule {
+        trips,
+        makespan_s: a.makespan_s,
+        total_s: a.total_s,
+        base_leg_s: drones.iter().map(|d| d.base_leg.clone()).collect(),
+        leg_s,
+        dwell_s: p.dwell_s,
+        factor: ESTIMATE_FACTOR,
+        usable_s: drones.iter().map(|d| d.usable_s).collect(),
+        swap_s: drones.iter().map(|d| d.swap_s).collect(),
+    })
 }

@@ -19,6 +19,16 @@ pub enum MissionOrder {
     Expert,
 }
 
+/// What the schedule lowers first: `makespan` (the last landing, then the total airborne time) or
+/// `total_flight` (the sum of the sorties' airborne times, then the makespan).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum MissionObjective {
+    #[default]
+    Makespan,
+    TotalFlight,
+}
+
 /// Where a drone takes off and lands: local [x, y, z] in metres, or the scene's `"start"` or
 /// `"end"` point. Its schema is written by hand below.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -119,6 +129,9 @@ pub struct MissionRequest {
     pub dwell_s: Option<f64>,
     /// Planning parameters of every sortie (the same as `POST /v1/plans`; method quayplan).
     pub params: Option<ParamsInput>,
+    /// What the schedule lowers first (default `makespan`).
+    #[serde(default)]
+    pub objective: Option<MissionObjective>,
 }
 
 /// One flight of one drone: take off at its base, inspect `points`, land at its base.
@@ -170,10 +183,17 @@ pub struct MissionMetrics {
     /// Wh (null when none is).
     #[serde(default)]
     pub usable_energy_wh: Option<f64>,
-    /// (total flight + swaps between sorties) / drones: no schedule can finish earlier, seconds.
+    /// (total flight + swaps between sorties) / drones of this schedule's own sorties: the makespan
+    /// a perfect balance of these same sorties would reach, seconds. Not a bound on other
+    /// schedules (see `lower_bound_s`).
     pub balanced_bound_s: f64,
-    /// The least distance between two airborne drones over the whole mission, metres (proven with
-    /// the speed bound between samples; null with one drone or no overlap in time).
+    /// A proven lower bound on the makespan of any schedule of these points with this fleet,
+    /// seconds: straight lines at the drones' limits, the dwell, the swaps the batteries force
+    /// (docs/missions.md). Never above `makespan_s`.
+    #[serde(default)]
+    pub lower_bound_s: f64,
+    /// The least distance between two drones over the whole mission, airborne or parked on their
+    /// pads, metres (proven with the speed bound between samples; null with one drone).
     pub min_separation_m: Option<f64>,
     pub points_total: usize,
     pub points_inspected: usize,
