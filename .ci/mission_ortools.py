@@ -33,15 +33,19 @@ def solve(inst, seconds):
             return f * base[d][a] + dwell
         return f * legs[d][a * n + b] + dwell
 
+    # One matrix per vehicle (a vehicle may only use its own base), evaluated in C++.
     callbacks = []
     for d in range(nd):
-        def cb(i, j, d=d):
-            a, b = man.IndexToNode(i), man.IndexToNode(j)
-            # A vehicle may only use its own base.
-            if (a >= n and a != n + d) or (b >= n and b != n + d):
-                return 10**9
-            return int(round(SCALE * cost(d, a, b)))
-        callbacks.append(routing.RegisterTransitCallback(cb))
+        matrix = []
+        for a in range(nodes):
+            row = []
+            for b in range(nodes):
+                if (a >= n and a != n + d) or (b >= n and b != n + d):
+                    row.append(10**9)
+                else:
+                    row.append(int(round(SCALE * cost(d, a, b))))
+            matrix.append(row)
+        callbacks.append(routing.RegisterTransitMatrix(matrix))
     for d in range(nd):
         routing.SetArcCostEvaluatorOfVehicle(callbacks[d], d)
     caps = [int(SCALE * u) for u in inst["usable_s"]]
