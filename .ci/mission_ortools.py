@@ -4,7 +4,9 @@
 Every drone is a vehicle from its base and back; a leg i -> j costs factor * leg + the dwell at
 i (a point); a route's time is capped by the drone's usable endurance (one trip per drone); the
 objective is the makespan (global span cost) plus the total time. 30 s of guided local search.
-Prints our makespan, OR-Tools', and their ratio. Usage: mission_ortools.py [DIR] [SECONDS]
+Prints our makespan, OR-Tools', and their ratio.
+Usage: mission_ortools.py [DIR] [SECONDS] [FIRST_SOLUTION] [NAME_FILTER]
+(FIRST_SOLUTION: an OR-Tools FirstSolutionStrategy name, default PATH_CHEAPEST_ARC)
 """
 import json
 import pathlib
@@ -15,7 +17,7 @@ from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 SCALE = 1000.0
 
 
-def solve(inst, seconds):
+def solve(inst, seconds, first):
     n, nd = inst["n"], inst["drones"]
     f, dwell = inst["factor"], inst["dwell_s"]
     base, legs = inst["base_leg_s"], inst["leg_s"]
@@ -52,7 +54,7 @@ def solve(inst, seconds):
     routing.AddDimensionWithVehicleTransitAndCapacity(callbacks, 0, caps, True, "time")
     routing.GetDimensionOrDie("time").SetGlobalSpanCostCoefficient(100)
     params = pywrapcp.DefaultRoutingSearchParameters()
-    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
+    params.first_solution_strategy = getattr(routing_enums_pb2.FirstSolutionStrategy, first)
     params.local_search_metaheuristic = (
         routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH)
     params.time_limit.seconds = seconds
@@ -94,12 +96,16 @@ def ours(inst):
 def main():
     folder = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "target/mission-ortools")
     seconds = int(sys.argv[2]) if len(sys.argv) > 2 else 30
+    first = sys.argv[3] if len(sys.argv) > 3 else "PATH_CHEAPEST_ARC"
+    only = sys.argv[4] if len(sys.argv) > 4 else ""
     print("| instance | points | drones | ours makespan s | OR-Tools makespan s | ours / OR-Tools |")
     print("| --- | --- | --- | --- | --- | --- |")
     for path in sorted(folder.glob("*.json")):
+        if only not in path.name:
+            continue
         inst = json.loads(path.read_text())
         om, _ = ours(inst)
-        r = solve(inst, seconds)
+        r = solve(inst, seconds, first)
         if r is None:
             print(f"| {inst['name']} | {inst['n']} | {inst['drones']} | {om:.1f} | none | |")
             continue
