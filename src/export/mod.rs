@@ -3,12 +3,16 @@
 //! (`GET /v1/plans/{id}/exports/{name}`, `quayplan plan --export DIR`).
 //!
 //! Each format is one pure function from a plan, its scene and the scene's [`GeoOrigin`] to bytes,
-//! in its own file. The waypoint formats share one [`mission::Mission`].
+//! in its own file. The waypoint formats share one [`mission::Mission`]. A mission's sorties
+//! are exported from their plans (`fleet.rs`): `fleet.zip` and the operational intents.
 
 pub mod antimeridian;
 pub mod error;
+pub mod fleet;
+pub mod fleet_zip;
 pub mod geojson;
 pub mod input;
+pub mod intents;
 pub mod kml;
 pub mod limits;
 pub mod mavlink;

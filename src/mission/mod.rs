@@ -14,6 +14,7 @@ pub mod estimate;
 mod prepare;
 mod run;
 mod sortie;
+pub mod start_time;
 pub mod tour;
 mod trips;
 pub mod types;

@@ -47,6 +47,9 @@ pub struct PreparedMission {
     pub(super) params: PlanParams,
     /// The wind every sortie's energy is counted in.
     pub(super) wind: Wind,
+    /// The request's `start_time` in UTC, RFC 3339 with `Z`.
+    pub(super) start_time: Option<String>,
+    pub(super) intent_buffer_m: f64,
 }
 
 impl PreparedMission {
@@ -138,6 +141,22 @@ pub fn prepare(req: &MissionRequest) -> Result<PreparedMission, PlanError> {
         5.0,
     );
     let dwell_s = range(&mut issues, "/dwell_s".into(), req.dwell_s, 0.0, 600.0, 2.0);
+    let intent_buffer_m = range(
+        &mut issues,
+        "/intent_buffer_m".into(),
+        req.intent_buffer_m,
+        0.0,
+        100.0,
+        super::types::DEFAULT_INTENT_BUFFER_M,
+    );
+    let start_time = match req.start_time.as_deref().map(super::start_time::parse) {
+        None => None,
+        Some(Ok(t)) => Some(t),
+        Some(Err(why)) => {
+            issues.push(FieldIssue::new("/start_time", why));
+            None
+        }
+    };
     let mut drones = resolve_fleet(&req.fleet, &scene, &params, &mut issues);
     let PointsToInspect { points, pointers } =
         points_to_inspect(req.points.as_deref(), &scene, &mut issues)?;
@@ -181,6 +200,8 @@ pub fn prepare(req: &MissionRequest) -> Result<PreparedMission, PlanError> {
         dwell_s,
         params,
         wind,
+        start_time,
+        intent_buffer_m,
     })
 }
 

@@ -56,6 +56,8 @@ pub fn run(
         sorties,
         metrics,
         timing_ms: clock.finish(),
+        start_time: p.start_time.clone(),
+        intent_buffer_m: p.intent_buffer_m,
     })
 }
 

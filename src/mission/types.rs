@@ -119,6 +119,16 @@ pub struct MissionRequest {
     pub dwell_s: Option<f64>,
     /// Planning parameters of every sortie (the same as `POST /v1/plans`; method quayplan).
     pub params: Option<ParamsInput>,
+    /// When mission time 0 is, RFC 3339 with a UTC offset (e.g. `2026-12-24T08:00:00Z`): the
+    /// operational intents and the fleet manifest carry absolute times from it. Omitted: their
+    /// times count from 1970-01-01T00:00:00Z and say `relative: true` (docs/fleet.md).
+    #[schema(format = DateTime, example = "2026-12-24T08:00:00Z")]
+    pub start_time: Option<String>,
+    /// Horizontal and vertical margin of the operational intents around the planned
+    /// trajectory when a sortie has no tracking simulation, metres, in [0, 100] (default 2); a
+    /// simulated sortie uses its `tracking.max_position_error_m` when that is larger.
+    #[schema(minimum = 0.0, maximum = 100.0)]
+    pub intent_buffer_m: Option<f64>,
 }
 
 /// One flight of one drone: take off at its base, inspect `points`, land at its base.
@@ -204,4 +214,18 @@ pub struct MissionResult {
     pub metrics: MissionMetrics,
     /// Wall time per stage in milliseconds.
     pub timing_ms: std::collections::BTreeMap<String, f64>,
+    /// The request's `start_time`, in UTC (`Z`); null when none was given.
+    #[serde(default)]
+    #[schema(format = DateTime)]
+    pub start_time: Option<String>,
+    /// The request's `intent_buffer_m` (or its default), metres.
+    #[serde(default = "default_intent_buffer_m")]
+    pub intent_buffer_m: f64,
+}
+
+/// `intent_buffer_m` when the request gives none, metres.
+pub const DEFAULT_INTENT_BUFFER_M: f64 = 2.0;
+
+fn default_intent_buffer_m() -> f64 {
+    DEFAULT_INTENT_BUFFER_M
 }

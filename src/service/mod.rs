@@ -24,7 +24,7 @@ pub use state::AppState;
 
 use axum::Router;
 use middleware::listener::ProblemListener;
-use routes::{defaults, events, files, jobs, list, ops, scenes, web};
+use routes::{defaults, events, files, jobs, list, mission_files, ops, scenes, web};
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -45,8 +45,9 @@ use utoipa_axum::routes;
         (name = "web", description = "The embedded web page"),
     ),
     // Only the shared `routes::responses::JobQueued` answer refers to it, and utoipa collects
-    // schemas from an operation's own response tuples only.
-    components(schemas(dto::Accepted))
+    // schemas from an operation's own response tuples only. `FleetManifest` is the
+    // `manifest.json` inside `fleet.zip`.
+    components(schemas(dto::Accepted, crate::export::fleet_zip::FleetManifest))
 )]
 struct ApiDoc;
 
@@ -72,6 +73,9 @@ fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(files::comparison_plot))
         .routes(routes!(files::plan_samples))
         .routes(routes!(files::plan_export))
+        .routes(routes!(mission_files::sortie_export))
+        .routes(routes!(mission_files::fleet_zip))
+        .routes(routes!(mission_files::intents))
         .routes(routes!(web::index))
         .routes(routes!(web::app_js))
         .routes(routes!(web::style_css))

@@ -9,6 +9,7 @@ mod heavy;
 pub mod jobs;
 pub mod list;
 mod lookup;
+pub mod mission_files;
 pub mod ops;
 pub mod responses;
 pub mod scenes;
