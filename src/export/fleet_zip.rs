@@ -94,10 +94,20 @@ fn drone_folders(f: &FleetInput<'_>) -> Vec<ManifestDrone> {
     out
 }
 
-/// The manifest and the files of the archive, in archive order.
-pub fn contents(
-    f: &FleetInput<'_>,
-) -> Result<(FleetManifest, Vec<(String, Vec<u8>)>), ExportError> {
+/// One file of the archive.
+pub struct ArchiveFile {
+    pub path: String,
+    pub bytes: Vec<u8>,
+}
+
+/// What the archive holds: the manifest and the sorties' files, in archive order.
+pub struct FleetArchive {
+    pub manifest: FleetManifest,
+    pub files: Vec<ArchiveFile>,
+}
+
+/// The manifest and the files of the archive.
+pub fn contents(f: &FleetInput<'_>) -> Result<FleetArchive, ExportError> {
     let drones = drone_folders(f);
     let mut files = Vec::new();
     let mut sorties = Vec::with_capacity(f.sorties.len());
@@ -111,7 +121,10 @@ pub fn contents(
         let mut paths = std::collections::BTreeMap::new();
         for name in FLEET_FILES {
             let path = format!("{folder}/sortie-{}/{}", s.index, name.file_name());
-            files.push((path.clone(), super::export(name, &input)?));
+            files.push(ArchiveFile {
+                path: path.clone(),
+                bytes: super::export(name, &input)?,
+            });
             paths.insert(name.file_name().to_string(), path);
         }
         let absolute = |t: f64| (!f.clock.relative).then(|| f.clock.at(t, Round::Nearest));
@@ -132,21 +145,25 @@ pub fn contents(
         drones,
         sorties,
     };
-    Ok((manifest, files))
+    Ok(FleetArchive { manifest, files })
 }
 
 /// The archive's bytes: `manifest.json` first, then every sortie's files.
 pub fn fleet_zip(f: &FleetInput<'_>) -> Result<Vec<u8>, ExportError> {
-    let (manifest, files) = contents(f)?;
+    let FleetArchive { manifest, files } = contents(f)?;
     let err = |e: &dyn std::fmt::Display| ExportError::write("fleet.zip", e);
     let manifest = serde_json::to_vec_pretty(&manifest).map_err(|e| err(&e))?;
     let mut zip = zip::ZipWriter::new(io::Cursor::new(Vec::new()));
     let opts = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated)
         .last_modified_time(zip::DateTime::default());
-    for (name, bytes) in std::iter::once(("manifest.json".to_string(), manifest)).chain(files) {
-        zip.start_file(name, opts).map_err(|e| err(&e))?;
-        zip.write_all(&bytes).map_err(|e| err(&e))?;
+    let first = ArchiveFile {
+        path: "manifest.json".into(),
+        bytes: manifest,
+    };
+    for file in std::iter::once(first).chain(files) {
+        zip.start_file(file.path, opts).map_err(|e| err(&e))?;
+        zip.write_all(&file.bytes).map_err(|e| err(&e))?;
     }
     Ok(zip.finish().map_err(|e| err(&e))?.into_inner())
 }

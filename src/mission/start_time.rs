@@ -45,5 +45,9 @@ mod tests {
             assert!(parse(bad).is_err(), "{bad:?} was accepted");
         }
         assert!(parse("1969-12-31T23:59:59Z").is_err());
+        let latest: jiff::Timestamp = "9000-01-01T00:00:00Z".parse().unwrap();
+        assert_eq!(latest.as_second(), super::LATEST_UNIX_S);
+        assert!(parse("9000-01-01T00:00:00Z").is_err());
+        assert!(parse("8999-12-31T23:59:59Z").is_ok());
     }
 }

@@ -2,11 +2,13 @@
 //! files in one `fleet.zip`, and the sorties' operational intents. All are placed on the
 //! mission's scene `geo_origin`; another tenant's mission answers 404, as the mission does.
 
+use super::heavy::{heavy, heavy_permit, held_body};
 use super::lookup::succeeded;
 use crate::export::fleet::{FleetInput, FleetSortie, MissionClock};
 use crate::export::{ExportError, ExportInput, ExportName};
 use crate::mission::MissionResult;
 use crate::scene::Scene;
+use crate::service::budget::{self, Permit};
 use crate::service::error::{ApiError, Problem};
 use crate::service::job::{JobKind, Output};
 use crate::service::state::AppState;
@@ -71,9 +73,14 @@ fn export_problem(e: ExportError) -> ApiError {
     }
 }
 
-/// A download with its media type and file name.
-fn download(bytes: Vec<u8>, content_type: &'static str, file: &str) -> Result<Response, ApiError> {
-    let mut res = bytes.into_response();
+/// A download with its media type and file name, holding `permit` until it is sent.
+fn download(
+    bytes: Vec<u8>,
+    content_type: &'static str,
+    file: &str,
+    permit: Option<Permit>,
+) -> Result<Response, ApiError> {
+    let mut res = held_body(bytes.into(), permit).into_response();
     res.headers_mut()
         .insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
     let disposition = format!("attachment; filename=\"{file}\"");
@@ -119,14 +126,13 @@ pub async fn sortie_export(
                 k.chars().take(24).collect::<String>()
             ))
         })?;
-    let bytes = tokio::task::spawn_blocking(move || {
+    let bytes = heavy(move || {
         let input = ExportInput::new(&m.sorties[k].plan, &scene)?;
         crate::export::export(name, &input)
     })
-    .await
-    .map_err(|_| ApiError::Internal)?
+    .await?
     .map_err(export_problem)?;
-    download(bytes, name.content_type(), name.file_name())
+    download(bytes, name.content_type(), name.file_name(), None)
 }
 
 /// Every sortie's `mission.plan`, `mission.waypoints` and `wayline.kmz` in a folder per drone
@@ -144,14 +150,13 @@ pub async fn fleet_zip(
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
     let (m, scene) = mission(&state, &caller, &id).await?;
+    // Every sortie's files at once: the budget's share of a plot.
+    let permit = heavy_permit(&state, budget::PLOT_BYTES)?;
     let job = id.clone();
-    let bytes = tokio::task::spawn_blocking(move || {
-        crate::export::fleet_zip::fleet_zip(&fleet_input(&job, &m, &scene))
-    })
-    .await
-    .map_err(|_| ApiError::Internal)?
-    .map_err(export_problem)?;
-    download(bytes, "application/zip", "fleet.zip")
+    let bytes = heavy(move || crate::export::fleet_zip::fleet_zip(&fleet_input(&job, &m, &scene)))
+        .await?
+        .map_err(export_problem)?;
+    download(bytes, "application/zip", "fleet.zip", Some(permit))
 }
 
 /// The sorties' operational intents: per sortie, 4-D volumes in the shape of ASTM F3548-21
@@ -172,13 +177,13 @@ pub async fn intents(
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
     let (m, scene) = mission(&state, &caller, &id).await?;
+    let permit = heavy_permit(&state, budget::PLOT_BYTES)?;
     let job = id.clone();
-    let bytes = tokio::task::spawn_blocking(move || {
+    let bytes = heavy(move || {
         let doc = crate::export::intents::intents(&fleet_input(&job, &m, &scene))?;
         serde_json::to_vec(&doc).map_err(|e| ExportError::write("intents.json", e))
     })
-    .await
-    .map_err(|_| ApiError::Internal)?
+    .await?
     .map_err(export_problem)?;
-    download(bytes, "application/json", "intents.json")
+    download(bytes, "application/json", "intents.json", Some(permit))
 }
