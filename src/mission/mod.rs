@@ -17,6 +17,7 @@ mod pads;
 mod prepare;
 mod run;
 mod sortie;
+pub mod start_time;
 pub mod tour;
 mod trips;
 pub mod types;
