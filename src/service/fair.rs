@@ -1,7 +1,9 @@
 //! A bounded queue that serves tenants in turn: each tenant's items wait in their own FIFO, and
-//! a worker takes the next item from the tenant after the one it served last (round-robin), so
-//! one tenant's flood waits behind itself, never in front of another tenant's job. The bound
-//! counts every tenant's items together, as the channel it replaces did.
+//! a worker takes the next item of the tenant with the fewest items being worked on, the
+//! earliest in the ring of turns among equals (served, a tenant goes to the ring's end). So one
+//! tenant's flood waits behind itself, and another tenant's job takes the next free worker.
+//! The bound counts every tenant's waiting items together. The Redis store's claim script
+//! applies the same rule.
 
 use std::collections::{HashMap, VecDeque};
 use std::sync::{Condvar, Mutex};
@@ -18,8 +20,16 @@ struct Inner<T> {
     queues: HashMap<String, VecDeque<T>>,
     /// Tenants with waiting items, in the order they are served next.
     turn: VecDeque<String>,
+    /// Per tenant, its items taken by [`FairQueue::pop`] and not yet [`FairQueue::done`].
+    working: HashMap<String, usize>,
     len: usize,
     closed: bool,
+}
+
+/// An item [`FairQueue::pop`] gave, with its tenant (to report to [`FairQueue::done`]).
+pub struct Turn<T> {
+    pub tenant: String,
+    pub item: T,
 }
 
 /// The queue (shared by the submitters and the worker threads).
@@ -36,6 +46,7 @@ impl<T> FairQueue<T> {
             inner: Mutex::new(Inner {
                 queues: HashMap::new(),
                 turn: VecDeque::new(),
+                working: HashMap::new(),
                 len: 0,
                 closed: false,
             }),
@@ -63,26 +74,42 @@ impl<T> FairQueue<T> {
         Ok(())
     }
 
-    /// The next item, the tenants served in turn; blocks while empty. `None` once the queue is
-    /// closed and empty.
-    pub fn pop(&self) -> Option<T> {
+    /// The next item, the tenants served in turn (the one with the fewest items at work first);
+    /// blocks while empty. `None` once the queue is closed and empty. The caller reports the
+    /// item's end with [`FairQueue::done`].
+    pub fn pop(&self) -> Option<Turn<T>> {
         let mut g = self.inner.lock().unwrap();
         loop {
-            if let Some(tenant) = g.turn.pop_front() {
+            let working = |t: &String| g.working.get(t).copied().unwrap_or(0);
+            // `min_by_key` keeps the first of equals: the earliest in the ring.
+            let next = (0..g.turn.len()).min_by_key(|&i| working(&g.turn[i]));
+            if let Some(tenant) = next.and_then(|i| g.turn.remove(i)) {
                 let q = g.queues.get_mut(&tenant)?;
-                let item = q.pop_front();
+                let item = q.pop_front()?;
                 if q.is_empty() {
                     g.queues.remove(&tenant);
                 } else {
-                    g.turn.push_back(tenant);
+                    g.turn.push_back(tenant.clone());
                 }
                 g.len -= 1;
-                return item;
+                *g.working.entry(tenant.clone()).or_default() += 1;
+                return Some(Turn { tenant, item });
             }
             if g.closed {
                 return None;
             }
             g = self.ready.wait(g).unwrap();
+        }
+    }
+
+    /// The work on an item of `tenant` that [`FairQueue::pop`] gave ended.
+    pub fn done(&self, tenant: &str) {
+        let mut g = self.inner.lock().unwrap();
+        if let Some(n) = g.working.get_mut(tenant) {
+            *n -= 1;
+            if *n == 0 {
+                g.working.remove(tenant);
+            }
         }
     }
 
@@ -110,12 +137,44 @@ mod tests {
         q.try_push("b", "b0".to_string()).unwrap();
         q.try_push("b", "b1".to_string()).unwrap();
         assert_eq!(q.try_push("c", "c0".to_string()), Err(PushError::Full));
-        let order: Vec<String> = (0..6).map(|_| q.pop().unwrap()).collect();
+        let order: Vec<String> = (0..6).map(|_| q.pop().unwrap().item).collect();
         assert_eq!(order, ["a0", "b0", "a1", "b1", "a2", "a3"]);
         q.try_push("c", "c0".to_string()).unwrap();
         q.close();
         assert_eq!(q.try_push("c", "c1".to_string()), Err(PushError::Closed));
-        assert_eq!(q.pop().as_deref(), Some("c0"), "what waits is still served");
-        assert_eq!(q.pop(), None);
+        assert_eq!(
+            q.pop().map(|t| t.item).as_deref(),
+            Some("c0"),
+            "what waits is still served"
+        );
+        assert!(q.pop().is_none());
+    }
+
+    #[test]
+    fn a_tenant_with_fewer_items_at_work_goes_first() {
+        let q = FairQueue::new(10);
+        for i in 0..5 {
+            q.try_push("a", format!("a{i}")).unwrap();
+        }
+        let a0 = q.pop().unwrap();
+        let a1 = q.pop().unwrap();
+        assert_eq!((a0.item.as_str(), a1.item.as_str()), ("a0", "a1"));
+        // b arrives behind a's backlog while a holds two workers: b's job is the next one.
+        q.try_push("b", "b0".to_string()).unwrap();
+        q.try_push("b", "b1".to_string()).unwrap();
+        assert_eq!(q.pop().unwrap().item, "b0");
+        // b at work 1, a at work 2: b again, although a is first in the ring.
+        assert_eq!(q.pop().unwrap().item, "b1");
+        // a's two end: a at work 0, b at work 2.
+        q.done(&a0.tenant);
+        q.done(&a1.tenant);
+        q.try_push("b", "b2".to_string()).unwrap();
+        assert_eq!(q.pop().unwrap().item, "a2", "a at work 0, b at work 2");
+        assert_eq!(q.pop().unwrap().item, "a3", "a at work 1, b at work 2");
+        assert_eq!(
+            q.pop().unwrap().item,
+            "b2",
+            "equal at work 2: b is earlier in the ring"
+        );
     }
 }

@@ -6,7 +6,7 @@
 //! tombstone (also bounded) so a client learns "expired" rather than "never existed".
 
 use super::budget::{Permit, lower_thread_priority};
-use super::fair::{FairQueue, PushError};
+use super::fair::{FairQueue, PushError, Turn};
 use super::job::{
     JobConfig, JobKind, JobStatus, Output, PreparedJob, Progress, Snapshot, SubmitError,
     new_job_id, snapshot_bytes,
@@ -365,44 +365,55 @@ fn execute(
 fn worker(jobs: Arc<MemoryQueue>, rx: Arc<FairQueue<(String, PreparedJob)>>) {
     // Planning yields the cores to the async threads (probes, small requests) when they need them.
     lower_thread_priority();
-    while let Some((id, work)) = rx.pop() {
-        jobs.queued.fetch_sub(1, Ordering::SeqCst);
-        let cancel = {
-            let mut t = jobs.table.lock().unwrap();
-            match t.jobs.get_mut(&id) {
-                Some(e) if e.snap.status == JobStatus::Queued => {
-                    e.snap.status = JobStatus::Running;
-                    e.snap.attempts = 1;
-                    e.tx.send_modify(|v| *v += 1);
-                    Some((e.cancel.clone(), e.spent_before))
-                }
-                _ => None, // cancelled while queued, or evicted
-            }
-        };
-        let Some((token, spent_before)) = cancel else {
-            continue;
-        };
-        jobs.running.fetch_add(1, Ordering::SeqCst);
-        jobs.metrics.set_queue(jobs.queued(), jobs.running());
-        // The time limit rides on the same token as cancellation; the request's reading, parsing
-        // and validation count against it (the wait in the queue does not).
-        let token =
-            token.and_deadline(Instant::now() + jobs.cfg.job_timeout.saturating_sub(spent_before));
-        let result = catch_unwind(AssertUnwindSafe(|| execute(&jobs, &id, &work, &token)));
-        let (status, output, error) = outcome(&id, result);
-        jobs.running.fetch_sub(1, Ordering::SeqCst);
-        jobs.update(&id, |e| {
-            e.snap.status = status;
-            e.snap.output = output;
-            e.snap.error = error;
-            if status == JobStatus::Succeeded {
-                e.snap.progress = Progress {
-                    stage: Stage::Done,
-                    fraction: 1.0,
-                };
-            }
-        });
-        jobs.metrics.set_queue(jobs.queued(), jobs.running());
+    while let Some(Turn {
+        tenant,
+        item: (id, work),
+    }) = rx.pop()
+    {
+        run_one(&jobs, &id, &work);
+        drop(work);
+        rx.done(&tenant);
     }
     jobs.workers_alive.fetch_sub(1, Ordering::SeqCst);
+}
+
+/// Runs one job the queue gave (skipped when cancelled while queued or evicted).
+fn run_one(jobs: &MemoryQueue, id: &str, work: &PreparedJob) {
+    jobs.queued.fetch_sub(1, Ordering::SeqCst);
+    let cancel = {
+        let mut t = jobs.table.lock().unwrap();
+        match t.jobs.get_mut(id) {
+            Some(e) if e.snap.status == JobStatus::Queued => {
+                e.snap.status = JobStatus::Running;
+                e.snap.attempts = 1;
+                e.tx.send_modify(|v| *v += 1);
+                Some((e.cancel.clone(), e.spent_before))
+            }
+            _ => None, // cancelled while queued, or evicted
+        }
+    };
+    let Some((token, spent_before)) = cancel else {
+        return;
+    };
+    jobs.running.fetch_add(1, Ordering::SeqCst);
+    jobs.metrics.set_queue(jobs.queued(), jobs.running());
+    // The time limit rides on the same token as cancellation; the request's reading, parsing
+    // and validation count against it (the wait in the queue does not).
+    let token =
+        token.and_deadline(Instant::now() + jobs.cfg.job_timeout.saturating_sub(spent_before));
+    let result = catch_unwind(AssertUnwindSafe(|| execute(jobs, id, work, &token)));
+    let (status, output, error) = outcome(id, result);
+    jobs.running.fetch_sub(1, Ordering::SeqCst);
+    jobs.update(id, |e| {
+        e.snap.status = status;
+        e.snap.output = output;
+        e.snap.error = error;
+        if status == JobStatus::Succeeded {
+            e.snap.progress = Progress {
+                stage: Stage::Done,
+                fraction: 1.0,
+            };
+        }
+    });
+    jobs.metrics.set_queue(jobs.queued(), jobs.running());
 }

@@ -8,6 +8,7 @@ use super::record::{FinalState, done_progress, record_bytes, stored_copy, stored
 use super::scripts::{FinishCall, finish_cmd};
 use super::store::RedisStore;
 use super::timing::{self, now_ms};
+use super::turns::handback_cmd;
 use crate::pipeline::PlanError;
 use crate::scene::Scene;
 use crate::service::job::{JobKind, JobStatus, Output, Snapshot};
@@ -281,7 +282,7 @@ impl RedisStore {
         timing::step(id, "stored");
     }
 
-    /// Acknowledges and deletes a stream entry.
+    /// Acknowledges and deletes a stream entry, and its binding to a job.
     pub(super) fn ack(&self, conn: &mut BlockingConn, entry: &str) -> redis::RedisResult<()> {
         conn.call(|c| {
             redis::pipe()
@@ -294,48 +295,20 @@ impl RedisStore {
                 .arg(&self.keys.queue)
                 .arg(entry)
                 .ignore()
+                .cmd("HDEL")
+                .arg(&self.keys.bound)
+                .arg(entry)
+                .ignore()
                 .query::<()>(c)
         })
     }
 
     /// Gives a job this worker took back to the queue at once (this replica is shutting down, or
-    /// has no memory for it now): a new entry, the attempt not counted (`counted`: the start
-    /// script counted it, so it is taken back).
+    /// has no memory for it now): a new entry, the job first in its tenant's queue, the attempt
+    /// not counted (`counted`: the start script counted it, so it is taken back).
     fn hand_back(&self, conn: &mut BlockingConn, entry: &str, id: &str, counted: bool) -> bool {
-        let r: redis::RedisResult<()> = conn.call(|c| {
-            redis::pipe()
-                .atomic()
-                .cmd("XADD")
-                .arg(&self.keys.queue)
-                .arg("*")
-                .arg("id")
-                .arg(id)
-                .ignore()
-                .cmd("HINCRBY")
-                .arg(self.keys.job(id))
-                .arg("attempts")
-                .arg(if counted { -1 } else { 0 })
-                .ignore()
-                .cmd("HSET")
-                .arg(self.keys.job(id))
-                .arg("status")
-                .arg("queued")
-                .ignore()
-                .cmd("XACK")
-                .arg(&self.keys.queue)
-                .arg(GROUP)
-                .arg(entry)
-                .ignore()
-                .cmd("XDEL")
-                .arg(&self.keys.queue)
-                .arg(entry)
-                .ignore()
-                .cmd("PUBLISH")
-                .arg(&self.keys.channel)
-                .arg(format!("u:{id}"))
-                .ignore()
-                .query(c)
-        });
+        let r: redis::RedisResult<i64> =
+            conn.call(|c| handback_cmd(&self.keys, entry, id, counted).query(c));
         r.is_ok()
     }
 

@@ -19,6 +19,11 @@ pub struct Keys {
     pub bytes: String,
     /// The last listing position given out (a counter).
     pub seq: String,
+    /// Tenants with queued jobs, in their turn order (a list); each tenant's queued jobs are the
+    /// list `<prefix>:tenant:<tenant>:queue`, its claimed jobs the set `...:running`.
+    pub ring: String,
+    /// Each delivered stream entry's job, bound when a worker claims it (a hash).
+    pub bound: String,
 }
 
 impl Keys {
@@ -31,6 +36,8 @@ impl Keys {
             sizes: format!("{p}:sizes"),
             bytes: format!("{p}:bytes"),
             seq: format!("{p}:seq"),
+            ring: format!("{p}:ring"),
+            bound: format!("{p}:bound"),
         }
     }
     /// A job's hash.

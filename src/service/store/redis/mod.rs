@@ -1,6 +1,7 @@
 //! Jobs on Redis 7 (or Valkey): any replica answers for any job, a dead replica's jobs run
-//! elsewhere. The queue is a Stream with a consumer group, each result a record written once
-//! with a TTL, progress and cancellation go over pub/sub.
+//! elsewhere. The queue is a Stream with a consumer group whose entries are bound to the jobs
+//! of the tenants in turn when claimed, each result a record written once with a TTL, progress
+//! and cancellation go over pub/sub.
 //!
 //! How it works (keys, the final record, the `?wait` path, direct runs, polls):
 //! docs/redis-store.md.
@@ -20,12 +21,15 @@ mod metrics;
 mod progress;
 mod record;
 mod reply;
+#[cfg(test)]
+mod scratch;
 mod scripts;
 mod slots;
 mod store;
 mod submit;
 mod tenants;
 mod timing;
+mod turns;
 mod work;
 mod worker;
 

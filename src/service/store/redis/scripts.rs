@@ -13,6 +13,8 @@ use redis::{FromRedisValue, ParsingError, Value};
 /// ARGV: group, bound, id, kind, request, job ttl, use key, key ttl, direct consumer ('' for
 /// none), tenant, body fingerprint, deadline ms on Redis's clock (0: none), quota (0: none),
 /// prefix.
+/// Queued, the job joins its tenant's queue, and the tenant the ring of turns
+/// ([`super::turns::CLAIM_LUA`] binds entries to jobs).
 /// With a direct consumer and no job waiting, the new entry is delivered to that consumer in the
 /// same step and the job is marked running with its first attempt counted (what [`START_LUA`]
 /// does): the replica that accepted it is already running it.
@@ -33,9 +35,10 @@ pub const SWEEP_LUA: &str = include_str!("scripts/sweep.lua");
 /// when this call wrote the record and it is small enough to travel, else `u:<id>`.
 /// Fenced: with an attempt given, a run whose attempt is no longer the job's latest (another
 /// replica took the job over) writes nothing and acknowledges nothing.
-/// KEYS: result, results, sizes, bytes, job hash, queue. ARGV: record, ttl, now ms, id, status,
-/// entry id ('' for none), group, channel, inline ('1' or '0'), the record's length in bytes,
-/// attempt ('' for no fence).
+/// The entry's binding to the job goes, and the job leaves its tenant's running set.
+/// KEYS: result, results, sizes, bytes, job hash, queue, bindings. ARGV: record, ttl, now ms,
+/// id, status, entry id ('' for none), group, channel, inline ('1' or '0'), the record's length
+/// in bytes, attempt ('' for no fence), prefix.
 /// Answers 1 if this call wrote the record, 0 if one was there, -1 for a stale attempt.
 pub const FINISH_LUA: &str = include_str!("scripts/finish.lua");
 
@@ -232,13 +235,14 @@ pub fn finish_cmd(keys: &Keys, call: &FinishCall<'_>) -> redis::Pipeline {
         } else {
             FINISH_LUA
         })
-        .arg(6)
+        .arg(7)
         .arg(keys.result(id))
         .arg(&keys.results)
         .arg(&keys.sizes)
         .arg(&keys.bytes)
         .arg(keys.job(id))
         .arg(&keys.queue)
+        .arg(&keys.bound)
         .arg(bytes)
         .arg(call.ttl_s)
         .arg(call.now_ms)
@@ -249,7 +253,8 @@ pub fn finish_cmd(keys: &Keys, call: &FinishCall<'_>) -> redis::Pipeline {
         .arg(&keys.channel)
         .arg(if inline { "1" } else { "0" })
         .arg(bytes.len())
-        .arg(call.attempt.map_or(String::new(), |a| a.to_string()));
+        .arg(call.attempt.map_or(String::new(), |a| a.to_string()))
+        .arg(&keys.prefix);
     p
 }
 
@@ -302,58 +307,9 @@ pub fn consumers_cmd(keys: &Keys, min_idle_ms: u64) -> redis::Cmd {
 
 #[cfg(test)]
 mod tests {
+    use super::super::scratch::scratch_redis;
     use super::*;
     use std::time::Duration;
-
-    /// Stops its redis-server when the test ends, failed or not.
-    struct Server(std::process::Child);
-    impl Drop for Server {
-        fn drop(&mut self) {
-            self.0.kill().ok();
-            self.0.wait().ok();
-        }
-    }
-
-    /// A redis-server of its own on a free port (no persistence), or None when none is
-    /// installed outside CI (the integration tests in `tests/redis_store.rs` say so loudly).
-    fn scratch_redis() -> Option<(Server, redis::Client)> {
-        let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false");
-        let port = std::net::TcpListener::bind("127.0.0.1:0")
-            .ok()?
-            .local_addr()
-            .ok()?
-            .port();
-        let child = std::process::Command::new("redis-server")
-            .args([
-                "--port",
-                &port.to_string(),
-                "--save",
-                "",
-                "--appendonly",
-                "no",
-            ])
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn();
-        let server = match child {
-            Ok(c) => Server(c),
-            Err(e) if !ci => {
-                eprintln!("redis-server not started ({e}): the finish script test did not run");
-                return None;
-            }
-            Err(e) => panic!("CI must have redis-server: {e}"),
-        };
-        let client = redis::Client::open(format!("redis://127.0.0.1:{port}")).unwrap();
-        for _ in 0..100 {
-            if let Ok(mut c) = client.get_connection()
-                && redis::cmd("PING").query::<String>(&mut c).is_ok()
-            {
-                return Some((server, client));
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        panic!("redis-server on port {port} did not answer");
-    }
 
     #[test]
     fn the_finish_script_writes_a_record_once_in_both_of_its_forms() {

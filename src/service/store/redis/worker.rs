@@ -12,6 +12,7 @@ use super::scripts::{StartAnswer, start_cmd};
 use super::slots::SlotGuard;
 use super::store::RedisStore;
 use super::timing;
+use super::turns::{Claimed, claim_cmd};
 use super::work::ProgressReport;
 use super::work::{kind_of, prepare, scene_of, work_input_bytes};
 use crate::cancel::Cancel;
@@ -50,6 +51,13 @@ struct Taken {
     claimed: bool,
 }
 
+/// A taken entry with the job it runs, and whether this worker bound it (else it was bound
+/// before: a takeover, whose prepared work is not this replica's to use).
+struct BoundEntry {
+    entry: StreamEntry,
+    fresh: bool,
+}
+
 impl RedisStore {
     pub(super) fn worker(self: Arc<Self>, n: usize) {
         // As the memory store's workers: planning yields the cores to the async threads (probes,
@@ -67,12 +75,17 @@ impl RedisStore {
             match self.next_entry(&mut conn, &consumer, &mut last_claim) {
                 Ok(Some(Taken { entry, claimed })) => {
                     backoff = Duration::from_millis(50);
-                    if claimed {
-                        tracing::warn!(job = %entry.job_id, "lease expired: taking the job over");
-                    }
-                    timing::step(&entry.job_id, "taken");
+                    // The entry is bound to a job only once a slot can run it, so that the
+                    // tenants' turns are taken when the work starts.
                     let mut slot = self.slots.take();
-                    self.run_entry(&mut conn, entry, &mut slot);
+                    let Some(bound) = self.bind(&mut conn, entry) else {
+                        continue;
+                    };
+                    if claimed {
+                        tracing::warn!(job = %bound.entry.job_id, "lease expired: taking the job over");
+                    }
+                    timing::step(&bound.entry.job_id, "taken");
+                    self.run_entry(&mut conn, bound, &mut slot);
                 }
                 Ok(None) => backoff = Duration::from_millis(50),
                 Err(e) => {
@@ -168,6 +181,32 @@ impl RedisStore {
         }))
     }
 
+    /// The job a delivered entry runs ([`super::turns::CLAIM_LUA`]): the next one in the tenants' turns, or
+    /// the one it was bound to before (a takeover). None when there is nothing to run (the
+    /// entry is acknowledged) or Redis did not answer (it stays pending, claimed after the
+    /// lease).
+    fn bind(&self, conn: &mut BlockingConn, entry: StreamEntry) -> Option<BoundEntry> {
+        let claimed: redis::RedisResult<Claimed> =
+            conn.call(|c| claim_cmd(&self.keys, &entry.entry_id, self.job_ttl_s()).query(c));
+        match claimed {
+            Ok(c) if c.job.is_empty() => {
+                let _ = self.ack(conn, &entry.entry_id);
+                None
+            }
+            Ok(c) => Some(BoundEntry {
+                entry: StreamEntry {
+                    entry_id: entry.entry_id,
+                    job_id: c.job,
+                },
+                fresh: c.fresh,
+            }),
+            Err(e) => {
+                tracing::warn!(error = %e, "could not claim a job for a queue entry; it is retried after the lease");
+                None
+            }
+        }
+    }
+
     /// A permit for parsing and preparing a stored request of `len` bytes (its peak); `Err(true)`
     /// if it could never fit.
     fn parse_permit(&self, len: usize) -> Result<Permit, bool> {
@@ -222,12 +261,20 @@ impl RedisStore {
     /// Runs one entry. A job this replica's handler queued (its prepared work kept here) starts
     /// at once: its start script is sent before the plan and its answer read after it; a job
     /// from elsewhere is read by the start script first. Why: docs/redis-store.md.
-    fn run_entry(&self, conn: &mut BlockingConn, se: StreamEntry, slot: &mut SlotGuard<'_>) {
-        let StreamEntry {
-            entry_id: entry,
-            job_id: id,
-        } = se;
-        let local = self.prepared.lock().unwrap().take(&id);
+    fn run_entry(&self, conn: &mut BlockingConn, bound: BoundEntry, slot: &mut SlotGuard<'_>) {
+        let BoundEntry {
+            entry:
+                StreamEntry {
+                    entry_id: entry,
+                    job_id: id,
+                },
+            fresh,
+        } = bound;
+        let local = if fresh {
+            self.prepared.lock().unwrap().take(&id)
+        } else {
+            None
+        };
         // The run's attempt, its fencing token: from the start script's answer (a local job's
         // comes after its run).
         let (kind, request, mut attempt) = match &local {

@@ -22,6 +22,11 @@ end
 if ARGV[6] ~= '' then
   pcall(redis.call, 'XACK', KEYS[6], ARGV[7], ARGV[6])
   pcall(redis.call, 'XDEL', KEYS[6], ARGV[6])
+  redis.call('HDEL', KEYS[7], ARGV[6])
+end
+if w == 1 or ARGV[6] ~= '' then
+  local t = redis.call('HGET', KEYS[5], 'tenant')
+  if t then redis.call('SREM', ARGV[12] .. ':tenant:' .. t .. ':running', ARGV[4]) end
 end
 if w == 1 and ARGV[9] == '1' then
   redis.call('PUBLISH', ARGV[8], 'r:' .. ARGV[4] .. ':' .. ARGV[1])

@@ -34,12 +34,24 @@ redis.call('ZREMRANGEBYRANK', KEYS[4], 0, -10001)
 redis.call('EXPIRE', KEYS[4], tonumber(ARGV[6]))
 redis.call('SADD', KEYS[5], ARGV[3])
 redis.call('EXPIRE', KEYS[5], tonumber(ARGV[6]))
-if ARGV[9] ~= '' and ok and len - pending == 0 then
-  -- Nothing else waits, so the one entry a read delivers is this one.
+local ring = ARGV[14] .. ':ring'
+local tq = ARGV[14] .. ':tenant:' .. ARGV[10] .. ':queue'
+if ARGV[9] ~= '' and ok and len - pending == 0 and redis.call('LLEN', ring) == 0 then
+  -- No job waits (none queued, every entry delivered), so the one entry a read delivers is
+  -- this one, and it is bound to this job at once.
   local rok, r = pcall(redis.call, 'XREADGROUP', 'GROUP', ARGV[1], ARGV[9], 'COUNT', 1, 'STREAMS', KEYS[1], '>')
   if rok and type(r) == 'table' and r[1] and r[1][2][1] and r[1][2][1][1] == e then
     redis.call('HSET', KEYS[2], 'status', 'running', 'attempts', 1)
+    redis.call('HSET', ARGV[14] .. ':bound', e, ARGV[3])
+    local run = ARGV[14] .. ':tenant:' .. ARGV[10] .. ':running'
+    redis.call('SADD', run, ARGV[3])
+    redis.call('EXPIRE', run, tonumber(ARGV[6]))
     return {3, ARGV[3], e}
   end
+end
+-- The tenant's own queue; a tenant that had none waiting joins the ring of turns.
+if redis.call('RPUSH', tq, ARGV[3]) == 1 then
+  redis.call('LREM', ring, 0, ARGV[10])
+  redis.call('RPUSH', ring, ARGV[10])
 end
 return {1, ARGV[3], ''}

@@ -1,0 +1,41 @@
+local bound = redis.call('HGET', KEYS[1], ARGV[1])
+if bound then return {bound, 0} end
+local p = ARGV[2]
+local ring = p .. ':ring'
+for _ = 1, 64 do
+  local tenants = redis.call('LRANGE', ring, 0, tonumber(ARGV[4]) - 1)
+  if #tenants == 0 then break end
+  -- The tenant with the fewest running jobs, the earliest in the ring among equals.
+  local best, fewest = nil, nil
+  for _, t in ipairs(tenants) do
+    local n = redis.call('SCARD', p .. ':tenant:' .. t .. ':running')
+    if fewest == nil or n < fewest then best, fewest = t, n end
+  end
+  local q = p .. ':tenant:' .. best .. ':queue'
+  local job = redis.call('LPOP', q)
+  redis.call('LREM', ring, 0, best)
+  if redis.call('LLEN', q) > 0 then redis.call('RPUSH', ring, best) end
+  if job then
+    redis.call('HSET', KEYS[1], ARGV[1], job)
+    local st = redis.call('HGET', p .. ':job:' .. job, 'status')
+    if st == 'queued' or st == 'running' then
+      local run = p .. ':tenant:' .. best .. ':running'
+      redis.call('SADD', run, job)
+      redis.call('EXPIRE', run, tonumber(ARGV[3]))
+    end
+    return {job, 1}
+  end
+end
+-- No tenant has a job queued: the entry's own job, if it still waits (an entry queued before
+-- the tenants' queues existed).
+local e = redis.call('XRANGE', KEYS[2], ARGV[1], ARGV[1])
+if e[1] then
+  local f = e[1][2]
+  for i = 1, #f, 2 do
+    if f[i] == 'id' and redis.call('HGET', p .. ':job:' .. f[i + 1], 'status') == 'queued' then
+      redis.call('HSET', KEYS[1], ARGV[1], f[i + 1])
+      return {f[i + 1], 1}
+    end
+  end
+end
+return {'', 0}
