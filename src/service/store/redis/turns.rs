@@ -9,9 +9,11 @@ use redis::{FromRedisValue, ParsingError, Value};
 /// Binds a delivered entry to a job, or answers the job it is bound to already (a takeover).
 /// Looks at the first `window` tenants of the ring; the served tenant goes to the ring's end
 /// (or leaves it with its queue empty); the job joins its tenant's running set unless it is
-/// final (cancelled while queued). An entry with no job left to bind is bound to its own job
-/// if that one is still queued. Allowed while Redis is out of memory (it moves small items), so
-/// that the start script's refusal fails the job as `store-full`.
+/// final (cancelled while queued), and the job hash names its entry (`entry`). An entry with no
+/// job left to bind is bound to the job that added it if no entry was ever bound to that one
+/// and it is not final (an entry of the stream's format before the tenants' queues). Allowed
+/// while Redis is out of memory (it moves small items), so that the start script's refusal
+/// fails the job as `store-full`.
 /// KEYS: bindings, queue. ARGV: entry, prefix, running set ttl, window.
 /// Answers {job, fresh}: '' when there is nothing to run, fresh 0 for an existing binding.
 pub const CLAIM_LUA: &str = concat!("#!lua flags=allow-oom\n", include_str!("scripts/claim.lua"));

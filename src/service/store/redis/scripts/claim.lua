@@ -19,6 +19,7 @@ for _ = 1, 64 do
     redis.call('HSET', KEYS[1], ARGV[1], job)
     local st = redis.call('HGET', p .. ':job:' .. job, 'status')
     if st == 'queued' or st == 'running' then
+      redis.call('HSET', p .. ':job:' .. job, 'entry', ARGV[1])
       local run = p .. ':tenant:' .. best .. ':running'
       redis.call('SADD', run, job)
       redis.call('EXPIRE', run, tonumber(ARGV[3]))
@@ -26,14 +27,17 @@ for _ = 1, 64 do
     return {job, 1}
   end
 end
--- No tenant has a job queued: the entry's own job, if it still waits (an entry queued before
--- the tenants' queues existed).
+-- No tenant has a job queued: the entry's own job, if no entry was ever bound to it and it is
+-- not final (an entry queued before the tenants' queues existed).
 local e = redis.call('XRANGE', KEYS[2], ARGV[1], ARGV[1])
 if e[1] then
   local f = e[1][2]
   for i = 1, #f, 2 do
-    if f[i] == 'id' and redis.call('HGET', p .. ':job:' .. f[i + 1], 'status') == 'queued' then
+    local job = p .. ':job:' .. f[i + 1]
+    local st = f[i] == 'id' and redis.call('HGET', job, 'status')
+    if (st == 'queued' or st == 'running') and redis.call('HEXISTS', job, 'entry') == 0 then
       redis.call('HSET', KEYS[1], ARGV[1], f[i + 1])
+      redis.call('HSET', job, 'entry', ARGV[1])
       return {f[i + 1], 1}
     end
   end

@@ -41,7 +41,7 @@ if ARGV[9] ~= '' and ok and len - pending == 0 and redis.call('LLEN', ring) == 0
   -- this one, and it is bound to this job at once.
   local rok, r = pcall(redis.call, 'XREADGROUP', 'GROUP', ARGV[1], ARGV[9], 'COUNT', 1, 'STREAMS', KEYS[1], '>')
   if rok and type(r) == 'table' and r[1] and r[1][2][1] and r[1][2][1][1] == e then
-    redis.call('HSET', KEYS[2], 'status', 'running', 'attempts', 1)
+    redis.call('HSET', KEYS[2], 'status', 'running', 'attempts', 1, 'entry', e)
     redis.call('HSET', ARGV[14] .. ':bound', e, ARGV[3])
     local run = ARGV[14] .. ':tenant:' .. ARGV[10] .. ':running'
     redis.call('SADD', run, ARGV[3])
