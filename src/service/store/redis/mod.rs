@@ -30,6 +30,7 @@ mod submit;
 mod tenants;
 mod timing;
 mod turns;
+mod withdraw;
 mod work;
 mod worker;
 

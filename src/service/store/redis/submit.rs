@@ -12,7 +12,8 @@ use crate::cancel::Cancel;
 use crate::service::job::{JobStatus, Snapshot, SubmitError};
 use crate::service::store::{NewJob, Unavailable};
 use redis::Value;
-use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU8, Ordering};
 use std::time::{Duration, Instant};
 
 /// How long a submission waits for Redis before answering 503.
@@ -113,18 +114,23 @@ impl RedisStore {
                 quota: self.cfg.tenant_quota,
             },
         );
-        type Answer = redis::RedisResult<SubmitAnswer>;
-        let r: Answer = match direct {
-            Some((me, cancel, tx)) => {
+        // The script's reply and this replica's timeout race for the answer (`Decided`): a reply
+        // that loses (the client was told 503) has its job withdrawn, and so has a submit whose
+        // reply never comes (its script may have run before Redis stalled).
+        let decided = Arc::new(AtomicU8::new(Decided::PENDING));
+        let run = id.clone();
+        let r: Answer = match (direct, self.me.upgrade()) {
+            (Some((me, cancel, tx)), _) => {
                 // In a task of its own, so that the direct run learns the answer even if this
                 // request is dropped meanwhile (its client gone): had the entry been delivered
                 // to this replica with nobody told, it would wait for the lease.
-                let run = id.clone();
+                let race = decided.clone();
                 let task = self.rt.spawn(async move {
                     let mut conn = me.conn();
                     let r: Answer = cmd.query_async(&mut conn).await;
+                    let in_time = Decided::take(&race, Decided::ANSWERED);
                     match &r {
-                        Ok(a) if a.outcome == Submitted::Delivered => {
+                        Ok(a) if a.outcome == Submitted::Delivered && in_time => {
                             // Cancellable by a client from now on (nobody knew the id before).
                             me.cancels.lock().unwrap().insert(run, cancel);
                             me.stats.direct_runs.fetch_add(1, Ordering::Relaxed);
@@ -135,32 +141,36 @@ impl RedisStore {
                             // the entry if it was queued, and parses the stored request.
                             cancel.cancel();
                             let _ = tx.send(None);
+                            if !in_time && may_be_queued(&r) {
+                                me.clone().withdraw(run).await;
+                            }
                         }
                     }
                     r
                 });
-                match tokio::time::timeout(SUBMIT_TIMEOUT, task).await {
-                    Ok(r) => r.unwrap_or_else(|_| {
-                        Err(redis::RedisError::from((
-                            redis::ErrorKind::Client,
-                            "the submit task did not finish",
-                        )))
-                    }),
-                    Err(_) => Err(submit_timeout()),
-                }
+                self.await_submit(task, &decided).await
             }
-            None => {
-                let mut conn = self.conn();
-                let r: Answer = tokio::time::timeout(SUBMIT_TIMEOUT, cmd.query_async(&mut conn))
-                    .await
-                    .unwrap_or_else(|_| Err(submit_timeout()));
-                if !matches!(&r, Ok(a) if a.outcome == Submitted::Queued) {
-                    // Not queued, or an existing job answered: no worker will ask for it.
-                    let _ = self.prepared.lock().unwrap().take(&id);
-                }
-                r
+            (None, Some(me)) => {
+                let race = decided.clone();
+                let task = self.rt.spawn(async move {
+                    let mut conn = me.conn();
+                    let r: Answer = cmd.query_async(&mut conn).await;
+                    if !Decided::take(&race, Decided::ANSWERED) && may_be_queued(&r) {
+                        me.clone().withdraw(run).await;
+                    }
+                    r
+                });
+                self.await_submit(task, &decided).await
             }
+            (None, None) => Err(redis::RedisError::from((
+                redis::ErrorKind::Client,
+                "the store is shutting down",
+            ))),
         };
+        if !matches!(&r, Ok(a) if a.outcome == Submitted::Queued) {
+            // Not queued, or an existing job answered: no worker will ask for it.
+            let _ = self.prepared.lock().unwrap().take(&id);
+        }
         match r {
             Ok(a) => match a.outcome {
                 Submitted::QueueFull => Err(SubmitError::QueueFull),
@@ -238,6 +248,56 @@ impl RedisStore {
             };
         }
         Ok(Some(Ok(snap)))
+    }
+}
+
+type Answer = redis::RedisResult<SubmitAnswer>;
+
+/// Whether a submit's job may exist although its client was told 503: its script queued it, or
+/// its reply never came.
+fn may_be_queued(r: &Answer) -> bool {
+    match r {
+        Ok(a) => matches!(a.outcome, Submitted::Queued | Submitted::Delivered),
+        Err(_) => true,
+    }
+}
+
+/// Who decided a submit's answer: its script's reply or this replica's timeout, whichever came
+/// first (the other learns it lost).
+struct Decided;
+
+impl Decided {
+    const PENDING: u8 = 0;
+    const ANSWERED: u8 = 1;
+    const GAVE_UP: u8 = 2;
+
+    /// Decides as `who` unless the other decided first.
+    fn take(state: &AtomicU8, who: u8) -> bool {
+        state
+            .compare_exchange(Self::PENDING, who, Ordering::SeqCst, Ordering::SeqCst)
+            .is_ok()
+    }
+}
+
+impl RedisStore {
+    /// The submit task's answer, or a timeout after [`SUBMIT_TIMEOUT`] unless its reply decided
+    /// first (then that reply).
+    async fn await_submit(
+        &self,
+        mut task: tokio::task::JoinHandle<Answer>,
+        decided: &AtomicU8,
+    ) -> Answer {
+        let joined = match tokio::time::timeout(SUBMIT_TIMEOUT, &mut task).await {
+            Ok(j) => j,
+            Err(_) if Decided::take(decided, Decided::GAVE_UP) => return Err(submit_timeout()),
+            Err(_) => task.await,
+        };
+        joined.unwrap_or_else(|_| {
+            Err(redis::RedisError::from((
+                redis::ErrorKind::Client,
+                "the submit task did not finish",
+            )))
+        })
     }
 }
 
