@@ -1,8 +1,8 @@
 //! The mission a waypoint autopilot flies, chosen from the trajectory: a vertical take-off to
 //! `params.takeoff_height_m` over the pad (where the trajectory climbs lower than that, the
-//! mission rejoins it where it first reaches that height), waypoints whose straight legs stay
-//! within the export tolerance of the trajectory, the inspected points (where the vehicle looks at
-//! the structure and takes a photo), and the landing.
+//! mission comes back down the pad's column to where the trajectory leaves it), waypoints whose
+//! straight legs stay within the export tolerance of the trajectory, the inspected points (where
+//! the vehicle looks at the structure and takes a photo), and the landing.
 //!
 //! Every ground station format (`mavlink.rs`, `wpml.rs`) and the map formats draw on the one
 //! [`Mission`] built here, so they agree on the points.
@@ -20,6 +20,11 @@ pub const MAX_SELECTION_SAMPLES: usize = 100_000;
 pub const SPEED_STEP_MPS: f64 = 0.1;
 /// The slowest speed a mission asks for.
 pub const MIN_SPEED_MPS: f64 = 0.1;
+/// The speed of the leg from the top of the take-off climb back down the pad's column to the
+/// trajectory (where the trajectory climbs lower than the take-off height): a leg the trajectory
+/// does not fly, so it has no speed of its own. PX4 climbs at `MPC_TKO_SPEED` 1.5 m/s by default;
+/// this descent near the quay is slower.
+pub const COLUMN_SPEED_MPS: f64 = 1.0;
 
 /// What a mission vertex is for.
 #[derive(Clone, Debug, PartialEq)]
@@ -269,19 +274,14 @@ pub fn build_with_takeoff(result: &PlanResult, scene: &Scene, takeoff_height_m: 
         s_up += 1;
     }
     let mut top_z = samples[..=s_up].iter().map(|s| s.1.z).fold(p0.z, f64::max);
-    // A climb lower than the take-off height: climb to it over the pad, then rejoin the
-    // trajectory at its first sample at that height (before the first inspection).
+    // A climb lower than the take-off height: climb to it over the pad, then back down the pad's
+    // column to where the trajectory leaves it, and follow the trajectory from there. Joining it
+    // further on (where it first reaches that height) would cut the corners it flies around: the
+    // default crane's first leg passes a crane leg half a metre above the quay.
     let mut rejoin = None;
-    if top_z < p0.z + takeoff_height_m {
+    if top_z < p0.z + takeoff_height_m && s_up > 0 {
         top_z = p0.z + takeoff_height_m;
-        let limit = first_forced.min(last);
-        let j = (s_up..limit)
-            .find(|&j| samples[j].1.z >= top_z)
-            .unwrap_or(limit.saturating_sub(1).max(s_up));
-        if j > 0 {
-            s_up = j;
-            rejoin = Some(j);
-        }
+        rejoin = Some(s_up);
     }
     // Landing: the same backwards from the end.
     let pe = samples[last].1;
@@ -365,10 +365,9 @@ pub fn build_with_takeoff(result: &PlanResult, scene: &Scene, takeoff_height_m: 
             Some(p) if samples[i].0 > samples[p].0 => {
                 ((arc[i] - arc[p]) / (samples[i].0 - samples[p].0)).max(MIN_SPEED_MPS)
             }
-            // The leg from the take-off climb to the trajectory: at the climb's speed.
-            Some(_) => vertices.last().map_or(MIN_SPEED_MPS, |v: &Vertex| {
-                v.speed_in_mps.max(MIN_SPEED_MPS)
-            }),
+            // The leg down the pad's column from the take-off height to the trajectory, which
+            // the trajectory does not fly: at the column speed.
+            Some(_) => COLUMN_SPEED_MPS,
             None => 0.0,
         };
         prev = Some(i);
@@ -432,7 +431,8 @@ mod tests {
                 .collect();
             assert!(max_leg_deviation(&m, &dense) <= m.tolerance_m + 0.01);
             // The climb: straight up over the pad to the take-off height, then the trajectory
-            // where it first reaches that height.
+            // where it leaves the pad's column (a trajectory climbing higher there is joined at the
+            // top of its climb).
             let (v0, v1, v2) = (&m.vertices[0], &m.vertices[1], &m.vertices[2]);
             assert_eq!(v1.kind, VertexKind::TakeoffTop);
             assert_eq!(
@@ -441,7 +441,9 @@ mod tests {
             );
             assert!((v1.position.z - v0.position.z - plan.params.takeoff_height_m).abs() < 1e-9);
             assert_eq!(v2.position, m.samples[0].1);
-            assert!(v2.position.z >= v1.position.z);
+            let across = (v2.position.x - v0.position.x).hypot(v2.position.y - v0.position.y);
+            assert!(across <= m.tolerance_m + 1e-9, "{across}");
+            assert!(v2.speed_in_mps == COLUMN_SPEED_MPS || v2.position.z >= v1.position.z);
             // Fewer vertices than samples: the legs simplify the curve.
             assert!(
                 m.vertices.len() * 5 < m.samples.len(),
