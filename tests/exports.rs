@@ -176,6 +176,25 @@ fn mission_legs_of_the_default_crane_stay_within_the_tolerance() {
         .collect();
     let worst = max_leg_deviation(m, &dense);
     assert!(worst <= m.tolerance_m + 0.01, "{worst}");
+    // The take-off: straight up over the pad to params.takeoff_height_m. The trajectory leaves the
+    // pad half a metre above the quay to pass the crane's seaside leg, so the mission comes back
+    // down the pad's column to it (a straight leg to where it reaches 2.5 m would cross that leg).
+    use quayplan::export::mission::{COLUMN_SPEED_MPS, VertexKind};
+    let (v0, v1, v2) = (&m.vertices[0], &m.vertices[1], &m.vertices[2]);
+    assert_eq!(v1.kind, VertexKind::TakeoffTop);
+    assert_eq!(
+        (v1.position.x, v1.position.y),
+        (v0.position.x, v0.position.y)
+    );
+    let climb = v1.position.z - v0.position.z;
+    assert!(
+        (climb - result.params.takeoff_height_m).abs() < 1e-9,
+        "{climb}"
+    );
+    let across = (v2.position.x - v0.position.x).hypot(v2.position.y - v0.position.y);
+    assert!(across <= m.tolerance_m + 1e-9 && v2.position.z < v1.position.z);
+    assert_eq!(v2.speed_in_mps, COLUMN_SPEED_MPS);
+    quayplan::export::input::check_takeoff(&result, &prepared.scene, m).unwrap();
     // Every one of the 40 points is inspected once, at its place, and the ROI is the structure.
     let inspections: Vec<_> = m
         .vertices

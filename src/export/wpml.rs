@@ -510,8 +510,10 @@ mod tests {
                 pts[k].speed
             );
         }
+        // The first leg: down the take-off column (the fixture leaves the pad lower than the
+        // take-off height) at the column speed, not a crawl.
         assert!(
-            pts[0].speed > 1.0,
+            pts[0].speed >= crate::export::mission::COLUMN_SPEED_MPS,
             "the first leg is not a crawl: {}",
             pts[0].speed
         );
