@@ -3,7 +3,7 @@
 # (openapi-typescript + openapi-fetch, compiled with `tsc --strict`) from the committed
 # openapi/openapi.json, start the release binary on 127.0.0.1 and run a short script through each
 # (.ci/clients/smoke.py, .ci/clients/smoke.ts): a plan held with ?wait, a 422 naming its field, the
-# event stream, a plot, a parametric crane. Versions are pinned: .ci/clients/requirements.txt (its
+# event stream, a plot, the export names offered and the KMZ typed as bytes, a parametric crane. Versions are pinned: .ci/clients/requirements.txt (its
 # own venv, .venv-clients) and .ci/clients/package.json + package-lock.json (`npm ci`).
 #
 # usage: .ci/clients.sh [BINARY]   (default $QUAYPLAN_BIN, else target/release/quayplan)
@@ -54,6 +54,13 @@ if grep -qE 'Warning|Error|Skipping|Unable|Cannot' "$gen/python-gen.log"; then
   cat "$gen/python-gen.log" >&2
   die "openapi-python-client warned about the document (above)"
 fi
+# The exports: the Python client reads plan_export's 200 as bytes (a File) and takes `name` as the
+# enum of the six file names; smoke.py and smoke.ts download the KMZ as bytes, and smoke.ts only
+# compiles when `name` is exactly the union of the six names.
+grep -q 'File(payload=BytesIO(response.content))' "$gen/quayplan_client/api/plans/plan_export.py" \
+  || die "the Python client does not read the exports as bytes (openapi/openapi.json, plan_export's 200)"
+grep -q '"wayline.kmz"' "$gen/quayplan_client/models/plan_export_name.py" \
+  || die "the Python client has no enum of the export names"
 say "openapi-typescript, tsc --strict"
 (cd "$dir" && npx --no-install openapi-typescript "$spec" -o gen/schema.d.ts >/dev/null) \
   || die "openapi-typescript"

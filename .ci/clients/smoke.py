@@ -6,17 +6,19 @@ import os
 import sys
 
 from quayplan_client import Client
-from quayplan_client.api.plans import create_plan, get_plan, plan_events, plan_plot
+from quayplan_client.api.plans import create_plan, get_plan, plan_events, plan_export, plan_plot
 from quayplan_client.api.scenes import quay_crane_scene
 from quayplan_client.models import (
     Accepted,
     ParamsInput,
+    PlanExportName,
     PlanJob,
     PlanRequest,
     Problem,
     QuayCraneParams,
     Scene,
 )
+from quayplan_client.types import File
 
 
 def check(ok: bool, what: str) -> None:
@@ -58,6 +60,15 @@ check(r.status_code == 200 and "event: done" in text, "the event stream ends wit
 # A plot.
 r = plan_plot.sync_detailed(client=client, id=job_id, file="scene.svg")
 check(r.status_code == 200 and "<svg" in r.content.decode(), "scene.svg is an SVG")
+
+# The geographic exports: the names are an enum the client offers, and the KMZ comes back as bytes.
+EXPORTS = ["mission.plan", "mission.waypoints", "route.geojson", "route.kml", "setpoints.csv", "wayline.kmz"]
+check(sorted(n.value for n in PlanExportName) == EXPORTS, "the export names are an enum of the six files")
+r = plan_export.sync_detailed(client=client, id=job_id, name=PlanExportName("wayline.kmz"))
+check(
+    r.status_code == 200 and isinstance(r.parsed, File) and r.parsed.payload.read(4) == b"PK\x03\x04",
+    "wayline.kmz parses as a File of bytes (a zip)",
+)
 
 # A crane of other dimensions: only the fields given are sent.
 body = QuayCraneParams(outreach_m=50.0, apex_height_m=62.0, boom_height_m=42.0)

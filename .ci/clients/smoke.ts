@@ -48,6 +48,27 @@ const plot = await api.GET("/v1/plans/{id}/plots/{file}", {
 });
 check((plot.data ?? "").includes("<svg"), "scene.svg is an SVG");
 
+// The geographic exports: `name` is the union of the six file names (an exhaustive record of
+// them type-checks, a wrong name does not), and the KMZ is read as bytes.
+type ExportName = paths["/v1/plans/{id}/exports/{name}"]["get"]["parameters"]["path"]["name"];
+const exportNames: Record<ExportName, true> = {
+  "mission.plan": true,
+  "mission.waypoints": true,
+  "wayline.kmz": true,
+  "route.geojson": true,
+  "route.kml": true,
+  "setpoints.csv": true,
+};
+// @ts-expect-error: not an export name
+const notAnExport: ExportName = "mission.kmz";
+check(Object.keys(exportNames).length === 6 && notAnExport.length > 0, "the export names are a union of the six files");
+const kmz = await api.GET("/v1/plans/{id}/exports/{name}", {
+  params: { path: { id, name: "wayline.kmz" } },
+  parseAs: "arrayBuffer",
+});
+const kmzBytes = new Uint8Array(kmz.data ?? new ArrayBuffer(0));
+check(kmzBytes[0] === 0x50 && kmzBytes[1] === 0x4b && kmzBytes.length > 100, "wayline.kmz comes back as bytes (a zip)");
+
 // The README's request bodies type-check: a crane of other dimensions (every field optional)
 // and a scene with a box obstacle (a named variant, told apart by `type`).
 const crane = await api.POST("/v1/scenes/quay-crane", {

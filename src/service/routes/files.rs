@@ -179,9 +179,11 @@ pub async fn plan_samples(
     params(("id" = String, Path, description = "Job id"),
            ("name" = inline(crate::export::ExportName), Path, description = "The export's file name")),
     responses(
+        // The KMZ first: a generator that reads one media type per response (openapi-python-client
+        // takes the first) then returns every export as bytes, which a download is.
         (status = 200, description = "The file, with Content-Disposition: attachment and its file name",
-            content((serde_json::Value = "application/json"), (String = "text/plain"),
-                    (crate::export::name::ExportBytes = "application/vnd.google-earth.kmz"), (serde_json::Value = "application/geo+json"),
+            content((crate::export::name::ExportBytes = "application/vnd.google-earth.kmz"),
+                    (serde_json::Value = "application/json"), (String = "text/plain"), (serde_json::Value = "application/geo+json"),
                     (String = "application/vnd.google-earth.kml+xml"), (String = "text/csv"))),
         (status = 404, description = "Unknown job or export name", body = Problem, content_type = "application/problem+json"),
         (status = 409, description = "The job has not succeeded, its scene has no geo_origin, the mission is past its consumer's size limit, or the take-off climb is blocked", body = Problem, content_type = "application/problem+json"),
