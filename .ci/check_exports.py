@@ -331,7 +331,7 @@ def main(d):
             p = rel(w)
             near_trajectory(p, f"mission item {w.seq}", vertical=0.2)
             # The polyline in the plan's heights: without the two geoids' difference (a constant
-            # over the scene, as the spread below checks; 12 mm under Mount Everest).
+            # over the scene, as the spread below checks; 13 mm under Mount Everest).
             flown.append((p[0], p[1], p[2] - home_error))
             flown_items.append((f"mission item {w.seq}", w.x, w.y, p))
             checked += 1
