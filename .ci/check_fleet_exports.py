@@ -29,6 +29,13 @@ import zipfile
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import check_exports as ce  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def seg_dist(p, a, b):
+    """Distance of one point to the segment a-b."""
+    return float(ce.seg_dists(np.asarray([p], float), a, b)[0])
+
 
 NAMES = ["mission.plan", "mission.waypoints", "wayline.kmz", "route.geojson", "route.kml", "setpoints.csv"]
 ZIP_NAMES = ["mission.plan", "mission.waypoints", "wayline.kmz"]
@@ -55,64 +62,17 @@ def seconds(t):
     return (t - EPOCH).total_seconds()
 
 
-STRAY = "the mission polyline strays"
-
-
-def takeoff_stray(sd, s):
-    """The mission polyline against the trajectory after the take-off: from the first sample
-    within the tolerance of the first waypoint after the take-off item on. Fails past the
-    tolerance there; answers the worst distance before it (the take-off climb)."""
-    from pymavlink import mavwp
-    scene = json.load(open(os.path.join(sd, "scene.json")))
-    f = ce.Frame(scene["geo_origin"])
-    res = s["plan"]
-    tol = min(res["params"]["export_tolerance_m"], res["params"]["corridor_width_m"])
-    loader = mavwp.MAVWPLoader()
-    loader.load(os.path.join(sd, "mission.waypoints"))
-    items = [loader.wp(i) for i in range(loader.count())]
-    home = items[0]
-    m = ce.mavutil.mavlink
-    flown = [f.local_msl(home.x, home.y, home.z)]
-    for w in items[1:]:
-        if w.command in (m.MAV_CMD_NAV_TAKEOFF, m.MAV_CMD_NAV_WAYPOINT, m.MAV_CMD_NAV_LAND):
-            flown.append(f.local_msl(w.x, w.y, w.z + home.z))
-    traj = ce.Trajectory(res["trajectory"]["segments"])
-    samples = [traj.at(k * 0.01) for k in range(int(traj.duration / 0.01) + 1)]
-    join = next(i for i, p in enumerate(samples) if ce.dist(p, flown[2]) <= tol + ce.CM)
-    dev = lambda p, segs: min(ce.seg_dist(p, a, b) for a, b in segs)  # noqa: E731
-    after = list(zip(flown[2:], flown[3:]))
-    worst_after = max(dev(p, after) for p in samples[join:])
-    if worst_after > tol + ce.CM:
-        fail(f"{sd}: the mission polyline strays {worst_after:.4f} m from the trajectory after the take-off")
-    return max(dev(p, list(zip(flown, flown[1:]))) for p in samples[:join + 1])
-
-
 def check_sortie_files(d, job, scene):
-    """Each sortie's six exports, checked as a plan's with the pad as the scene's start and end.
-    A sortie's take-off that strays from its trajectory's own climb is reported as the known gap
-    it is (the export's vertical take-off over a pad the trajectory leaves sideways) when the rest
-    of the mission keeps the tolerance; every other check of check_exports.py fails as there."""
-    strays = []
-
-    def lenient(msg):
-        if msg.startswith(STRAY):
-            strays.append(msg)
-            return
-        fail(f"check_exports: {msg}")
-
-    ce.fail = lenient
+    """Each sortie's six exports, checked as a plan's with the pad as the scene's start and end;
+    every check of check_exports.py fails here as it does there."""
+    ce.fail = lambda msg: fail(f"check_exports: {msg}")
     for k, s in enumerate(job["result"]["sorties"]):
         sd = os.path.join(d, f"sortie-{k}")
         sc = dict(scene, start=s["base"], end=s["base"])
         json.dump(sc, open(os.path.join(sd, "scene.json"), "w"))
         json.dump({"result": s["plan"]}, open(os.path.join(sd, "job.json"), "w"))
         print(f"  sortie {k} ({s['drone']} #{s['index']}):")
-        strays.clear()
         ce.main(sd)
-        if strays:
-            worst = takeoff_stray(sd, s)
-            print(f"KNOWN GAP: sortie {k}'s take-off climb strays {worst:.3f} m from its trajectory "
-                  "(the vertical climb over a pad the trajectory leaves sideways); the rest keeps the tolerance")
 
 
 def check_zip(d, job):
@@ -182,7 +142,7 @@ def inside_with_margin(ring, p, r):
         (x1, y1), (x2, y2) = ring[i], ring[(i + 1) % n]
         if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
             odd = not odd
-        if ce.seg_dist((x, y, 0), (x1, y1, 0), (x2, y2, 0)) < r:
+        if seg_dist((x, y, 0), (x1, y1, 0), (x2, y2, 0)) < r:
             return False
     return odd
 
