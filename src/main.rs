@@ -265,6 +265,16 @@ enum BenchCommand {
         #[arg(long, default_value_t = 3)]
         repeats: usize,
     },
+    /// A terminal mission: a quay of N cranes (40 points each), M drones on pads along it; the wall
+    /// time per stage, the checks (every point inspected, every sortie valid), one JSON line per run.
+    Terminal {
+        #[arg(long, default_value_t = 24)]
+        cranes: usize,
+        #[arg(long, default_value_t = 12)]
+        drones: usize,
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+    },
     /// The whole default-scene plan (route, preprocessing, optimization, collision loop, evaluation).
     Plan {
         #[arg(long, value_enum, default_value_t = MethodArg::Quayplan)]
@@ -645,6 +655,28 @@ fn cmd_bench(what: BenchCommand) -> Result<(), String> {
             for r in quayplan::report::bench_captures(repeats)? {
                 println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
             }
+        }
+        BenchCommand::Terminal {
+            cranes,
+            drones,
+            repeats,
+        } => {
+            if !(1..=32).contains(&cranes) || !(1..=quayplan::mission::MAX_DRONES).contains(&drones)
+            {
+                return Err("give 1 to 32 cranes and 1 to 16 drones".into());
+            }
+            let mut walls = Vec::new();
+            for _ in 0..repeats.max(1) {
+                let r = quayplan::mission::bench::bench_terminal(cranes, drones)?;
+                walls.push(r.wall_ms);
+                println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
+            }
+            walls.sort_by(f64::total_cmp);
+            println!(
+                "{cranes} cranes, {drones} drones: median wall {:.0} ms over {} runs",
+                walls[walls.len() / 2],
+                walls.len()
+            );
         }
         BenchCommand::Route { repeats } => {
             let r = quayplan::route::bench::route_timing(repeats)?;

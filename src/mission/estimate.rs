@@ -129,6 +129,10 @@ impl<'w> Paths<'w> {
             }
             let occ = self.occ[t].as_mut().expect("filled above");
             let s = astar::astar(occ, &pa, &pb, self.margin_m, None, cancel)?;
+            if s.exhausted {
+                // Taken as unreachable: the sortie's own route search then names the leg.
+                return Ok(None);
+            }
             if let Some(path) = s.path {
                 let p = astar::shortcut(self.world, &path, required, self.margin_m);
                 return Ok(Some(p[1..p.len() - 1].to_vec()));

@@ -8,6 +8,7 @@
 //! schedule the departures (`deconflict`). The algorithm and the dwell: docs/missions.md.
 
 pub mod assign;
+pub mod bench;
 pub mod deconflict;
 pub mod energy;
 pub mod estimate;

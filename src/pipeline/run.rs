@@ -230,5 +230,12 @@ fn route_error(e: route::RouteError, p: &FlightProblem<'_>) -> PlanError {
             pointer: Some("/params/grid_resolution_m".into()),
             message: grid_too_large(cells, max_cells, p.scene),
         },
+        e @ R::SearchTooLarge { .. } => PlanError::Infeasible {
+            pointer: Some("/params/grid_resolution_m".into()),
+            message: format!(
+                "{e}: the points may be walled in, or the grid too fine for the detour; \
+                 check the obstacles around them or use a coarser grid_resolution_m"
+            ),
+        },
     }
 }

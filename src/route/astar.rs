@@ -18,6 +18,11 @@ use std::hash::{BuildHasherDefault, Hasher};
 
 /// How often (in expansions) the search asks whether it should stop.
 const CANCEL_EVERY: usize = 2048;
+
+/// The most cells one search may record (memory: about 100 bytes each with its open-list
+/// entries): a detour around a crane at 1 m records a few thousand, a search that must fill the
+/// whole free volume of a terminal would record tens of millions.
+pub const MAX_SEARCH_NODES: usize = 1_000_000;
 const GOAL: u32 = u32::MAX;
 const SOURCE: u32 = u32::MAX - 1;
 
@@ -116,9 +121,12 @@ fn links(occ: &mut Occupancy, p: &Vec3, link_clear: f64) -> Vec<(u32, f64)> {
 
 /// The outcome of one search.
 pub struct Search {
-    /// `from`, the cell centres, `to`; `None` when no path exists.
+    /// `from`, the cell centres, `to`; `None` when no path exists (or none was found within
+    /// [`MAX_SEARCH_NODES`]).
     pub path: Option<Vec<Vec3>>,
     pub expanded: usize,
+    /// The search stopped at [`MAX_SEARCH_NODES`] without reaching the goal.
+    pub exhausted: bool,
 }
 
 /// Exact checking of grid edges, for an occupancy whose threshold does not include the half cell
@@ -148,6 +156,7 @@ pub fn astar(
         return Ok(Search {
             path: None,
             expanded: 0,
+            exhausted: false,
         });
     }
     let start_links = links(occ, from, link_clear);
@@ -187,6 +196,7 @@ pub fn astar(
             return Ok(Search {
                 path: Some(cells),
                 expanded,
+                exhausted: false,
             });
         }
         let node = nodes.get_mut(&idx).expect("pushed nodes are recorded");
@@ -236,6 +246,13 @@ pub fn astar(
             {
                 continue;
             }
+            if nodes.len() >= MAX_SEARCH_NODES && !nodes.contains_key(&n32) {
+                return Ok(Search {
+                    path: None,
+                    expanded,
+                    exhausted: true,
+                });
+            }
             nodes.insert(
                 n32,
                 Node {
@@ -256,6 +273,7 @@ pub fn astar(
     Ok(Search {
         path: None,
         expanded,
+        exhausted: false,
     })
 }
 

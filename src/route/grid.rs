@@ -4,7 +4,7 @@
 //! volume holds `n = max(1, floor(extent / resolution))` centres, centred in the volume, so every
 //! centre lies inside it. A cell is free when its centre's clearance is at least the threshold;
 //! nothing is rasterised up front: each cell is asked once, on first use, and the answer cached
-//! in one byte.
+//! in one byte of its block, and only touched blocks are stored (docs/route.md, terminal scale).
 
 use crate::math::Vec3;
 use crate::scene::FlightVolume;
@@ -132,74 +132,134 @@ const BLOCKED: u8 = 2;
 
 /// Cells per block edge: obstacles that can matter are listed once per block of BLOCK^3 cells.
 const BLOCK: usize = 8;
+const BLOCK_CELLS: usize = BLOCK * BLOCK * BLOCK;
 
-/// Which cells are free at one clearance threshold, asked lazily and cached.
+/// The most cells a grid may have: the largest volume the index space (u32 cell indices) and the
+/// sparse occupancy serve. Memory does not grow with it: only the blocks a search touches are
+/// stored, and a search is bounded by [`MAX_SEARCH_NODES`](super::astar::MAX_SEARCH_NODES).
+pub const MAX_GRID_CELLS: u64 = 250_000_000;
+
+/// One block of BLOCK^3 cells that a search has touched: the obstacles that can matter to it and
+/// the state of each of its cells.
+struct Block {
+    candidates: Box<[u32]>,
+    state: [u8; BLOCK_CELLS],
+}
+
+/// A multiplicative hasher for block indices (small integers from the grid, not client strings).
+#[derive(Default)]
+struct BlockHasher(u64);
+
+impl std::hash::Hasher for BlockHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ b as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        }
+    }
+    fn write_u32(&mut self, i: u32) {
+        self.0 = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    }
+}
+
+type BlockMap = std::collections::HashMap<u32, u32, std::hash::BuildHasherDefault<BlockHasher>>;
+
+/// Which cells are free at one clearance threshold, asked lazily and cached, stored sparsely.
 ///
-/// The grid is also divided into blocks of `BLOCK`^3 cells; on the first query in a block the
-/// obstacles whose bounding boxes come within threshold + the block's half diagonal of its centre
-/// are listed, and the cells of that block are only tested against those.
+/// The grid is divided into blocks of `BLOCK`^3 cells. A block is stored only once a cell in it
+/// is asked: then the obstacles whose bounding boxes come within threshold + the block's half
+/// diagonal of its centre are listed, and its cells are only tested against those. Memory grows
+/// with the blocks a search touches, not with the volume: a 32-crane quay's grid costs what the
+/// searches around its cranes visit.
 pub struct Occupancy<'w> {
     world: &'w CollisionWorld,
     pub grid: Grid,
     /// A cell is free when its centre is at least this far from every obstacle.
     pub threshold: f64,
-    state: Vec<u8>,
     evaluated: usize,
     bdims: [usize; 3],
-    blocks: Vec<Option<Box<[u32]>>>,
+    /// Block index to its slot in `blocks`.
+    slots: BlockMap,
+    blocks: Vec<Block>,
+    /// The block and slot of the last query (searches ask neighbours, mostly in one block).
+    last: Option<(u32, u32)>,
 }
 
 impl<'w> Occupancy<'w> {
     pub fn new(world: &'w CollisionWorld, grid: Grid, threshold: f64) -> Self {
-        let n = grid.cells();
         let bdims = grid.dims.map(|d| d.div_ceil(BLOCK));
         Self {
             world,
             grid,
             threshold,
-            state: vec![UNKNOWN; n],
             evaluated: 0,
             bdims,
-            blocks: vec![None; bdims[0] * bdims[1] * bdims[2]],
+            slots: BlockMap::default(),
+            blocks: Vec::new(),
+            last: None,
         }
     }
 
-    fn block_candidates(&mut self, idx: usize) -> &[u32] {
-        let c = self.grid.coords(idx);
-        let b = [c[0] / BLOCK, c[1] / BLOCK, c[2] / BLOCK];
-        let bi = b[0] + self.bdims[0] * (b[1] + self.bdims[1] * b[2]);
-        if self.blocks[bi].is_none() {
-            let res = self.grid.resolution;
-            // Centre and half diagonal of the block's cell centres.
-            let mut lo = Vec3::zeros();
-            let mut hi = Vec3::zeros();
-            for i in 0..3 {
-                let first = b[i] * BLOCK;
-                let last = ((b[i] + 1) * BLOCK).min(self.grid.dims[i]) - 1;
-                lo[i] = self.grid.origin[i] + first as f64 * res;
-                hi[i] = self.grid.origin[i] + last as f64 * res;
-            }
-            let centre = (lo + hi) / 2.0;
-            let half_diag = (hi - lo).norm() / 2.0;
-            let ids = self
-                .world
-                .candidates(&centre, self.threshold + half_diag + 1e-9);
-            self.blocks[bi] = Some(ids.into_boxed_slice());
+    /// The slot of block `b` (block coordinates), stored on first use.
+    fn slot(&mut self, b: [usize; 3]) -> usize {
+        let bi = (b[0] + self.bdims[0] * (b[1] + self.bdims[1] * b[2])) as u32;
+        if let Some((lb, ls)) = self.last
+            && lb == bi
+        {
+            return ls as usize;
         }
-        self.blocks[bi].as_deref().unwrap_or(&[])
+        let slot = match self.slots.get(&bi) {
+            Some(&s) => s,
+            None => {
+                let s = self.blocks.len() as u32;
+                let candidates = self.list_candidates(b).into_boxed_slice();
+                self.blocks.push(Block {
+                    candidates,
+                    state: [UNKNOWN; BLOCK_CELLS],
+                });
+                self.slots.insert(bi, s);
+                s
+            }
+        };
+        self.last = Some((bi, slot));
+        slot as usize
+    }
+
+    /// The obstacles that can come within the threshold of a cell centre of block `b`.
+    fn list_candidates(&self, b: [usize; 3]) -> Vec<u32> {
+        let res = self.grid.resolution;
+        // Centre and half diagonal of the block's cell centres.
+        let mut lo = Vec3::zeros();
+        let mut hi = Vec3::zeros();
+        for i in 0..3 {
+            let first = b[i] * BLOCK;
+            let last = ((b[i] + 1) * BLOCK).min(self.grid.dims[i]) - 1;
+            lo[i] = self.grid.origin[i] + first as f64 * res;
+            hi[i] = self.grid.origin[i] + last as f64 * res;
+        }
+        let centre = (lo + hi) / 2.0;
+        let half_diag = (hi - lo).norm() / 2.0;
+        self.world
+            .candidates(&centre, self.threshold + half_diag + 1e-9)
     }
 
     #[inline]
     pub fn is_free(&mut self, idx: usize) -> bool {
-        match self.state[idx] {
+        let c = self.grid.coords(idx);
+        let slot = self.slot([c[0] / BLOCK, c[1] / BLOCK, c[2] / BLOCK]);
+        let k = c[0] % BLOCK + BLOCK * (c[1] % BLOCK + BLOCK * (c[2] % BLOCK));
+        match self.blocks[slot].state[k] {
             FREE => true,
             BLOCKED => false,
             _ => {
                 let p = self.grid.centre(idx);
-                let (world, threshold) = (self.world, self.threshold);
+                let block = &mut self.blocks[slot];
                 let free =
-                    world.clearance_at_least_among(&p, threshold, self.block_candidates(idx));
-                self.state[idx] = if free { FREE } else { BLOCKED };
+                    self.world
+                        .clearance_at_least_among(&p, self.threshold, &block.candidates);
+                block.state[k] = if free { FREE } else { BLOCKED };
                 self.evaluated += 1;
                 free
             }
@@ -209,6 +269,11 @@ impl<'w> Occupancy<'w> {
     /// How many cells have been evaluated so far.
     pub fn evaluated(&self) -> usize {
         self.evaluated
+    }
+
+    /// How many blocks of cells are stored (memory: about 600 bytes each).
+    pub fn stored_blocks(&self) -> usize {
+        self.blocks.len()
     }
 
     pub fn world(&self) -> &'w CollisionWorld {

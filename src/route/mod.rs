@@ -27,7 +27,8 @@ pub struct RouteOptions {
     pub margin_m: f64,
     /// Detours prefer `margin_m + clearance_bonus_m` and fall back to `margin_m` alone.
     pub clearance_bonus_m: f64,
-    /// The most grid cells the flight volume may have at `resolution_m` (a resource bound).
+    /// The most grid cells the flight volume may have at `resolution_m` (the index space; memory
+    /// grows with the cells searched, see `grid::Occupancy` and `astar::MAX_SEARCH_NODES`).
     pub max_cells: u64,
     /// Also route legs that are clear but tighter than `margin_m + clearance_bonus_m` (and than
     /// their own end points' clearance), keeping them straight when no detour keeps the bonus.
@@ -41,7 +42,7 @@ impl Default for RouteOptions {
             resolution_m: 1.0,
             margin_m: 1.0,
             clearance_bonus_m: 1.5,
-            max_cells: 8_000_000,
+            max_cells: grid::MAX_GRID_CELLS,
             reroute_tight_legs: false,
         }
     }
@@ -91,6 +92,12 @@ pub enum RouteError {
     Unreachable { from: String, to: String },
     #[error("the A* grid would have {cells} cells, more than the limit of {max_cells}")]
     TooLarge { cells: u64, max_cells: u64 },
+    #[error("the detour from {from} to {to} was not found within {max_nodes} grid cells searched")]
+    SearchTooLarge {
+        from: String,
+        to: String,
+        max_nodes: usize,
+    },
     #[error("invalid route options: {0}")]
     InvalidOptions(String),
     #[error("routing stopped: {0:?}")]
@@ -216,6 +223,13 @@ pub fn plan_route(
                     };
                     let s = astar::astar(occ, a, p, margin, edges, cancel)?;
                     expanded_nodes += s.expanded;
+                    if s.exhausted {
+                        return Err(RouteError::SearchTooLarge {
+                            from: prev_id.clone(),
+                            to: id.clone(),
+                            max_nodes: astar::MAX_SEARCH_NODES,
+                        });
+                    }
                     if let Some(path) = s.path {
                         found = Some(astar::shortcut(world, &path, required, margin));
                         break;

@@ -41,7 +41,8 @@ impl Default for Limits {
             max_obstacles: 2000,
             max_vulnerable_points: 2000,
             max_mesh_triangles: 200_000,
-            max_volume_cells: 8_000_000,
+            // The route grid's index bound (`route::grid::MAX_GRID_CELLS`; a test keeps them equal).
+            max_volume_cells: 250_000_000,
             grid_resolution_m: 1.0,
             max_errors: 100,
         }
