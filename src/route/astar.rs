@@ -119,6 +119,19 @@ fn links(occ: &mut Occupancy, p: &Vec3, link_clear: f64) -> Vec<(u32, f64)> {
     Vec::new()
 }
 
+/// The length of the shortest 26-neighbour grid path along `d` in free space, taken continuously:
+/// with |d| sorted as a >= b >= c, `(a - b) + sqrt2 (b - c) + sqrt3 c`. On the grid it is exact
+/// between cell centres, so in open space the search runs along the leg instead of filling the
+/// ellipsoid that the Euclidean distance (up to 8 % shorter) leaves open. It can overestimate
+/// the straight end link (a few cells) and, ties broken by the estimate, it prefers other paths
+/// of the same length, so paths stay within a fraction of a cell of the shortest.
+#[inline]
+fn grid_distance(d: &Vec3) -> f64 {
+    let mut v = [d.x.abs(), d.y.abs(), d.z.abs()];
+    v.sort_by(|p, q| q.total_cmp(p));
+    (v[0] - v[1]) + std::f64::consts::SQRT_2 * (v[1] - v[2]) + 3f64.sqrt() * v[2]
+}
+
 /// The outcome of one search.
 pub struct Search {
     /// `from`, the cell centres, `to`; `None` when no path exists (or none was found within
@@ -137,11 +150,27 @@ pub struct EdgeCheck<'a, 'w> {
     pub safe: &'a mut Occupancy<'w>,
 }
 
+/// How a search estimates the distance left.
+#[derive(Clone, Copy)]
+enum Heuristic {
+    /// Admissible and consistent: the first path found is the shortest on the graph.
+    Euclidean,
+    /// [`grid_distance`]: tight in open space, for the long transits between cranes.
+    Grid,
+}
+
+/// The recorded cells after which a search with the Euclidean distance gives way to one with
+/// [`grid_distance`]: detours around one crane record a few thousand, a transit of hundreds of
+/// metres along a quay would fill an ellipsoid of hundreds of thousands.
+pub const EUCLIDEAN_SEARCH_NODES: usize = 50_000;
+
 /// Shortest grid path from `from` to `to` through free cells of `occ`.
 ///
 /// Every edge between two free cells is safe by construction when the occupancy threshold
 /// includes half a cell diagonal (see `route`); otherwise pass `edges` to check them. The end
-/// links are checked against `link_clear`.
+/// links are checked against `link_clear`. The search is exact (Euclidean heuristic) until it
+/// has recorded [`EUCLIDEAN_SEARCH_NODES`] cells; it then starts again guided by
+/// [`grid_distance`], which follows a long transit closely, up to [`MAX_SEARCH_NODES`].
 pub fn astar(
     occ: &mut Occupancy,
     from: &Vec3,
@@ -150,6 +179,48 @@ pub fn astar(
     mut edges: Option<EdgeCheck>,
     cancel: &Cancel,
 ) -> Result<Search, Stop> {
+    let first = search(
+        occ,
+        from,
+        to,
+        link_clear,
+        &mut edges,
+        cancel,
+        Heuristic::Euclidean,
+        EUCLIDEAN_SEARCH_NODES,
+    )?;
+    if !first.exhausted {
+        return Ok(first);
+    }
+    let mut second = search(
+        occ,
+        from,
+        to,
+        link_clear,
+        &mut edges,
+        cancel,
+        Heuristic::Grid,
+        MAX_SEARCH_NODES,
+    )?;
+    second.expanded += first.expanded;
+    Ok(second)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn search(
+    occ: &mut Occupancy,
+    from: &Vec3,
+    to: &Vec3,
+    link_clear: f64,
+    edges: &mut Option<EdgeCheck>,
+    cancel: &Cancel,
+    heuristic: Heuristic,
+    max_nodes: usize,
+) -> Result<Search, Stop> {
+    let estimate = |d: Vec3| match heuristic {
+        Heuristic::Euclidean => d.norm(),
+        Heuristic::Grid => grid_distance(&d),
+    };
     let res = occ.grid.resolution;
     let goal_links: CellMap<f64> = links(occ, to, link_clear).into_iter().collect();
     if goal_links.is_empty() {
@@ -164,7 +235,7 @@ pub fn astar(
     let mut nodes: CellMap<Node> = CellMap::default();
     let mut open = BinaryHeap::new();
     for &(idx, cost) in &start_links {
-        let h = (occ.grid.centre(idx as usize) - to).norm();
+        let h = estimate(occ.grid.centre(idx as usize) - to);
         nodes.insert(
             idx,
             Node {
@@ -246,7 +317,7 @@ pub fn astar(
             {
                 continue;
             }
-            if nodes.len() >= MAX_SEARCH_NODES && !nodes.contains_key(&n32) {
+            if nodes.len() >= max_nodes && !nodes.contains_key(&n32) {
                 return Ok(Search {
                     path: None,
                     expanded,
@@ -261,7 +332,7 @@ pub fn astar(
                     closed: false,
                 },
             );
-            let h = (occ.grid.centre(n) - to).norm();
+            let h = estimate(occ.grid.centre(n) - to);
             open.push(Key {
                 f: ng + h,
                 h,
