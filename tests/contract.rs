@@ -145,11 +145,22 @@ async fn identical_or_overlapping_cranes_are_refused_alike() {
     assert_eq!(r.status(), 200);
     let p = problem(post_json(&c, &url, &json!({"cranes": []})).await, 422).await;
     assert_eq!(pointers(&p), ["/cranes"], "{p}");
-    let nine: Vec<Value> = (0..9)
-        .map(|k| json!({"center_y_m": 40.0 * k as f64}))
-        .collect();
-    let p = problem(post_json(&c, &url, &json!({"cranes": nine})).await, 422).await;
+    // A terminal's quay line: 32 cranes 40 m apart are one scene, 33 are refused.
+    let row = |n: usize| -> Vec<Value> {
+        (0..n)
+            .map(|k| json!({"center_y_m": 95.0 + 40.0 * k as f64}))
+            .collect()
+    };
+    let r = post_json(&c, &url, &json!({"cranes": row(32)})).await;
+    assert_eq!(r.status(), 200);
+    let scene: Value = r.json().await.unwrap();
+    assert_eq!(
+        scene["vulnerable_points"].as_array().unwrap().len(),
+        32 * 40
+    );
+    let p = problem(post_json(&c, &url, &json!({"cranes": row(33)})).await, 422).await;
     assert_eq!(pointers(&p), ["/cranes"], "{p}");
+    assert!(p.to_string().contains("give 1 to 32 cranes, got 33"), "{p}");
     let p = problem(
         post_json(&c, &url, &json!({"cranes": [{"backreach_m": 12}]})).await,
         422,

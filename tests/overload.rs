@@ -401,7 +401,7 @@ async fn expensive_requests_are_refused_or_time_limited() {
     assert!(p.to_string().contains("/scene/volume"), "{p}");
 
     // 2. The finest grid the API allows on the crane's volume (162 x 52 x 85 m at 0.1 m is 7e8
-    //    cells, over the 8e6 limit): refused at the POST, naming the parameter and the finest
+    //    cells, over the 2.5e8 limit): refused at the POST, naming the parameter and the finest
     //    resolution that would do, before any job is queued.
     let r = post_json(
         &c,
@@ -416,10 +416,18 @@ async fn expensive_requests_are_refused_or_time_limited() {
         "{v}"
     );
     assert!(
-        v.to_string().contains("grid_resolution_m >= 0.45"),
+        v.to_string().contains("grid_resolution_m >= 0.15"),
         "the advice names the finest resolution: {v}"
     );
-    // The advised resolution is accepted.
+    // The advised resolution is accepted (queued; on this server's 5 s job limit its route may
+    // run out of time), and a coarser one plans.
+    let r = post_json(
+        &c,
+        &s.url("/v1/plans"),
+        &json!({"method": "uqp", "params": {"grid_resolution_m": 0.15}}),
+    )
+    .await;
+    assert_eq!(r.status(), 202);
     let r = post_json(
         &c,
         &s.url("/v1/plans?wait=30"),

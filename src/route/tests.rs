@@ -265,3 +265,72 @@ fn tight_legs_can_be_rerouted_with_the_bonus() {
         r.length()
     );
 }
+
+#[test]
+fn a_walled_in_goal_in_a_terminal_sized_volume_stops_at_the_search_bound() {
+    // 600 x 400 x 100 m at 1 m: 24 million cells, far more than one search may record.
+    let mut s = small_scene(
+        shell([300.0, 200.0, 50.0]),
+        [3.0, 3.0, 3.0],
+        [300.0, 200.0, 50.0],
+    );
+    s.volume.max = [600.0, 400.0, 100.0];
+    match route_scene(&s) {
+        Err(RouteError::SearchTooLarge {
+            from,
+            to,
+            max_nodes,
+        }) => {
+            assert_eq!((from.as_str(), to.as_str()), ("start", "end"));
+            assert_eq!(max_nodes, astar::MAX_SEARCH_NODES);
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn the_grid_bound_is_the_scene_validators() {
+    assert_eq!(
+        grid::MAX_GRID_CELLS,
+        crate::scene::validate::Limits::default().max_volume_cells
+    );
+    assert_eq!(RouteOptions::default().max_cells, grid::MAX_GRID_CELLS);
+    // An absurd volume is refused before anything is stored.
+    let v = crate::scene::FlightVolume {
+        min: [0.0, 0.0, 0.0],
+        max: [1e5, 1e5, 1e3],
+    };
+    assert!(grid::Grid::new(&v, 1.0, grid::MAX_GRID_CELLS).is_err());
+}
+
+#[test]
+fn a_transit_along_a_32_crane_quay_stores_only_the_blocks_it_visits() {
+    let s = quay(&QuayCraneParams::default().row(32, 40.0));
+    let world = CollisionWorld::new(&s).unwrap();
+    let g = grid::Grid::new(&s.volume, 1.0, grid::MAX_GRID_CELLS).unwrap();
+    assert!(g.cells() > 8_000_000, "{}", g.cells());
+    // From a pad at the first crane to the first point of the last crane, 1.2 km along the quay,
+    // whose straight leg some crane blocks.
+    let pad = ("pad".to_string(), Vec3::new(135.5, 115.0, 0.0));
+    let far = s
+        .mission()
+        .unwrap()
+        .into_iter()
+        .filter(|(id, _)| id.starts_with("C32-"))
+        .find(|(_, p)| !world.segment_clearance_at_least(&pad.1, p, s.safety_margin_m))
+        .expect("a blocked transit");
+    let mission = vec![pad, far];
+    let straight = (mission[1].1 - mission[0].1).norm();
+    let r = plan_route(&world, &s.volume, &mission, &opts_for(&s), &Cancel::new()).unwrap();
+    assert_eq!(r.astar_legs, 1);
+    assert!(
+        r.length() < 1.2 * straight,
+        "{} against {straight}",
+        r.length()
+    );
+    assert!(world.polyline_clearance(&r.waypoints) >= s.safety_margin_m - 1e-9);
+    let mut occ = grid::Occupancy::new(&world, g.clone(), 2.0);
+    let _ = occ.is_free(occ.grid.cells() / 2);
+    assert_eq!(occ.evaluated(), 1);
+    assert_eq!(occ.stored_blocks(), 1);
+}

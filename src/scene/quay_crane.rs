@@ -203,6 +203,9 @@ pub const DEFAULT_GEO_ORIGIN: crate::geo::GeoOrigin = crate::geo::GeoOrigin {
     alt_ref: crate::geo::AltRef::Ellipsoid,
 };
 
+/// The most cranes on one quay scene: a terminal's quay line holds 15 to 30 ship-to-shore cranes.
+pub const MAX_QUAY_CRANES: usize = 32;
+
 /// Several cranes on one quay, each with its own parameters, flown one after the other.
 ///
 /// Cranes stand side by side along y (the quay line); give each its own `center_y_m` (see

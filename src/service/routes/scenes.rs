@@ -82,9 +82,10 @@ pub async fn quay_crane_scene(
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({"cranes": [{}, {"center_y_m": 155.0}]}))]
 pub struct QuayRequest {
-    /// One to eight cranes; ids get a prefix per crane ("C2-L7"). Their footprints on the deck
-    /// must not overlap (give each its own `center_y_m`, at least a crane's width apart).
-    #[schema(min_items = 1, max_items = 8)]
+    /// One to 32 cranes (a terminal's quay line: 15 to 30 ship-to-shore cranes); ids get a prefix
+    /// per crane ("C2-L7"). Their footprints on the deck must not overlap (give each its own
+    /// `center_y_m`, at least a crane's width apart).
+    #[schema(min_items = 1, max_items = 32)]
     pub cranes: Vec<QuayCraneParams>,
 }
 
@@ -103,10 +104,11 @@ pub async fn quay_scene(
     body: Body,
 ) -> Result<Json<Scene>, ApiError> {
     let (req, _permit): (QuayRequest, _) = read_json(&state, &headers, body).await?;
-    if req.cranes.is_empty() || req.cranes.len() > 8 {
+    let max = crate::scene::quay_crane::MAX_QUAY_CRANES;
+    if req.cranes.is_empty() || req.cranes.len() > max {
         return Err(ApiError::field(
             "/cranes",
-            format!("give 1 to 8 cranes, got {}", req.cranes.len()),
+            format!("give 1 to {max} cranes, got {}", req.cranes.len()),
         ));
     }
     let mut problems = Vec::new();
