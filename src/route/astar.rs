@@ -19,8 +19,8 @@ use std::hash::{BuildHasherDefault, Hasher};
 /// How often (in expansions) the search asks whether it should stop.
 const CANCEL_EVERY: usize = 2048;
 
-/// The most cells one search may record (memory: about 100 bytes each with its open-list
-/// entries): a detour around a crane at 1 m records a few thousand, a search that must fill the
+/// The most cells one search may record (memory: about 170 bytes each with its open-list entries
+/// and the blocks it touches, measured): a detour around a crane at 1 m records a few thousand, a search that must fill the
 /// whole free volume of a terminal would record tens of millions.
 pub const MAX_SEARCH_NODES: usize = 1_000_000;
 const GOAL: u32 = u32::MAX;
