@@ -8,6 +8,7 @@
 //! schedule the departures (`deconflict`). The algorithm and the dwell: docs/missions.md.
 
 pub mod assign;
+pub mod bench;
 mod bound;
 pub mod deconflict;
 pub mod energy;
