@@ -22,7 +22,7 @@ const CANCEL_EVERY: usize = 2048;
 /// The most cells one search may record (memory: about 170 bytes each with its open-list entries
 /// and the blocks it touches, measured): a detour around a crane at 1 m records a few thousand,
 /// a search that must fill the whole free volume of a terminal would record tens of millions.
-pub const MAX_SEARCH_NODES: usize = 1_000_000;
+pub const MAX_SEARCH_NODES: usize = 400_000;
 const GOAL: u32 = u32::MAX;
 const SOURCE: u32 = u32::MAX - 1;
 
