@@ -1,6 +1,6 @@
 //! Our fleet schedule against OR-Tools' routing on the same travel times: this writes, per
 //! held-out quay, the estimate the schedule was found on and our trips as JSON
-//! (`target/mission-ortools/*.json`); `.ci/mission_ortools.py` solves each with OR-Tools (30 s of
+//! (`target/mission-ortools/*.json`); `benches/mission_ortools.py` solves each with OR-Tools (30 s of
 //! guided local search) and prints both makespans. `cargo bench --bench mission_ortools`.
 //!
 //! Drones of 7200 s endurance, so that one trip per drone fits (the OR-Tools model has no

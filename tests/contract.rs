@@ -273,7 +273,7 @@ fn the_document_describes_what_generated_clients_need() {
     let cranes = &schemas["QuayRequest"]["properties"]["cranes"];
     assert_eq!(
         (cranes["minItems"].as_u64(), cranes["maxItems"].as_u64()),
-        (Some(1), Some(8))
+        (Some(1), Some(32))
     );
     // Fixed-length vectors.
     for (schema, field) in [
