@@ -126,9 +126,22 @@ async fn cancelling_queued_and_running_jobs() {
 async fn a_full_queue_answers_429_with_retry_after() {
     let s = Server::start(small(1, 1)).await;
     let c = client();
+    // The one worker takes the first comparison before the queue is filled, so that the queue's
+    // one slot is what the later posts contend for (not the race of the worker's pickup).
+    let first = post_json(&c, &s.url("/v1/comparisons"), &json!({"trials": 3})).await;
+    assert_eq!(first.status(), 202);
+    let first: Value = first.json().await.unwrap();
+    let furl = s.url(first["links"]["self"].as_str().unwrap());
+    for _ in 0..500 {
+        if get_json(&c, &furl).await["status"] == "running" {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    assert_eq!(get_json(&c, &furl).await["status"], "running");
     let mut statuses = Vec::new();
     let mut retry_after = None;
-    for _ in 0..6 {
+    for _ in 0..5 {
         let r = post_json(&c, &s.url("/v1/comparisons"), &json!({"trials": 3})).await;
         if r.status() == 429 {
             retry_after = r
