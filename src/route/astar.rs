@@ -8,13 +8,12 @@
 //! which is admissible and consistent, so the first time the goal is popped its path is the
 //! shortest on the graph. Ties are broken by (f, h, cell index): the search is deterministic.
 
-use super::grid::Occupancy;
+use super::grid::{IndexMap, Occupancy};
 use crate::cancel::{Cancel, Stop};
 use crate::math::Vec3;
 use crate::scene::collision::CollisionWorld;
 use std::cmp::Ordering;
-use std::collections::{BinaryHeap, HashMap};
-use std::hash::{BuildHasherDefault, Hasher};
+use std::collections::BinaryHeap;
 
 /// How often (in expansions) the search asks whether it should stop.
 const CANCEL_EVERY: usize = 2048;
@@ -26,26 +25,7 @@ pub const MAX_SEARCH_NODES: usize = 400_000;
 const GOAL: u32 = u32::MAX;
 const SOURCE: u32 = u32::MAX - 1;
 
-/// A multiplicative hasher for cell indices (the keys are small integers, not attacker data
-/// that needs SipHash; the grid bounds the key space anyway).
-#[derive(Default)]
-struct CellHasher(u64);
-
-impl Hasher for CellHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 = (self.0.rotate_left(8) ^ b as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        }
-    }
-    fn write_u32(&mut self, i: u32) {
-        self.0 = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    }
-}
-
-type CellMap<V> = HashMap<u32, V, BuildHasherDefault<CellHasher>>;
+type CellMap<V> = IndexMap<V>;
 
 #[derive(Clone, Copy)]
 struct Node {

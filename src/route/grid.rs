@@ -146,11 +146,12 @@ struct Block {
     state: [u8; BLOCK_CELLS],
 }
 
-/// A multiplicative hasher for block indices (small integers from the grid, not client strings).
+/// A multiplicative hasher for grid indices, of cells or of blocks (small integers from the
+/// grid, not client data that needs SipHash; the grid bounds the key space anyway).
 #[derive(Default)]
-struct BlockHasher(u64);
+pub struct IndexHasher(u64);
 
-impl std::hash::Hasher for BlockHasher {
+impl std::hash::Hasher for IndexHasher {
     fn finish(&self) -> u64 {
         self.0
     }
@@ -164,7 +165,11 @@ impl std::hash::Hasher for BlockHasher {
     }
 }
 
-type BlockMap = std::collections::HashMap<u32, u32, std::hash::BuildHasherDefault<BlockHasher>>;
+/// A map keyed by grid indices.
+pub type IndexMap<V> =
+    std::collections::HashMap<u32, V, std::hash::BuildHasherDefault<IndexHasher>>;
+
+type BlockMap = IndexMap<u32>;
 
 /// Which cells are free at one clearance threshold, asked lazily and cached, stored sparsely.
 ///
