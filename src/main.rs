@@ -133,6 +133,11 @@ struct ServeArgs {
     /// once; past it a POST answers 429 `tenant-quota`. 0: no cap.
     #[arg(long, env = "QUAYPLAN_TENANT_QUOTA", default_value_t = 0)]
     tenant_quota: usize,
+    /// Seconds the last free worker stays reserved for a tenant after it was last active
+    /// (queued, started or ended a job), while another tenant has work running: so one
+    /// tenant's flood never makes another wait for a running plan to end. 0: off.
+    #[arg(long, env = "QUAYPLAN_RESERVE_WINDOW_S", default_value_t = 5.0)]
+    reserve_window_s: f64,
     /// Log format.
     #[arg(long, env = "QUAYPLAN_LOG", value_enum, default_value_t = LogFormat::Text)]
     log: LogFormat,
@@ -769,6 +774,11 @@ fn cmd_serve(a: ServeArgs) -> Result<(), String> {
         redis_url: a.redis_url.filter(|u| !u.trim().is_empty()),
         lease_margin: secs(a.lease_margin_s, "--lease-margin-s")?,
         tenant_quota: a.tenant_quota,
+        reserve_window: if a.reserve_window_s == 0.0 {
+            Duration::ZERO
+        } else {
+            secs(a.reserve_window_s, "--reserve-window-s")?
+        },
         ..ServiceConfig::default()
     };
     if let Some(w) = a.workers {

@@ -1,7 +1,8 @@
 //! Tenants on the memory store, end to end: a job is its tenant's only (404 for another tenant
 //! on every route that names it), a reader key may read but not write, each tenant lists its own
-//! jobs, idempotency keys are per tenant and bound to the body, a per-tenant quota, and a
-//! wrong-typed field answers 422 naming its pointer.
+//! jobs, idempotency keys are per tenant and bound to the body, a per-tenant quota, the last
+//! free worker kept for a tenant active lately while another floods, and a wrong-typed field
+//! answering 422 naming its pointer.
 
 mod common;
 use common::*;
@@ -285,5 +286,48 @@ async fn a_wrong_typed_field_is_422_naming_its_pointer() {
     // Not JSON at all stays 400.
     let res = post_body(&c, &s.url("/v1/plans"), r#"{"method": }"#).await;
     assert_eq!(res.status(), 400);
+    s.shutdown().await.unwrap();
+}
+
+/// Tenant `key`'s comparisons with `status`.
+async fn comparisons(c: &reqwest::Client, s: &Server, key: &str, status: &str) -> usize {
+    let url = s.url(&format!("/v1/comparisons?status={status}"));
+    let (st, list) = send(c, reqwest::Method::GET, &url, key, None).await;
+    assert_eq!(st, 200, "{list}");
+    ids(&list).len()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_flood_leaves_the_last_worker_to_a_tenant_active_lately() {
+    let s = Server::start(ServiceConfig {
+        workers: 2,
+        ..tenants(0)
+    })
+    .await;
+    let c = client();
+    use reqwest::Method as M;
+    let plan = |c: reqwest::Client, url: String| async move {
+        let (st, j) = send(&c, M::POST, &url, B, Some(&json!({}))).await;
+        assert_eq!((st, j["status"].as_str()), (200, Some("succeeded")), "{j}");
+    };
+    // B was active (a plan waited for), then A queues three long comparisons.
+    plan(c.clone(), s.url("/v1/plans?wait=60")).await;
+    let long = json!({"trials": 20});
+    for _ in 0..3 {
+        let (st, p) = send(&c, M::POST, &s.url("/v1/comparisons"), A, Some(&long)).await;
+        assert_eq!(st, 202, "{p}");
+    }
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while comparisons(&c, &s, A, "running").await == 0 {
+        assert!(std::time::Instant::now() < until, "A's first never started");
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
+    // The second worker is kept for B (active within the 5 s window): A runs one at a time.
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    assert_eq!(comparisons(&c, &s, A, "running").await, 1);
+    assert_eq!(comparisons(&c, &s, A, "queued").await, 2);
+    // B's next plan starts at once on it, while A's first still runs.
+    plan(c.clone(), s.url("/v1/plans?wait=60")).await;
+    assert_eq!(comparisons(&c, &s, A, "succeeded").await, 0);
     s.shutdown().await.unwrap();
 }

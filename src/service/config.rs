@@ -33,6 +33,9 @@ pub struct ServiceConfig {
     pub lease_margin: Duration,
     /// Queued plus running jobs one tenant may have at once (0: no cap).
     pub tenant_quota: usize,
+    /// How long the last free worker stays reserved for a tenant after it was last active, while
+    /// another tenant's work runs (see `service::reserve`); zero turns it off.
+    pub reserve_window: Duration,
 }
 
 impl Default for ServiceConfig {
@@ -54,6 +57,7 @@ impl Default for ServiceConfig {
             redis_url: None,
             lease_margin: Duration::from_secs(10),
             tenant_quota: 0,
+            reserve_window: Duration::from_secs(5),
         }
     }
 }

@@ -3,10 +3,14 @@
 //! earliest in the ring of turns among equals (served, a tenant goes to the ring's end). So one
 //! tenant's flood waits behind itself, and another tenant's job takes the next free worker.
 //! The bound counts every tenant's waiting items together. The Redis store's claim script
-//! applies the same rule.
+//! applies the same rule. With a reserve ([`FairQueue::with_reserve`]) the last free worker
+//! passes over the tenants already at work while another tenant was active lately
+//! ([`super::reserve`]).
 
+use super::reserve::Activity;
 use std::collections::{HashMap, VecDeque};
 use std::sync::{Condvar, Mutex};
+use std::time::{Duration, Instant};
 
 /// Why an item was not queued.
 #[derive(Debug, PartialEq, Eq)]
@@ -22,6 +26,8 @@ struct Inner<T> {
     turn: VecDeque<String>,
     /// Per tenant, its items taken by [`FairQueue::pop`] and not yet [`FairQueue::done`].
     working: HashMap<String, usize>,
+    /// When each tenant last queued an item or ended one.
+    activity: Activity,
     len: usize,
     closed: bool,
 }
@@ -35,18 +41,29 @@ pub struct Turn<T> {
 /// The queue (shared by the submitters and the worker threads).
 pub struct FairQueue<T> {
     bound: usize,
+    /// The workers that pop (the reserve keeps the last free one).
+    workers: usize,
     inner: Mutex<Inner<T>>,
     ready: Condvar,
 }
 
 impl<T> FairQueue<T> {
+    /// A queue without a reserve.
     pub fn new(bound: usize) -> FairQueue<T> {
+        FairQueue::with_reserve(bound, 1, Duration::ZERO)
+    }
+
+    /// A queue popped by `workers` workers, whose last free one is reserved for `window` after
+    /// a tenant without work running was last active (zero: no reserve).
+    pub fn with_reserve(bound: usize, workers: usize, window: Duration) -> FairQueue<T> {
         FairQueue {
             bound: bound.max(1),
+            workers: workers.max(1),
             inner: Mutex::new(Inner {
                 queues: HashMap::new(),
                 turn: VecDeque::new(),
                 working: HashMap::new(),
+                activity: Activity::new(window),
                 len: 0,
                 closed: false,
             }),
@@ -69,20 +86,33 @@ impl<T> FairQueue<T> {
             g.turn.push_back(tenant.to_string());
         }
         g.len += 1;
+        g.activity.touch(tenant, Instant::now());
         drop(g);
-        self.ready.notify_one();
+        // Every waiter: a reserved worker may be the one free to take it.
+        self.ready.notify_all();
         Ok(())
     }
 
     /// The next item, the tenants served in turn (the one with the fewest items at work first);
-    /// blocks while empty. `None` once the queue is closed and empty. The caller reports the
-    /// item's end with [`FairQueue::done`].
+    /// blocks while empty, or while the reserve passes over every waiting tenant. `None` once
+    /// the queue is closed and empty. The caller reports the item's end with
+    /// [`FairQueue::done`].
     pub fn pop(&self) -> Option<Turn<T>> {
         let mut g = self.inner.lock().unwrap();
         loop {
+            let now = Instant::now();
+            let busy: usize = g.working.values().sum();
+            let reserve = if g.closed {
+                None
+            } else {
+                g.activity
+                    .reserve(self.workers.saturating_sub(busy), &g.working, now)
+            };
             let working = |t: &String| g.working.get(t).copied().unwrap_or(0);
             // `min_by_key` keeps the first of equals: the earliest in the ring.
-            let next = (0..g.turn.len()).min_by_key(|&i| working(&g.turn[i]));
+            let next = (0..g.turn.len())
+                .filter(|&i| reserve.as_ref().is_none_or(|r| !r.skips(&g.turn[i])))
+                .min_by_key(|&i| working(&g.turn[i]));
             if let Some(tenant) = next.and_then(|i| g.turn.remove(i)) {
                 let q = g.queues.get_mut(&tenant)?;
                 let item = q.pop_front()?;
@@ -95,10 +125,19 @@ impl<T> FairQueue<T> {
                 *g.working.entry(tenant.clone()).or_default() += 1;
                 return Some(Turn { tenant, item });
             }
-            if g.closed {
+            if g.closed && g.turn.is_empty() {
                 return None;
             }
-            g = self.ready.wait(g).unwrap();
+            g = match reserve {
+                // Until the reserve lapses, unless an item or an end comes first.
+                Some(r) if !g.turn.is_empty() => {
+                    self.ready
+                        .wait_timeout(g, r.until.saturating_duration_since(now))
+                        .unwrap()
+                        .0
+                }
+                _ => self.ready.wait(g).unwrap(),
+            };
         }
     }
 
@@ -111,6 +150,10 @@ impl<T> FairQueue<T> {
                 g.working.remove(tenant);
             }
         }
+        g.activity.touch(tenant, Instant::now());
+        drop(g);
+        // A worker held by the reserve may take its tenant's next item now.
+        self.ready.notify_all();
     }
 
     /// No more items are accepted; the waiting ones are still served, then `pop` answers `None`.
@@ -176,5 +219,57 @@ mod tests {
             "b2",
             "equal at work 2: b is earlier in the ring"
         );
+    }
+
+    #[test]
+    fn the_last_free_worker_waits_for_another_tenant_active_lately() {
+        let q = std::sync::Arc::new(FairQueue::with_reserve(10, 2, Duration::from_secs(30)));
+        q.try_push("b", "b0".to_string()).unwrap();
+        let b0 = q.pop().unwrap();
+        q.done(&b0.tenant);
+        for i in 0..3 {
+            q.try_push("a", format!("a{i}")).unwrap();
+        }
+        // Two free workers: a takes one; the last free one is b's while b was active lately.
+        assert_eq!(q.pop().unwrap().item, "a0");
+        let (q2, (tx, rx)) = (q.clone(), std::sync::mpsc::channel());
+        let held = std::thread::spawn(move || tx.send(q2.pop().unwrap().item).unwrap());
+        assert!(
+            rx.recv_timeout(Duration::from_millis(300)).is_err(),
+            "a's backlog does not take the reserved worker"
+        );
+        q.try_push("b", "b1".to_string()).unwrap();
+        assert_eq!(rx.recv_timeout(Duration::from_secs(10)).unwrap(), "b1");
+        held.join().unwrap();
+        // b at work: the last free worker goes to a again.
+        assert_eq!(q.pop().unwrap().item, "a1");
+    }
+
+    #[test]
+    fn without_another_tenant_or_once_the_window_lapses_every_worker_works() {
+        let q = FairQueue::with_reserve(10, 2, Duration::from_millis(200));
+        for i in 0..3 {
+            q.try_push("a", format!("a{i}")).unwrap();
+        }
+        assert_eq!(q.pop().unwrap().item, "a0");
+        assert_eq!(q.pop().unwrap().item, "a1", "a alone keeps both workers");
+        let q = FairQueue::with_reserve(10, 2, Duration::from_millis(200));
+        q.try_push("b", "b0".to_string()).unwrap();
+        let b0 = q.pop().unwrap();
+        let ended = Instant::now();
+        q.done(&b0.tenant);
+        q.try_push("a", "a0".to_string()).unwrap();
+        q.try_push("a", "a1".to_string()).unwrap();
+        assert_eq!(q.pop().unwrap().item, "a0");
+        assert_eq!(q.pop().unwrap().item, "a1", "the reserve lapses");
+        // b's activity (its end) came after `ended`: the reserve held at least the window.
+        assert!(ended.elapsed() >= Duration::from_millis(200));
+        // Closed, what waits is served without a reserve.
+        q.try_push("b", "b1".to_string()).unwrap();
+        let b1 = q.pop().unwrap();
+        q.done(&b1.tenant);
+        q.try_push("a", "a2".to_string()).unwrap();
+        q.close();
+        assert_eq!(q.pop().unwrap().item, "a2");
     }
 }

@@ -160,6 +160,9 @@ pub struct JobConfig {
     pub max_retained_bytes: usize,
     /// Queued plus running jobs one tenant may have at once (0: no cap).
     pub tenant_quota: usize,
+    /// How long after another tenant was last active the last free worker stays reserved for
+    /// it ([`super::reserve`]); zero turns the reserve off.
+    pub reserve_window: Duration,
 }
 
 /// Why a job was not accepted.

@@ -13,6 +13,7 @@ pub mod job;
 pub mod metrics;
 pub mod middleware;
 pub mod queue;
+pub mod reserve;
 pub mod routes;
 pub mod run;
 pub mod state;

@@ -64,7 +64,11 @@ pub struct MemoryQueue {
 impl MemoryQueue {
     /// Starts the worker pool.
     pub fn start(cfg: JobConfig, metrics: Arc<Registry>) -> Arc<MemoryQueue> {
-        let waiting = Arc::new(FairQueue::new(cfg.queue.max(1)));
+        let waiting = Arc::new(FairQueue::with_reserve(
+            cfg.queue.max(1),
+            cfg.workers.max(1),
+            cfg.reserve_window,
+        ));
         let jobs = Arc::new(MemoryQueue {
             table: Mutex::new(Table {
                 jobs: HashMap::new(),

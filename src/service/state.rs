@@ -43,6 +43,7 @@ impl AppState {
             max_finished: cfg.max_finished,
             max_retained_bytes: cfg.max_retained_bytes,
             tenant_quota: cfg.tenant_quota,
+            reserve_window: cfg.reserve_window,
         };
         let budget = Budget::new(
             cfg.budget_bytes
