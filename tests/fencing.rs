@@ -1,7 +1,8 @@
 //! The fenced Redis store with real `redis-server` and `quayplan serve` processes: a frozen
 //! replica cannot overwrite the outcome of the replica that took its job over, a full Redis
 //! fails jobs loudly and refuses new work until it has room, a submit answered 503 during a
-//! Redis stall never runs, and tenants share one Redis without seeing each other's jobs.
+//! Redis stall never runs, tenants share one Redis without seeing each other's jobs, and a
+//! flooding tenant leaves the last free worker to a tenant active lately.
 //! Skips loudly without redis-server, fails without it under CI (as tests/redis_store.rs).
 
 mod common;
@@ -426,4 +427,71 @@ async fn poll_keyed(c: &reqwest::Client, url: &str, key: &str) -> Value {
         assert!(Instant::now() < until, "{v}");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
+}
+
+/// Tenant `key`'s comparisons with `status`, as replica `r` lists them.
+async fn comparisons(c: &reqwest::Client, r: &Replica, key: &str, status: &str) -> usize {
+    let url = r.url(&format!("/v1/comparisons?status={status}"));
+    let list: Value = c
+        .get(url)
+        .bearer_auth(key)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    list["items"].as_array().expect("a listing").len()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_flood_leaves_the_last_worker_to_a_tenant_active_lately() {
+    let Some((_bed, dir, redis, c)) = setup("reserve").await else {
+        return;
+    };
+    let keys = format!("alpha:{A},beta:{B}");
+    let env = [("QUAYPLAN_API_KEYS", keys.as_str())];
+    let o = Opts {
+        workers: 2,
+        ..opts()
+    };
+    let r = Replica::start_with(&redis.url(), &dir, 0, o, &env);
+    wait_ready(&c, &r).await;
+    let plan = || async {
+        let res = c
+            .post(r.url("/v1/plans?wait=60"))
+            .bearer_auth(B)
+            .json(&json!({}))
+            .send()
+            .await
+            .unwrap();
+        let st = res.status().as_u16();
+        let j: Value = res.json().await.unwrap();
+        assert_eq!((st, j["status"].as_str()), (200, Some("succeeded")), "{j}");
+    };
+    // B was active (a plan waited for), then A queues three long comparisons.
+    plan().await;
+    for _ in 0..3 {
+        let res = c
+            .post(r.url("/v1/comparisons"))
+            .bearer_auth(A)
+            .json(&json!({"trials": 20}))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(res.status(), 202);
+    }
+    let until = Instant::now() + Duration::from_secs(30);
+    while comparisons(&c, &r, A, "running").await == 0 {
+        assert!(Instant::now() < until, "A's first never started");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    // The second worker keeps its entry unbound for B (active within the 5 s window).
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(comparisons(&c, &r, A, "running").await, 1);
+    assert_eq!(comparisons(&c, &r, A, "queued").await, 2);
+    // B's next plan (queued behind A's two: no direct run) is bound by the held worker at
+    // once, while A's first still runs.
+    plan().await;
+    assert_eq!(comparisons(&c, &r, A, "succeeded").await, 0);
 }

@@ -48,6 +48,7 @@ impl RedisStore {
     fn run_direct(&self, conn: &mut BlockingConn, run: DirectRun) {
         let DirectRun {
             id,
+            tenant,
             work,
             hold,
             cancel,
@@ -90,7 +91,7 @@ impl RedisStore {
         // The plan is done: its slot is free before its waiting client is answered, so that
         // client's next job can run at once too.
         self.running.fetch_sub(1, Ordering::SeqCst);
-        self.slots.free();
+        self.slots.free(&tenant);
         let entry = known.unwrap_or_else(|| entry.recv().ok().flatten());
         if let Some(entry) = entry {
             self.cancels.lock().unwrap().remove(&id);

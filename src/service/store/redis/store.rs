@@ -117,7 +117,7 @@ impl RedisStore {
             cancels: Mutex::new(HashMap::new()),
             progress_tx,
             threads: Mutex::new(Vec::new()),
-            slots: Slots::new(cfg.workers.max(1)),
+            slots: Slots::new(cfg.workers.max(1), cfg.reserve_window),
             to_direct: Mutex::new(to_direct),
             me: me.clone(),
             clock_offset_ms: AtomicI64::new(0),

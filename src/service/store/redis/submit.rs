@@ -43,7 +43,6 @@ impl RedisStore {
         let id = uuid::Uuid::new_v4().simple().to_string();
         timing::step(&id, "accepted");
         let key = job.idempotency_key.unwrap_or_default();
-        let (tenant, body_hash) = (job.tenant, job.body_hash);
         let deadline_ms = (timing::now_ms() as i64
             + self.clock_offset_ms.load(Ordering::Relaxed)
             + SUBMIT_DEADLINE.as_millis() as i64)
@@ -52,12 +51,14 @@ impl RedisStore {
         // the submit script, whose round trip (and fsync) is then off the client's path. The
         // script delivers the entry to this replica's direct consumer in the same step, or
         // answers that it did not (a job was waiting, the queue is full, the key is known).
-        let direct = match (job.wait && self.slots.try_take(), self.me.upgrade()) {
+        let (tenant, body_hash) = (job.tenant, job.body_hash);
+        let direct = match (job.wait && self.slots.try_take(&tenant), self.me.upgrade()) {
             (true, Some(me)) => {
                 let cancel = Cancel::new();
                 let (tx, rx) = std::sync::mpsc::channel();
                 let run = DirectRun {
                     id: id.clone(),
+                    tenant: tenant.clone(),
                     work: job.work,
                     hold: job.hold,
                     cancel: cancel.clone(),
@@ -65,14 +66,14 @@ impl RedisStore {
                 };
                 if self.to_direct.lock().unwrap().send(run).is_err() {
                     // The direct threads have stopped: this replica is shutting down.
-                    self.slots.free();
+                    self.slots.free(&tenant);
                     return Err(SubmitError::ShuttingDown);
                 }
                 Some((me, cancel, tx))
             }
             (slot, _) => {
                 if slot {
-                    self.slots.free();
+                    self.slots.free(&tenant);
                 }
                 // Kept for this replica's own worker, before the entry exists (the worker may
                 // take it before the script's answer is back here).
@@ -191,6 +192,8 @@ impl RedisStore {
                 Submitted::Queued | Submitted::Existing => {
                     timing::step(&a.id, "queued");
                     self.remember_owner(&a.id, &tenant);
+                    // A worker the reserve holds may take it now.
+                    self.slots.touch(&tenant);
                     self.stats.waiting.fetch_add(1, Ordering::Relaxed);
                     Ok(a.id)
                 }

@@ -7,15 +7,19 @@ use super::keys::{GROUP, Keys};
 use redis::{FromRedisValue, ParsingError, Value};
 
 /// Binds a delivered entry to a job, or answers the job it is bound to already (a takeover).
-/// Looks at the first `window` tenants of the ring; the served tenant goes to the ring's end
+/// Looks at the first `window` tenants of the ring, less the ones the worker's slot passes over
+/// (the reserve, [`crate::service::reserve`]); when only those wait, the entry stays the
+/// consumer's, unbound, its idle time reset, and the worker asks again. The served tenant goes to the ring's end
 /// (or leaves it with its queue empty); the job joins its tenant's running set unless it is
 /// final (cancelled while queued), and the job hash names its entry (`entry`). An entry with no
 /// job left to bind is bound to the job that added it if no entry was ever bound to that one
 /// and it is not final (an entry of the stream's format before the tenants' queues). Allowed
 /// while Redis is out of memory (it moves small items), so that the start script's refusal
 /// fails the job as `store-full`.
-/// KEYS: bindings, queue. ARGV: entry, prefix, running set ttl, window.
-/// Answers {job, fresh}: '' when there is nothing to run, fresh 0 for an existing binding.
+/// KEYS: bindings, queue. ARGV: entry, prefix, running set ttl, window, group, consumer, then
+/// the tenants passed over.
+/// Answers {job, fresh, tenant}: job '' when there is nothing to run (fresh 0) or only
+/// passed-over tenants wait (fresh 2), fresh 0 for an existing binding.
 pub const CLAIM_LUA: &str = concat!("#!lua flags=allow-oom\n", include_str!("scripts/claim.lua"));
 
 /// Gives a job a worker took back to the queue: a new entry, first in its tenant's queue (the
@@ -27,8 +31,15 @@ pub const HANDBACK_LUA: &str = include_str!("scripts/handback.lua");
 /// How many tenants of the ring a claim compares.
 const CLAIM_WINDOW: usize = 32;
 
-/// The [`CLAIM_LUA`] call for a delivered entry.
-pub fn claim_cmd(keys: &Keys, entry: &str, running_ttl_s: u64) -> redis::Cmd {
+/// The [`CLAIM_LUA`] call for an entry delivered to `consumer`, passing over the tenants in
+/// `skip`.
+pub fn claim_cmd(
+    keys: &Keys,
+    entry: &str,
+    running_ttl_s: u64,
+    consumer: &str,
+    skip: &[String],
+) -> redis::Cmd {
     let mut c = redis::cmd("EVAL");
     c.arg(CLAIM_LUA)
         .arg(2)
@@ -37,7 +48,10 @@ pub fn claim_cmd(keys: &Keys, entry: &str, running_ttl_s: u64) -> redis::Cmd {
         .arg(entry)
         .arg(&keys.prefix)
         .arg(running_ttl_s.max(1))
-        .arg(CLAIM_WINDOW);
+        .arg(CLAIM_WINDOW)
+        .arg(GROUP)
+        .arg(consumer)
+        .arg(skip);
     c
 }
 
@@ -47,14 +61,20 @@ pub struct Claimed {
     pub job: String,
     /// Bound by this call (else a binding made before: the entry was taken over).
     pub fresh: bool,
+    /// Nothing bound because only passed-over tenants wait: the entry is still the consumer's.
+    pub held: bool,
+    /// The job's tenant ('' when not known).
+    pub tenant: String,
 }
 
 impl FromRedisValue for Claimed {
     fn from_redis_value(v: Value) -> Result<Self, ParsingError> {
-        let (job, fresh): (String, i64) = FromRedisValue::from_redis_value(v)?;
+        let (job, fresh, tenant): (String, i64, String) = FromRedisValue::from_redis_value(v)?;
         Ok(Claimed {
             job,
             fresh: fresh == 1,
+            held: fresh == 2,
+            tenant,
         })
     }
 }
@@ -111,6 +131,16 @@ mod tests {
         keys: &Keys,
         consumer: &str,
     ) -> (StreamEntry, Claimed) {
+        claim_next_skipping(c, keys, consumer, &[])
+    }
+
+    /// [`claim_next`] with the tenants the slot passes over.
+    fn claim_next_skipping(
+        c: &mut redis::Connection,
+        keys: &Keys,
+        consumer: &str,
+        skip: &[String],
+    ) -> (StreamEntry, Claimed) {
         let v: Value = redis::cmd("XREADGROUP")
             .arg("GROUP")
             .arg(GROUP)
@@ -125,7 +155,9 @@ mod tests {
         let mut found = Vec::new();
         entries(&v, &mut found);
         let entry = found.pop().expect("an entry waits");
-        let claimed: Claimed = claim_cmd(keys, &entry.entry_id, 600).query(c).unwrap();
+        let claimed: Claimed = claim_cmd(keys, &entry.entry_id, 600, consumer, skip)
+            .query(c)
+            .unwrap();
         (entry, claimed)
     }
 
@@ -177,7 +209,9 @@ mod tests {
             .collect();
         assert_eq!(order, ["a1", "b1", "a2"]);
         // A taken-over entry keeps its job; a finished job leaves its tenant's running set.
-        let again: Claimed = claim_cmd(&keys, &e0.entry_id, 600).query(&mut c).unwrap();
+        let again: Claimed = claim_cmd(&keys, &e0.entry_id, 600, "w1", &[])
+            .query(&mut c)
+            .unwrap();
         assert_eq!((again.job.as_str(), again.fresh), ("a0", false));
         finish(&mut c, &keys, &e0.entry_id, "a0");
         finish(&mut c, &keys, &eb.entry_id, "b0");
@@ -205,5 +239,52 @@ mod tests {
         assert_eq!(order, ["b2", "a3", "a4"]);
         let len: usize = redis::cmd("LLEN").arg(&keys.ring).query(&mut c).unwrap();
         assert_eq!(len, 1, "only a still waits: {len}");
+    }
+
+    #[test]
+    fn a_reserved_claim_keeps_its_entry_until_another_tenant_queues() {
+        let Some((_server, client)) = scratch_redis() else {
+            return;
+        };
+        let mut c = client.get_connection().unwrap();
+        let keys = Keys::new("r");
+        redis::cmd("XGROUP")
+            .arg("CREATE")
+            .arg(&keys.queue)
+            .arg(GROUP)
+            .arg("0")
+            .arg("MKSTREAM")
+            .query::<()>(&mut c)
+            .unwrap();
+        submit(&mut c, &keys, "a", "a0");
+        submit(&mut c, &keys, "a", "a1");
+        let (_, first) = claim_next(&mut c, &keys, "w1");
+        assert_eq!((first.job.as_str(), first.tenant.as_str()), ("a0", "a"));
+        // The last free slot passes over a: the entry stays w2's, unbound.
+        let (e, held) = claim_next_skipping(&mut c, &keys, "w2", &["a".to_string()]);
+        assert!(held.held && held.job.is_empty());
+        let pending: Value = redis::cmd("XPENDING")
+            .arg(&keys.queue)
+            .arg(GROUP)
+            .arg("-")
+            .arg("+")
+            .arg(10)
+            .arg("w2")
+            .query(&mut c)
+            .unwrap();
+        assert!(
+            matches!(&pending, Value::Array(v) if v.len() == 1),
+            "{pending:?}"
+        );
+        // b queues: the held entry binds b's job, not a's older one.
+        submit(&mut c, &keys, "b", "b0");
+        let again: Claimed = claim_cmd(&keys, &e.entry_id, 600, "w2", &["a".to_string()])
+            .query(&mut c)
+            .unwrap();
+        assert_eq!(
+            (again.job.as_str(), again.fresh, again.held),
+            ("b0", true, false)
+        );
+        assert_eq!(again.tenant, "b");
     }
 }

@@ -135,7 +135,7 @@ mod tests {
             .unwrap();
         let mut found = Vec::new();
         super::super::reply::entries(&v, &mut found);
-        let claimed: Claimed = claim_cmd(&keys, &found[0].entry_id, 60)
+        let claimed: Claimed = claim_cmd(&keys, &found[0].entry_id, 60, "w", &[])
             .query(&mut c)
             .unwrap();
         assert_eq!(claimed.job, "", "nothing to run");

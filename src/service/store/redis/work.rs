@@ -52,6 +52,8 @@ impl PreparedCache {
 /// A job handed to a direct-run thread.
 pub struct DirectRun {
     pub id: String,
+    /// Its tenant (whose share of the slots it holds).
+    pub tenant: String,
     pub work: PreparedJob,
     pub hold: Option<Permit>,
     pub cancel: Cancel,

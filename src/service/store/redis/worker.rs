@@ -32,6 +32,9 @@ use std::time::{Duration, Instant};
 
 /// How often a worker looks for entries whose lease expired (`XAUTOCLAIM`), at most.
 const CLAIM_EVERY: Duration = Duration::from_secs(1);
+/// How often a worker the reserve holds asks again at most, for jobs queued by other replicas
+/// (this replica's own submits and ends wake it at once).
+const HELD_LOOK_EVERY: Duration = Duration::from_millis(20);
 
 /// The problem of a job whose workers died [`MAX_ATTEMPTS`] times.
 pub fn worker_lost_problem() -> Problem {
@@ -75,10 +78,7 @@ impl RedisStore {
             match self.next_entry(&mut conn, &consumer, &mut last_claim) {
                 Ok(Some(Taken { entry, claimed })) => {
                     backoff = Duration::from_millis(50);
-                    // The entry is bound to a job only once a slot can run it, so that the
-                    // tenants' turns are taken when the work starts.
-                    let mut slot = self.slots.take();
-                    let Some(bound) = self.bind(&mut conn, entry) else {
+                    let Some((bound, mut slot)) = self.bind(&mut conn, &consumer, entry) else {
                         continue;
                     };
                     if claimed {
@@ -181,28 +181,67 @@ impl RedisStore {
         }))
     }
 
-    /// The job a delivered entry runs ([`super::turns::CLAIM_LUA`]): the next one in the tenants' turns, or
-    /// the one it was bound to before (a takeover). None when there is nothing to run (the
-    /// entry is acknowledged) or Redis did not answer (it stays pending, claimed after the
-    /// lease).
-    fn bind(&self, conn: &mut BlockingConn, entry: StreamEntry) -> Option<BoundEntry> {
-        let claimed: redis::RedisResult<Claimed> =
-            conn.call(|c| claim_cmd(&self.keys, &entry.entry_id, self.job_ttl_s()).query(c));
-        match claimed {
-            Ok(c) if c.job.is_empty() => {
-                let _ = self.ack(conn, &entry.entry_id);
-                None
+    /// The job a delivered entry runs ([`super::turns::CLAIM_LUA`]), with the slot it runs on:
+    /// the next one in the tenants' turns, or the one it was bound to before (a takeover). The
+    /// entry is bound only once a slot can run it, so that the turns are taken when the work
+    /// starts. On the last free slot, the reserve passes over the tenants at work here; while
+    /// only they wait, the worker keeps the entry and looks again when a slot is freed, a
+    /// tenant is active here, or after [`HELD_LOOK_EVERY`]. None when there is nothing to run
+    /// (the entry is acknowledged) or Redis did not answer (it stays pending, claimed after
+    /// the lease).
+    fn bind<'s>(
+        &'s self,
+        conn: &mut BlockingConn,
+        consumer: &str,
+        entry: StreamEntry,
+    ) -> Option<(BoundEntry, SlotGuard<'s>)> {
+        loop {
+            let mut slot = self.slots.take();
+            let binding = self.slots.binding();
+            let skip = if self.draining.load(Ordering::SeqCst) {
+                Vec::new()
+            } else {
+                slot.skip()
+            };
+            let claimed: redis::RedisResult<Claimed> = conn.call(|c| {
+                claim_cmd(
+                    &self.keys,
+                    &entry.entry_id,
+                    self.job_ttl_s(),
+                    consumer,
+                    &skip,
+                )
+                .query(c)
+            });
+            if let Ok(c) = &claimed
+                && !c.job.is_empty()
+            {
+                slot.assign(&c.tenant);
             }
-            Ok(c) => Some(BoundEntry {
-                entry: StreamEntry {
-                    entry_id: entry.entry_id,
-                    job_id: c.job,
-                },
-                fresh: c.fresh,
-            }),
-            Err(e) => {
-                tracing::warn!(error = %e, "could not claim a job for a queue entry; it is retried after the lease");
-                None
+            drop(binding);
+            match claimed {
+                Ok(c) if c.held => {
+                    slot.release();
+                    self.slots.wait_change(HELD_LOOK_EVERY);
+                }
+                Ok(c) if c.job.is_empty() => {
+                    let _ = self.ack(conn, &entry.entry_id);
+                    return None;
+                }
+                Ok(c) => {
+                    let bound = BoundEntry {
+                        entry: StreamEntry {
+                            entry_id: entry.entry_id,
+                            job_id: c.job,
+                        },
+                        fresh: c.fresh,
+                    };
+                    return Some((bound, slot));
+                }
+                Err(e) => {
+                    tracing::warn!(error = %e, "could not claim a job for a queue entry; it is retried after the lease");
+                    return None;
+                }
             }
         }
     }
