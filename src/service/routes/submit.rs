@@ -22,6 +22,22 @@ use axum::body::Body;
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use std::sync::Arc;
+use std::time::Duration;
+
+/// How long a POST past its tenant's quota waits, asleep, before its 429: a flooding client
+/// that retries at once then sends a few requests a second instead of thousands, and its
+/// refusals do not take the cores other tenants' plans run on. Far below the 429's
+/// `Retry-After`, so a client that honours it never notices.
+const QUOTA_REFUSAL_PAUSE: Duration = Duration::from_millis(250);
+
+/// The answer to a submission the store refused; past the tenant's quota, after
+/// [`QUOTA_REFUSAL_PAUSE`].
+async fn refused(e: SubmitError, state: &AppState) -> ApiError {
+    if matches!(e, SubmitError::TenantQuota { .. }) {
+        tokio::time::sleep(QUOTA_REFUSAL_PAUSE).await;
+    }
+    submit_error(e, state)
+}
 
 fn plan_error(e: PlanError) -> ApiError {
     match e {
@@ -84,11 +100,10 @@ fn idempotency_key(headers: &HeaderMap) -> Result<Option<String>, ApiError> {
 
 async fn submit(state: AppState, job: NewJob, wait: Option<f64>) -> Result<Response, ApiError> {
     let kind = job.kind;
-    let id = state
-        .jobs
-        .enqueue(job)
-        .await
-        .map_err(|e| submit_error(e, &state))?;
+    let id = match state.jobs.enqueue(job).await {
+        Ok(id) => id,
+        Err(e) => return Err(refused(e, &state).await),
+    };
     let links = Links::of(kind, &id);
     let location = links.self_.clone();
     if let Some(secs) = wait
@@ -179,7 +194,7 @@ pub(super) async fn create<R: JobRequest>(
     // its key may name a job that exists (the submission answers that job, or refuses).
     if idempotency_key.is_none() && state.jobs.quota_taken(&caller.tenant).await {
         let limit = state.jobs.config().tenant_quota;
-        return Err(submit_error(SubmitError::TenantQuota { limit }, &state));
+        return Err(refused(SubmitError::TenantQuota { limit }, &state).await);
     }
     let refine = match kind {
         JobKind::Mission => refine_mission,
