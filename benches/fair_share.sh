@@ -6,7 +6,8 @@
 # of N default `?wait` plans posted one by one: first idle, then while tenant A floods the
 # service from 30 clients (each posting default plans in a loop, backing off 50 ms on a 429).
 # Prints B's p50/p99 idle and flooded, their ratio, and whether every B request was accepted.
-# Defaults: target/release/quayplan, memory, 60, 4.
+# Defaults: target/release/quayplan, memory, 60, 4. BACKOFF_S (default 0.05) sets the flood's
+# pause after a 429 (0: none, the harshest flood).
 set -euo pipefail
 BIN=${1:-target/release/quayplan}; STORE=${2:-memory}; N=${3:-60}; QUOTA=${4:-4}
 DIR=$(mktemp -d); PIDS=(); RP=""
@@ -29,9 +30,10 @@ if [ "$STORE" = redis ]; then
 fi
 env "${ENV[@]}" "$BIN" serve >"$DIR/serve.log" 2>&1 & PIDS+=($!)
 for _ in $(seq 100); do curl -sf "http://127.0.0.1:$P/readyz" >/dev/null && break; sleep 0.2; done
-python3 - "$P" "$N" "$KA" "$KB" "$STORE" "$QUOTA" <<'PY'
+python3 - "$P" "$N" "$KA" "$KB" "$STORE" "$QUOTA" "${BACKOFF_S:-0.05}" <<'PY'
 import sys, time, threading, http.client, statistics
 port, n, ka, kb, store, quota = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4], sys.argv[5], sys.argv[6]
+backoff = float(sys.argv[7])
 body = b'{}'
 def post(key, wait):
     c = http.client.HTTPConnection('127.0.0.1', port, timeout=120)
@@ -56,13 +58,13 @@ def flood():
         s, _ = post(ka, True)
         k = 'ok' if s == 200 else ('429' if s == 429 else 'other')
         a_stats[k] += 1
-        if s == 429: time.sleep(0.05)
+        if s == 429 and backoff > 0: time.sleep(backoff)
 threads = [threading.Thread(target=flood, daemon=True) for _ in range(30)]
 for t in threads: t.start()
 time.sleep(2)
 flooded, bad_flooded = b_run()
 stop.set()
-print(f"store {store}, quota {quota}, 2 workers, {n} B plans each phase")
+print(f"store {store}, quota {quota}, 2 workers, {n} B plans each phase, flood back-off {backoff} s")
 print(f"B idle:    p50 {statistics.median(idle):.0f} ms, p99 {p(idle, .99):.0f} ms")
 print(f"B flooded: p50 {statistics.median(flooded):.0f} ms, p99 {p(flooded, .99):.0f} ms")
 print(f"p99 ratio flooded/idle: {p(flooded, .99) / p(idle, .99):.2f}; p50 ratio {statistics.median(flooded) / statistics.median(idle):.2f}")

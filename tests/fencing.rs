@@ -358,26 +358,10 @@ async fn tenants_share_one_redis_without_seeing_each_others_jobs() {
     assert_eq!(res.status(), 404);
     // Listings, from either replica: each tenant its own.
     for x in &r {
-        let la: Value = c
-            .get(x.url("/v1/plans"))
-            .bearer_auth(A)
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let la = get_keyed(&c, &x.url("/v1/plans"), A).await;
         assert_eq!(la["items"].as_array().unwrap().len(), 1, "{la}");
         assert_eq!(la["items"][0]["id"], id.as_str());
-        let lb: Value = c
-            .get(x.url("/v1/plans"))
-            .bearer_auth(B)
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let lb = get_keyed(&c, &x.url("/v1/plans"), B).await;
         assert_eq!(lb["items"][0]["id"], other["id"], "{lb}");
     }
     // The quota: 3 queued or running per tenant, across replicas.
@@ -409,18 +393,16 @@ async fn tenants_share_one_redis_without_seeing_each_others_jobs() {
     assert_eq!(st, 202, "another tenant is served");
 }
 
+/// GET `url` with `key`, its JSON body.
+async fn get_keyed(c: &reqwest::Client, url: &str, key: &str) -> Value {
+    let res = c.get(url).bearer_auth(key).send().await.unwrap();
+    res.json().await.unwrap()
+}
+
 async fn poll_keyed(c: &reqwest::Client, url: &str, key: &str) -> Value {
     let until = Instant::now() + Duration::from_secs(60);
     loop {
-        let v: Value = c
-            .get(url)
-            .bearer_auth(key)
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let v = get_keyed(c, url, key).await;
         if !matches!(v["status"].as_str(), Some("queued" | "running")) {
             return v;
         }
@@ -432,15 +414,7 @@ async fn poll_keyed(c: &reqwest::Client, url: &str, key: &str) -> Value {
 /// Tenant `key`'s comparisons with `status`, as replica `r` lists them.
 async fn comparisons(c: &reqwest::Client, r: &Replica, key: &str, status: &str) -> usize {
     let url = r.url(&format!("/v1/comparisons?status={status}"));
-    let list: Value = c
-        .get(url)
-        .bearer_auth(key)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let list = get_keyed(c, &url, key).await;
     list["items"].as_array().expect("a listing").len()
 }
 

@@ -51,3 +51,15 @@ pub fn scratch_redis() -> Option<(Server, redis::Client)> {
     }
     panic!("redis-server on port {port} did not answer");
 }
+
+/// The workers' consumer group on `keys`' stream (made with the stream), as a replica makes it.
+pub fn create_group(c: &mut redis::Connection, keys: &super::keys::Keys) {
+    redis::cmd("XGROUP")
+        .arg("CREATE")
+        .arg(&keys.queue)
+        .arg(super::keys::GROUP)
+        .arg("0")
+        .arg("MKSTREAM")
+        .query::<()>(c)
+        .unwrap();
+}

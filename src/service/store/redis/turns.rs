@@ -100,7 +100,7 @@ pub fn handback_cmd(keys: &Keys, entry: &str, id: &str, counted: bool) -> redis:
 #[cfg(test)]
 mod tests {
     use super::super::reply::{StreamEntry, entries};
-    use super::super::scratch::scratch_redis;
+    use super::super::scratch::{create_group, scratch_redis};
     use super::super::scripts::{FinishCall, SubmitAnswer, SubmitCall, Submitted};
     use super::super::scripts::{finish_cmd, submit_cmd};
     use super::*;
@@ -184,14 +184,7 @@ mod tests {
         };
         let mut c = client.get_connection().unwrap();
         let keys = Keys::new("t");
-        redis::cmd("XGROUP")
-            .arg("CREATE")
-            .arg(&keys.queue)
-            .arg(GROUP)
-            .arg("0")
-            .arg("MKSTREAM")
-            .query::<()>(&mut c)
-            .unwrap();
+        create_group(&mut c, &keys);
         for i in 0..6 {
             submit(&mut c, &keys, "a", &format!("a{i}"));
         }
@@ -248,14 +241,7 @@ mod tests {
         };
         let mut c = client.get_connection().unwrap();
         let keys = Keys::new("r");
-        redis::cmd("XGROUP")
-            .arg("CREATE")
-            .arg(&keys.queue)
-            .arg(GROUP)
-            .arg("0")
-            .arg("MKSTREAM")
-            .query::<()>(&mut c)
-            .unwrap();
+        create_group(&mut c, &keys);
         submit(&mut c, &keys, "a", "a0");
         submit(&mut c, &keys, "a", "a1");
         let (_, first) = claim_next(&mut c, &keys, "w1");

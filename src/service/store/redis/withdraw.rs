@@ -62,7 +62,7 @@ impl RedisStore {
 
 #[cfg(test)]
 mod tests {
-    use super::super::scratch::scratch_redis;
+    use super::super::scratch::{create_group, scratch_redis};
     use super::super::scripts::{SubmitAnswer, SubmitCall, Submitted, submit_cmd};
     use super::super::turns::{Claimed, claim_cmd};
     use super::*;
@@ -97,14 +97,7 @@ mod tests {
         };
         let mut c = client.get_connection().unwrap();
         let keys = Keys::new("t");
-        redis::cmd("XGROUP")
-            .arg("CREATE")
-            .arg(&keys.queue)
-            .arg(GROUP)
-            .arg("0")
-            .arg("MKSTREAM")
-            .query::<()>(&mut c)
-            .unwrap();
+        create_group(&mut c, &keys);
         // Delivered to this replica's direct run, then withdrawn: nothing is left at all.
         assert_eq!(
             submit(&mut c, &keys, "j1", "r-d").outcome,
