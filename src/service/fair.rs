@@ -156,6 +156,12 @@ impl<T> FairQueue<T> {
         self.ready.notify_all();
     }
 
+    /// The reserve ends (a draining service serves what waits on every worker).
+    pub fn end_reserve(&self) {
+        self.inner.lock().unwrap().activity = Activity::new(Duration::ZERO);
+        self.ready.notify_all();
+    }
+
     /// No more items are accepted; the waiting ones are still served, then `pop` answers `None`.
     pub fn close(&self) {
         self.inner.lock().unwrap().closed = true;
@@ -271,5 +277,25 @@ mod tests {
         q.try_push("a", "a2".to_string()).unwrap();
         q.close();
         assert_eq!(q.pop().unwrap().item, "a2");
+    }
+
+    #[test]
+    fn a_draining_queue_ends_the_reserve() {
+        let q = std::sync::Arc::new(FairQueue::with_reserve(10, 2, Duration::from_secs(30)));
+        q.try_push("b", "b0".to_string()).unwrap();
+        let b0 = q.pop().unwrap();
+        q.done(&b0.tenant);
+        q.try_push("a", "a0".to_string()).unwrap();
+        q.try_push("a", "a1".to_string()).unwrap();
+        assert_eq!(q.pop().unwrap().item, "a0");
+        let (q2, (tx, rx)) = (q.clone(), std::sync::mpsc::channel());
+        let held = std::thread::spawn(move || tx.send(q2.pop().unwrap().item).unwrap());
+        assert!(
+            rx.recv_timeout(Duration::from_millis(200)).is_err(),
+            "held for b"
+        );
+        q.end_reserve();
+        assert_eq!(rx.recv_timeout(Duration::from_secs(10)).unwrap(), "a1");
+        held.join().unwrap();
     }
 }

@@ -269,6 +269,7 @@ impl MemoryQueue {
     /// waits for the workers to stop.
     pub fn drain(&self, grace: Duration) {
         self.draining.store(true, Ordering::SeqCst);
+        self.waiting.end_reserve();
         let until = Instant::now() + grace;
         while Instant::now() < until && self.queued() + self.running() > 0 {
             std::thread::sleep(Duration::from_millis(20));
