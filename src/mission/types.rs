@@ -120,7 +120,9 @@ pub struct MissionRequest {
     /// 1 to 16 drones.
     #[schema(min_items = 1, max_items = 16)]
     pub fleet: Vec<DroneInput>,
-    /// Least distance between two airborne drones, metres, in [0, 100] (default 5).
+    /// Least distance between two drones, metres, in [0, 100] (default 5): between two in the
+    /// air, and between one in the air and another parked on its pad (a cube of this half-side
+    /// around each pad).
     #[schema(minimum = 0.0, maximum = 100.0)]
     pub separation_m: Option<f64>,
     /// Hover time at each inspected point, seconds, in [0, 600] (default 2); counted in every
