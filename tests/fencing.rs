@@ -284,6 +284,27 @@ async fn a_submit_answered_503_during_a_redis_stall_never_runs() {
     assert_eq!(len, 0);
     let (_, list) = get(&c, &r[0].url("/v1/plans")).await;
     assert_eq!(list["items"], json!([]), "{list}");
+    // Each submit that reached Redis is counted: run past its deadline, or withdrawn.
+    let m = metrics_text(&c, &r[0]).await;
+    let late = metric(&m, "quayplan_store_late_submits_total");
+    let withdrawn: f64 = ["deleted", "cancelled", "final", "absent", "failed"]
+        .iter()
+        .map(|o| {
+            metric(
+                &m,
+                &format!("quayplan_store_withdrawals_total{{outcome=\"{o}\"}}"),
+            )
+        })
+        .sum();
+    assert!((1.0..=4.0).contains(&(late + withdrawn)), "{m}");
+    assert_eq!(
+        metric(
+            &m,
+            "quayplan_store_withdrawals_total{outcome=\"cancelled\"}"
+        ),
+        0.0,
+        "nothing had started"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -4,6 +4,10 @@
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, AtomicUsize, Ordering};
 
 /// The queue's gauges (refreshed by the health loop) and this replica's counters.
+/// The outcomes of a withdrawal, as `quayplan_store_withdrawals_total` labels them: the
+/// withdraw script's answers 1, 2, 3 and 0, then a withdrawal that never reached Redis.
+pub const WITHDRAW_OUTCOMES: [&str; 5] = ["deleted", "cancelled", "final", "absent", "failed"];
+
 #[derive(Default)]
 pub struct StoreStats {
     /// Entries in the job stream (waiting + pending).
@@ -34,6 +38,8 @@ pub struct StoreStats {
     pub store_full_refusals: AtomicU64,
     /// Submissions whose script ran past their deadline (the client was answered 503).
     pub late_submits: AtomicU64,
+    /// Withdrawals of submits answered 503, by outcome: [`WITHDRAW_OUTCOMES`] in order.
+    pub withdrawn: [AtomicU64; 5],
     /// 1 while Redis refuses writes for want of memory.
     pub full: AtomicBool,
     /// Redis's persistence: 1 AOF on, 0 off, -1 not known (CONFIG GET refused or not read yet).
@@ -151,6 +157,13 @@ impl StoreStats {
             "counter",
             self.late_submits.load(Ordering::Relaxed),
         );
+        o += "# HELP quayplan_store_withdrawals_total Submits answered 503 that this replica withdrew, by what it found: the job deleted while queued, cancelled after a worker had started it, final already, never queued, or not withdrawn (Redis did not answer for 2 minutes).\n# TYPE quayplan_store_withdrawals_total counter\n";
+        for (outcome, n) in WITHDRAW_OUTCOMES.iter().zip(&self.withdrawn) {
+            o += &format!(
+                "quayplan_store_withdrawals_total{{outcome=\"{outcome}\"}} {}\n",
+                n.load(Ordering::Relaxed)
+            );
+        }
         o += &format!(
             "# HELP quayplan_store_durable 1 when Redis has AOF on (accepted jobs survive a Redis restart), 0 when off, -1 unknown.\n# TYPE quayplan_store_durable gauge\nquayplan_store_durable {}\n",
             self.durable.load(Ordering::Relaxed)

@@ -142,8 +142,8 @@ impl RedisStore {
                             // the entry if it was queued, and parses the stored request.
                             cancel.cancel();
                             let _ = tx.send(None);
-                            if !in_time && may_be_queued(&r) {
-                                me.clone().withdraw(run).await;
+                            if !in_time {
+                                me.clone().after_timeout(run, &r).await;
                             }
                         }
                     }
@@ -156,8 +156,8 @@ impl RedisStore {
                 let task = self.rt.spawn(async move {
                     let mut conn = me.conn();
                     let r: Answer = cmd.query_async(&mut conn).await;
-                    if !Decided::take(&race, Decided::ANSWERED) && may_be_queued(&r) {
-                        me.clone().withdraw(run).await;
+                    if !Decided::take(&race, Decided::ANSWERED) {
+                        me.clone().after_timeout(run, &r).await;
                     }
                     r
                 });
@@ -283,6 +283,16 @@ impl Decided {
 }
 
 impl RedisStore {
+    /// A submit's answer that came after its client was told 503: a job that may be queued is
+    /// withdrawn; a script that ran past its deadline is counted (it queued nothing).
+    async fn after_timeout(self: Arc<Self>, id: String, r: &Answer) {
+        if may_be_queued(r) {
+            self.withdraw(id).await;
+        } else if matches!(r, Ok(a) if a.outcome == Submitted::Late) {
+            self.stats.late_submits.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
     /// The submit task's answer, or a timeout after [`SUBMIT_TIMEOUT`] unless its reply decided
     /// first (then that reply).
     async fn await_submit(

@@ -9,6 +9,7 @@ use super::keys::{GROUP, Keys};
 use super::store::RedisStore;
 use super::submit::SUBMIT_TIMEOUT;
 use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 /// Deletes a queued job whole (its tenant's queue, listing, quota count, idempotency key, and
@@ -50,13 +51,21 @@ impl RedisStore {
             let mut conn = self.conn();
             match cmd.query_async::<i64>(&mut conn).await {
                 Ok(n) => {
-                    tracing::warn!(job = %id, outcome = n, "a submit answered 503 was withdrawn (1 deleted, 2 cancelled, 0 never queued)");
+                    tracing::warn!(job = %id, outcome = n, "a submit answered 503 was withdrawn (1 deleted, 2 cancelled, 3 final already, 0 never queued)");
+                    let k = match n {
+                        1 => 0,
+                        2 => 1,
+                        3 => 2,
+                        _ => 3,
+                    };
+                    self.stats.withdrawn[k].fetch_add(1, Ordering::Relaxed);
                     return;
                 }
                 Err(_) => tokio::time::sleep(SUBMIT_TIMEOUT / 4).await,
             }
         }
         tracing::error!(job = %id, "a submit answered 503 could not be withdrawn: it may run");
+        self.stats.withdrawn[4].fetch_add(1, Ordering::Relaxed);
     }
 }
 
