@@ -130,9 +130,11 @@ struct ServeArgs {
     )]
     lease_margin_s: f64,
     /// Queued plus running jobs one tenant (API key's tenant, or the anonymous one) may have at
-    /// once; past it a POST answers 429 `tenant-quota`. 0: no cap.
-    #[arg(long, env = "QUAYPLAN_TENANT_QUOTA", default_value_t = 0)]
-    tenant_quota: usize,
+    /// once; past it a POST answers 429 `tenant-quota`. 0: no cap. Unset: with keys of two or
+    /// more tenants that may queue jobs, the queue bound shared between them (at least 1), so
+    /// that no tenant can fill the queue; else no cap.
+    #[arg(long, env = "QUAYPLAN_TENANT_QUOTA")]
+    tenant_quota: Option<usize>,
     /// Seconds the last free worker stays reserved for a tenant after it was last active
     /// (queued, started or ended a job), while another tenant has work running: so one
     /// tenant's flood never makes another wait for a running plan to end. 0: off.
@@ -773,7 +775,7 @@ fn cmd_serve(a: ServeArgs) -> Result<(), String> {
         shutdown_grace: secs(a.shutdown_grace_s, "--shutdown-grace-s")?,
         redis_url: a.redis_url.filter(|u| !u.trim().is_empty()),
         lease_margin: secs(a.lease_margin_s, "--lease-margin-s")?,
-        tenant_quota: a.tenant_quota,
+        tenant_quota: a.tenant_quota.unwrap_or(0),
         reserve_window: if a.reserve_window_s == 0.0 {
             Duration::ZERO
         } else {
@@ -801,6 +803,16 @@ fn cmd_serve(a: ServeArgs) -> Result<(), String> {
     .map_err(|e| e.to_string())?;
     if a.api_keys_file.is_some() && !cfg.api_keys.enabled() {
         return Err("--api-keys-file holds no key".into());
+    }
+    let tenants = cfg.api_keys.writing_tenants();
+    if a.tenant_quota.is_none() && tenants >= 2 {
+        cfg.tenant_quota = (cfg.queue / tenants).max(1);
+        tracing::info!(
+            quota = cfg.tenant_quota,
+            tenants,
+            queue = cfg.queue,
+            "no --tenant-quota given: each tenant may have the queue bound shared by the tenants' keys"
+        );
     }
     cfg.cors = service::middleware::cors::Cors::parse(a.cors_origins.as_deref().unwrap_or(""))
         .map_err(|e| e.to_string())?;

@@ -2,7 +2,8 @@
 //! replica cannot overwrite the outcome of the replica that took its job over, a full Redis
 //! fails jobs loudly and refuses new work until it has room, a submit answered 503 during a
 //! Redis stall never runs, tenants share one Redis without seeing each other's jobs, and a
-//! flooding tenant leaves the last free worker to a tenant active lately.
+//! flooding tenant leaves the last free worker to a tenant active lately (and, with no quota
+//! given, may hold only its share of the queue).
 //! Skips loudly without redis-server, fails without it under CI (as tests/redis_store.rs).
 
 mod common;
@@ -446,8 +447,10 @@ async fn a_flood_leaves_the_last_worker_to_a_tenant_active_lately() {
     };
     let keys = format!("alpha:{A},beta:{B}");
     let env = [("QUAYPLAN_API_KEYS", keys.as_str())];
+    // No --tenant-quota: two tenants share the queue bound of 6, 3 each.
     let o = Opts {
         workers: 2,
+        queue: 6,
         ..opts()
     };
     let r = Replica::start_with(&redis.url(), &dir, 0, o, &env);
@@ -476,6 +479,19 @@ async fn a_flood_leaves_the_last_worker_to_a_tenant_active_lately() {
             .unwrap();
         assert_eq!(res.status(), 202);
     }
+    let res = c
+        .post(r.url("/v1/comparisons"))
+        .bearer_auth(A)
+        .json(&json!({"trials": 20}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 429, "the derived quota is 3");
+    let p: Value = res.json().await.unwrap();
+    assert!(
+        p["type"].as_str().unwrap().ends_with("/tenant-quota"),
+        "{p}"
+    );
     let until = Instant::now() + Duration::from_secs(30);
     while comparisons(&c, &r, A, "running").await == 0 {
         assert!(Instant::now() < until, "A's first never started");

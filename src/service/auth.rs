@@ -164,6 +164,19 @@ impl ApiKeys {
         self.keys.is_empty()
     }
 
+    /// How many tenants have a key that may queue jobs (a writer key).
+    pub fn writing_tenants(&self) -> usize {
+        let mut t: Vec<&str> = self
+            .keys
+            .iter()
+            .filter(|k| k.caller.role == Role::Writer)
+            .map(|k| k.caller.tenant.as_str())
+            .collect();
+        t.sort_unstable();
+        t.dedup();
+        t.len()
+    }
+
     /// The 1-based index of the configured key equal to `presented`, if any. Every configured key
     /// is compared, each in time that depends on `presented.len()` only.
     pub fn find(&self, presented: &[u8]) -> Option<usize> {
@@ -447,6 +460,19 @@ mod tests {
 
     const K1: &str = "k1-0123456789abcdef";
     const K2: &str = "k2-fedcba9876543210";
+
+    #[test]
+    fn tenants_that_may_queue_are_counted_once() {
+        let k = ApiKeys::parse(
+            Some(&format!("a:{K1},a:{K2},b:k3-aaaaaaaaaaaaaaaa:reader")),
+            None,
+        )
+        .unwrap();
+        assert_eq!(k.writing_tenants(), 1, "b only reads");
+        let k = ApiKeys::parse(Some(&format!("a:{K1},b:{K2}")), None).unwrap();
+        assert_eq!(k.writing_tenants(), 2);
+        assert_eq!(ApiKeys::default().writing_tenants(), 0);
+    }
 
     #[test]
     fn keys_parse_from_env_and_file_and_refuse_weak_ones() {
