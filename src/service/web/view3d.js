@@ -165,7 +165,8 @@ function setTime(t, fromPlayback) {
   S.marker.position.set(a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2]));
   if (fromPlayback) slider.value = String(t);
   const speed = s.speed[i];
-  readout.textContent = t.toFixed(1) + " s of " + S.plan.duration.toFixed(1) + " s" + (isFinite(speed) ? ", " + speed.toFixed(1) + " m/s" : "");
+  // No-break spaces keep each number with its unit when the readout wraps.
+  readout.textContent = t.toFixed(1) + "\u00a0s of " + S.plan.duration.toFixed(1) + "\u00a0s" + (isFinite(speed) ? ", " + speed.toFixed(1) + "\u00a0m/s" : "");
   if (S.captureMarks.length) {
     const k = captureBefore(t);
     if (k >= 0 && root.dataset.footprint !== S.captureMarks[k].c.id) showFootprint(k);

@@ -215,7 +215,8 @@ export function setMissionTime(t, fromPlayback) {
   if (fromPlayback) slider.value = String(t);
   const span = S.plan.duration > 0 ? S.plan.duration : 1;
   timelineRows.querySelectorAll(".timeline-cursor").forEach((c) => (c.style.left = (100 * t) / span + "%"));
-  readout.textContent = t.toFixed(1) + " s of " + S.plan.duration.toFixed(1) + " s, " + airborne + (airborne === 1 ? " drone" : " drones") + " airborne";
+  // No-break spaces keep each number with its unit when the readout wraps.
+  readout.textContent = t.toFixed(1) + "\u00a0s of " + S.plan.duration.toFixed(1) + "\u00a0s, " + airborne + (airborne === 1 ? "\u00a0drone" : "\u00a0drones") + " airborne";
   root.dataset.timeS = t.toFixed(3);
   root.dataset.markers = words.join(";");
   root.dataset.airborne = String(airborne);
