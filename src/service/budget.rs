@@ -245,27 +245,6 @@ pub fn tune_allocator() {
     }
 }
 
-/// Lowers the calling thread's CPU priority (nice 10; Linux with glibc only, a no-op elsewhere).
-/// Planning workers and the blocking threads that parse, validate and format call it, so the async
-/// threads that answer probes and small requests win the cores whenever they have work.
-pub fn lower_thread_priority() {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    {
-        unsafe extern "C" {
-            fn gettid() -> i32;
-            fn setpriority(which: i32, who: u32, prio: i32) -> i32;
-        }
-        const PRIO_PROCESS: i32 = 0;
-        // SAFETY: both only read or set the calling thread's scheduling priority.
-        unsafe {
-            let tid = gettid();
-            if tid > 0 {
-                setpriority(PRIO_PROCESS, tid as u32, 10);
-            }
-        }
-    }
-}
-
 /// The bytes a scene's meshes and points hold (the part that scales with the request).
 pub fn scene_bytes(scene: &crate::scene::Scene) -> usize {
     obstacle_bytes(&scene.obstacles) + scene.vulnerable_points.len() * 64

@@ -36,6 +36,9 @@ struct Inner<T> {
 pub struct Turn<T> {
     pub tenant: String,
     pub item: T,
+    /// The tenant's items at work, this one included, while another tenant was active within
+    /// the reserve's window; else 1 (the item's CPU share: `priority::run_at_share`).
+    pub working: usize,
 }
 
 /// The queue (shared by the submitters and the worker threads).
@@ -122,8 +125,15 @@ impl<T> FairQueue<T> {
                     g.turn.push_back(tenant.clone());
                 }
                 g.len -= 1;
-                *g.working.entry(tenant.clone()).or_default() += 1;
-                return Some(Turn { tenant, item });
+                let shared = g.activity.others_active(&tenant, now);
+                let n = g.working.entry(tenant.clone()).or_default();
+                *n += 1;
+                let working = if shared { *n } else { 1 };
+                return Some(Turn {
+                    tenant,
+                    item,
+                    working,
+                });
             }
             if g.closed && g.turn.is_empty() {
                 return None;
@@ -247,8 +257,10 @@ mod tests {
         q.try_push("b", "b1".to_string()).unwrap();
         assert_eq!(rx.recv_timeout(Duration::from_secs(10)).unwrap(), "b1");
         held.join().unwrap();
-        // b at work: the last free worker goes to a again.
-        assert_eq!(q.pop().unwrap().item, "a1");
+        // b at work: the last free worker goes to a again, as a's second job at work while b
+        // is active (its CPU share counts both).
+        let a1 = q.pop().unwrap();
+        assert_eq!((a1.item.as_str(), a1.working), ("a1", 2));
     }
 
     #[test]
@@ -258,7 +270,9 @@ mod tests {
             q.try_push("a", format!("a{i}")).unwrap();
         }
         assert_eq!(q.pop().unwrap().item, "a0");
-        assert_eq!(q.pop().unwrap().item, "a1", "a alone keeps both workers");
+        let a1 = q.pop().unwrap();
+        assert_eq!(a1.item, "a1", "a alone keeps both workers");
+        assert_eq!(a1.working, 1, "and its jobs' priority");
         let q = FairQueue::with_reserve(10, 2, Duration::from_millis(200));
         q.try_push("b", "b0".to_string()).unwrap();
         let b0 = q.pop().unwrap();

@@ -12,6 +12,7 @@ pub mod fair;
 pub mod job;
 pub mod metrics;
 pub mod middleware;
+pub mod priority;
 pub mod queue;
 pub mod reserve;
 pub mod routes;

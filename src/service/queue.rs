@@ -5,13 +5,14 @@
 //! count and in the (estimated) bytes its finished jobs hold, and an expired id leaves a small
 //! tombstone (also bounded) so a client learns "expired" rather than "never existed".
 
-use super::budget::{Permit, lower_thread_priority};
+use super::budget::Permit;
 use super::fair::{FairQueue, PushError, Turn};
 use super::job::{
     JobConfig, JobKind, JobStatus, Output, PreparedJob, Progress, Snapshot, SubmitError,
     new_job_id, snapshot_bytes,
 };
 use super::metrics::Registry;
+use super::priority::{lower_thread_priority, run_at_share};
 use super::run::{outcome, run_work};
 use super::tenant::ANONYMOUS;
 use crate::cancel::Cancel;
@@ -373,17 +374,19 @@ fn worker(jobs: Arc<MemoryQueue>, rx: Arc<FairQueue<(String, PreparedJob)>>) {
     while let Some(Turn {
         tenant,
         item: (id, work),
+        working,
     }) = rx.pop()
     {
-        run_one(&jobs, &id, &work);
+        run_one(&jobs, &id, &work, working);
         drop(work);
         rx.done(&tenant);
     }
     jobs.workers_alive.fetch_sub(1, Ordering::SeqCst);
 }
 
-/// Runs one job the queue gave (skipped when cancelled while queued or evicted).
-fn run_one(jobs: &MemoryQueue, id: &str, work: &PreparedJob) {
+/// Runs one job the queue gave (skipped when cancelled while queued or evicted), its tenant
+/// having `working` jobs at work with it (its CPU share: [`run_at_share`]).
+fn run_one(jobs: &MemoryQueue, id: &str, work: &PreparedJob, working: usize) {
     jobs.queued.fetch_sub(1, Ordering::SeqCst);
     let cancel = {
         let mut t = jobs.table.lock().unwrap();
@@ -406,7 +409,9 @@ fn run_one(jobs: &MemoryQueue, id: &str, work: &PreparedJob) {
     // and validation count against it (the wait in the queue does not).
     let token =
         token.and_deadline(Instant::now() + jobs.cfg.job_timeout.saturating_sub(spent_before));
-    let result = catch_unwind(AssertUnwindSafe(|| execute(jobs, id, work, &token)));
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        run_at_share(working, || execute(jobs, id, work, &token))
+    }));
     let (status, output, error) = outcome(id, result);
     jobs.running.fetch_sub(1, Ordering::SeqCst);
     jobs.update(id, |e| {

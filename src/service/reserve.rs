@@ -60,6 +60,13 @@ impl Activity {
         }
     }
 
+    /// Whether a tenant other than `tenant` was active within the window.
+    pub fn others_active(&self, tenant: &str, now: Instant) -> bool {
+        self.last
+            .iter()
+            .any(|(t, &at)| t != tenant && now.saturating_duration_since(at) < self.window)
+    }
+
     /// The reserve a worker must keep when `free` workers (itself included) are free and
     /// `working` counts each tenant's running jobs: none unless it is the last free worker, some
     /// tenant has work running, and a tenant without running work was active within the window.
@@ -119,6 +126,8 @@ mod tests {
         assert_eq!(a.reserve(1, &working(&[("a", 1), ("b", 1)]), t0), None);
         // Nothing running: the worker may take anything.
         assert_eq!(a.reserve(1, &working(&[]), t0), None);
+        assert!(a.others_active("a", t0 + Duration::from_secs(1)));
+        assert!(!a.others_active("a", t0 + Duration::from_secs(5)));
     }
 
     #[test]

@@ -25,7 +25,7 @@ pub(super) async fn heavy<T: Send + 'static>(
 ) -> Result<T, ApiError> {
     let _turn = HEAVY_CPU.acquire().await.map_err(|_| ApiError::Internal)?;
     tokio::task::spawn_blocking(move || {
-        budget::lower_thread_priority();
+        crate::service::priority::lower_thread_priority();
         f()
     })
     .await

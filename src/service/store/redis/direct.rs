@@ -10,7 +10,6 @@ use super::timing;
 use super::work::ProgressReport;
 use super::work::{DirectRun, kind_of, scene_of};
 use crate::pipeline::Stage;
-use crate::service::budget;
 use crate::service::job::Progress;
 use crate::service::run::run_work;
 use crate::service::store::JobStore;
@@ -23,7 +22,7 @@ impl RedisStore {
     /// A direct-run thread: runs what [`RedisStore::enqueue_async`] hands it, until the replica
     /// drains.
     pub(super) fn direct_thread(&self, rx: &Mutex<mpsc::Receiver<DirectRun>>) {
-        budget::lower_thread_priority();
+        crate::service::priority::lower_thread_priority();
         let mut conn = BlockingConn::new(&self.client);
         loop {
             let next = rx.lock().unwrap().recv_timeout(PING_EVERY);

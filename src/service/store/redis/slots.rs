@@ -107,6 +107,15 @@ impl Slots {
         self.changed.notify_all();
     }
 
+    /// Whether a tenant other than `tenant` was active here within the reserve's window.
+    pub fn others_active(&self, tenant: &str) -> bool {
+        self.inner
+            .lock()
+            .unwrap()
+            .activity
+            .others_active(tenant, Instant::now())
+    }
+
     /// Waits up to `timeout` for a slot to be freed or a tenant to be active here.
     pub fn wait_change(&self, timeout: Duration) {
         let g = self.inner.lock().unwrap();

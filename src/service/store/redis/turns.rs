@@ -18,8 +18,9 @@ use redis::{FromRedisValue, ParsingError, Value};
 /// fails the job as `store-full`.
 /// KEYS: bindings, queue. ARGV: entry, prefix, running set ttl, window, group, consumer, then
 /// the tenants passed over.
-/// Answers {job, fresh, tenant}: job '' when there is nothing to run (fresh 0) or only
-/// passed-over tenants wait (fresh 2), fresh 0 for an existing binding.
+/// Answers {job, fresh, tenant, running}: job '' when there is nothing to run (fresh 0) or only
+/// passed-over tenants wait (fresh 2), fresh 0 for an existing binding; running: the tenant's
+/// running jobs across the replicas, this one included.
 pub const CLAIM_LUA: &str = concat!("#!lua flags=allow-oom\n", include_str!("scripts/claim.lua"));
 
 /// Gives a job a worker took back to the queue: a new entry, first in its tenant's queue (the
@@ -65,16 +66,20 @@ pub struct Claimed {
     pub held: bool,
     /// The job's tenant ('' when not known).
     pub tenant: String,
+    /// The tenant's running jobs across the replicas, this one included.
+    pub running: usize,
 }
 
 impl FromRedisValue for Claimed {
     fn from_redis_value(v: Value) -> Result<Self, ParsingError> {
-        let (job, fresh, tenant): (String, i64, String) = FromRedisValue::from_redis_value(v)?;
+        let (job, fresh, tenant, running): (String, i64, String, i64) =
+            FromRedisValue::from_redis_value(v)?;
         Ok(Claimed {
             job,
             fresh: fresh == 1,
             held: fresh == 2,
             tenant,
+            running: running.max(0) as usize,
         })
     }
 }
@@ -206,6 +211,7 @@ mod tests {
             .query(&mut c)
             .unwrap();
         assert_eq!((again.job.as_str(), again.fresh), ("a0", false));
+        assert_eq!(again.running, 3, "a runs a0, a1 and a2");
         finish(&mut c, &keys, &e0.entry_id, "a0");
         finish(&mut c, &keys, &eb.entry_id, "b0");
         let running: Vec<String> = redis::cmd("SMEMBERS")
@@ -246,6 +252,7 @@ mod tests {
         submit(&mut c, &keys, "a", "a1");
         let (_, first) = claim_next(&mut c, &keys, "w1");
         assert_eq!((first.job.as_str(), first.tenant.as_str()), ("a0", "a"));
+        assert_eq!(first.running, 1, "a's first running job");
         // The last free slot passes over a: the entry stays w2's, unbound.
         let (e, held) = claim_next_skipping(&mut c, &keys, "w2", &["a".to_string()]);
         assert!(held.held && held.job.is_empty());
@@ -271,6 +278,6 @@ mod tests {
             (again.job.as_str(), again.fresh, again.held),
             ("b0", true, false)
         );
-        assert_eq!(again.tenant, "b");
+        assert_eq!((again.tenant.as_str(), again.running), ("b", 1));
     }
 }

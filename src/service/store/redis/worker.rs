@@ -21,6 +21,7 @@ use crate::scene::Scene;
 use crate::service::budget::{self, Permit};
 use crate::service::error::Problem;
 use crate::service::job::{JobKind, JobStatus, Progress};
+use crate::service::priority::run_at_share;
 use crate::service::run::run_work;
 use crate::service::store::JobStore;
 use axum::http::StatusCode;
@@ -59,13 +60,16 @@ struct Taken {
 struct BoundEntry {
     entry: StreamEntry,
     fresh: bool,
+    /// Its tenant's running jobs across the replicas, this one included, while another tenant
+    /// was active here lately; else 1 (its CPU share: [`crate::service::priority::run_at_share`]).
+    running: usize,
 }
 
 impl RedisStore {
     pub(super) fn worker(self: Arc<Self>, n: usize) {
         // As the memory store's workers: planning yields the cores to the async threads (probes,
         // small requests) when they need them.
-        budget::lower_thread_priority();
+        crate::service::priority::lower_thread_priority();
         let consumer = format!("{}-w{n}", self.consumer);
         let mut conn = BlockingConn::new(&self.client);
         let mut backoff = Duration::from_millis(50);
@@ -235,6 +239,12 @@ impl RedisStore {
                             job_id: c.job,
                         },
                         fresh: c.fresh,
+                        // A tenant alone keeps its jobs at the worker's priority.
+                        running: if self.slots.others_active(&c.tenant) {
+                            c.running
+                        } else {
+                            1
+                        },
                     };
                     return Some((bound, slot));
                 }
@@ -308,6 +318,7 @@ impl RedisStore {
                     job_id: id,
                 },
             fresh,
+            running,
         } = bound;
         let local = if fresh {
             self.prepared.lock().unwrap().take(&id)
@@ -430,7 +441,9 @@ impl RedisStore {
                     });
                 };
                 catch_unwind(AssertUnwindSafe(|| {
-                    run_work(&work, &progress, &self.metrics, &deadline)
+                    run_at_share(running, || {
+                        run_work(&work, &progress, &self.metrics, &deadline)
+                    })
                 }))
             }
             Ok(Err(e)) => Ok(Err(e)),

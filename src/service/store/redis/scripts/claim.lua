@@ -1,7 +1,8 @@
 local bound = redis.call('HGET', KEYS[1], ARGV[1])
 local p = ARGV[2]
 if bound then
-  return {bound, 0, redis.call('HGET', p .. ':job:' .. bound, 'tenant') or ''}
+  local t = redis.call('HGET', p .. ':job:' .. bound, 'tenant') or ''
+  return {bound, 0, t, redis.call('SCARD', p .. ':tenant:' .. t .. ':running')}
 end
 local ring = p .. ':ring'
 -- The tenants the worker's slot passes over (the reserve), ARGV[7] onwards.
@@ -22,7 +23,7 @@ for _ = 1, 64 do
     -- Only passed-over tenants wait: the entry stays this consumer's, unbound, its idle time
     -- reset so that no lease expires on it while the worker looks again.
     redis.call('XCLAIM', KEYS[2], ARGV[5], ARGV[6], 0, ARGV[1], 'JUSTID')
-    return {'', 2, ''}
+    return {'', 2, '', 0}
   end
   local q = p .. ':tenant:' .. best .. ':queue'
   local job = redis.call('LPOP', q)
@@ -37,7 +38,7 @@ for _ = 1, 64 do
       redis.call('SADD', run, job)
       redis.call('EXPIRE', run, tonumber(ARGV[3]))
     end
-    return {job, 1, best}
+    return {job, 1, best, redis.call('SCARD', p .. ':tenant:' .. best .. ':running')}
   end
 end
 -- No tenant has a job queued: the entry's own job, if no entry was ever bound to it and it is
@@ -51,8 +52,8 @@ if e[1] then
     if (st == 'queued' or st == 'running') and redis.call('HEXISTS', job, 'entry') == 0 then
       redis.call('HSET', KEYS[1], ARGV[1], f[i + 1])
       redis.call('HSET', job, 'entry', ARGV[1])
-      return {f[i + 1], 1, redis.call('HGET', job, 'tenant') or ''}
+      return {f[i + 1], 1, redis.call('HGET', job, 'tenant') or '', 1}
     end
   end
 end
-return {'', 0, ''}
+return {'', 0, '', 0}
