@@ -467,25 +467,18 @@ async fn a_flood_leaves_the_last_worker_to_a_tenant_active_lately() {
         let j: Value = res.json().await.unwrap();
         assert_eq!((st, j["status"].as_str()), (200, Some("succeeded")), "{j}");
     };
-    // B was active (a plan waited for), then A queues three long comparisons.
-    plan().await;
-    for _ in 0..3 {
-        let res = c
-            .post(r.url("/v1/comparisons"))
+    let long = || {
+        c.post(r.url("/v1/comparisons"))
             .bearer_auth(A)
             .json(&json!({"trials": 20}))
             .send()
-            .await
-            .unwrap();
-        assert_eq!(res.status(), 202);
+    };
+    // B was active (a plan waited for), then A queues three long comparisons.
+    plan().await;
+    for _ in 0..3 {
+        assert_eq!(long().await.unwrap().status(), 202);
     }
-    let res = c
-        .post(r.url("/v1/comparisons"))
-        .bearer_auth(A)
-        .json(&json!({"trials": 20}))
-        .send()
-        .await
-        .unwrap();
+    let res = long().await.unwrap();
     assert_eq!(res.status(), 429, "the derived quota is 3");
     let p: Value = res.json().await.unwrap();
     assert!(
