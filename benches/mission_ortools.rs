@@ -18,20 +18,13 @@ fn request(cranes: usize, drones: usize) -> MissionRequest {
     MissionRequest {
         scene: Some(SceneInput::Full(Box::new(scene))),
         fleet: (0..drones)
-            .map(|k| DroneInput {
-                id: format!("uav-{}", k + 1),
-                base: BaseInput::Point([
-                    135.5,
-                    105.0 + (length - 20.0) * k as f64 / (drones - 1).max(1) as f64,
-                    0.0,
-                ]),
-                endurance_s: Some(7200.0),
-                battery_wh: None,
-                model: None,
-                reserve_fraction: Some(0.2),
-                swap_s: Some(180.0),
-                vmax_mps: None,
-                amax_mps2: None,
+            .map(|k| {
+                let y = 105.0 + (length - 20.0) * k as f64 / (drones - 1).max(1) as f64;
+                DroneInput::with_endurance(
+                    format!("uav-{}", k + 1),
+                    BaseInput::Point([135.5, y, 0.0]),
+                    7200.0,
+                )
             })
             .collect(),
         ..Default::default()

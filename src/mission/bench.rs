@@ -31,17 +31,11 @@ pub fn terminal_fleet(cranes: usize, drones: usize) -> Vec<DroneInput> {
             let share = span * (k as f64 + 0.5) / drones as f64;
             let gap = ((share / CRANE_SPACING_M).round() - 0.5).clamp(0.5, cranes as f64 - 1.5);
             let y = first_y + CRANE_SPACING_M * gap;
-            DroneInput {
-                id: format!("uav-{:02}", k + 1),
-                base: BaseInput::Point([135.5, y, 0.0]),
-                endurance_s: Some(1200.0),
-                battery_wh: None,
-                model: None,
-                reserve_fraction: Some(0.2),
-                swap_s: Some(180.0),
-                vmax_mps: None,
-                amax_mps2: None,
-            }
+            DroneInput::with_endurance(
+                format!("uav-{:02}", k + 1),
+                BaseInput::Point([135.5, y, 0.0]),
+                1200.0,
+            )
         })
         .collect()
 }

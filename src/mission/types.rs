@@ -105,6 +105,24 @@ pub struct DroneInput {
     pub amax_mps2: Option<f64>,
 }
 
+impl DroneInput {
+    /// A drone of `endurance_s` seconds of battery with the usual reserve (0.2) and battery swap
+    /// (180 s), the other fields left to their defaults.
+    pub fn with_endurance(id: impl Into<String>, base: BaseInput, endurance_s: f64) -> DroneInput {
+        DroneInput {
+            id: id.into(),
+            base,
+            endurance_s: Some(endurance_s),
+            battery_wh: None,
+            model: None,
+            reserve_fraction: Some(0.2),
+            swap_s: Some(180.0),
+            vmax_mps: None,
+            amax_mps2: None,
+        }
+    }
+}
+
 /// `POST /v1/missions` and `quayplan mission`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]

@@ -237,12 +237,18 @@ mod tests {
         );
     }
 
-    #[test]
-    fn the_last_free_worker_waits_for_another_tenant_active_lately() {
-        let q = std::sync::Arc::new(FairQueue::with_reserve(10, 2, Duration::from_secs(30)));
+    /// A two-worker queue whose reserve lasts `window`, after tenant b's one job ran and ended.
+    fn after_b(window: Duration) -> FairQueue<String> {
+        let q = FairQueue::with_reserve(10, 2, window);
         q.try_push("b", "b0".to_string()).unwrap();
         let b0 = q.pop().unwrap();
         q.done(&b0.tenant);
+        q
+    }
+
+    #[test]
+    fn the_last_free_worker_waits_for_another_tenant_active_lately() {
+        let q = std::sync::Arc::new(after_b(Duration::from_secs(30)));
         for i in 0..3 {
             q.try_push("a", format!("a{i}")).unwrap();
         }
@@ -273,11 +279,8 @@ mod tests {
         let a1 = q.pop().unwrap();
         assert_eq!(a1.item, "a1", "a alone keeps both workers");
         assert_eq!(a1.working, 1, "and its jobs' priority");
-        let q = FairQueue::with_reserve(10, 2, Duration::from_millis(200));
-        q.try_push("b", "b0".to_string()).unwrap();
-        let b0 = q.pop().unwrap();
         let ended = Instant::now();
-        q.done(&b0.tenant);
+        let q = after_b(Duration::from_millis(200));
         q.try_push("a", "a0".to_string()).unwrap();
         q.try_push("a", "a1".to_string()).unwrap();
         assert_eq!(q.pop().unwrap().item, "a0");
@@ -295,10 +298,7 @@ mod tests {
 
     #[test]
     fn a_draining_queue_ends_the_reserve() {
-        let q = std::sync::Arc::new(FairQueue::with_reserve(10, 2, Duration::from_secs(30)));
-        q.try_push("b", "b0".to_string()).unwrap();
-        let b0 = q.pop().unwrap();
-        q.done(&b0.tenant);
+        let q = std::sync::Arc::new(after_b(Duration::from_secs(30)));
         q.try_push("a", "a0".to_string()).unwrap();
         q.try_push("a", "a1".to_string()).unwrap();
         assert_eq!(q.pop().unwrap().item, "a0");

@@ -10,17 +10,7 @@ use quayplan::scene::quay_crane::{QuayCraneParams, quay};
 
 /// A drone with the acceptance instances' reserve (0.2) and swap (180 s).
 pub fn drone(id: &str, base: BaseInput, endurance_s: f64) -> DroneInput {
-    DroneInput {
-        id: id.into(),
-        base,
-        endurance_s: Some(endurance_s),
-        battery_wh: None,
-        model: None,
-        reserve_fraction: Some(0.2),
-        swap_s: Some(180.0),
-        vmax_mps: None,
-        amax_mps2: None,
-    }
+    DroneInput::with_endurance(id, base, endurance_s)
 }
 
 /// The 8-crane quay of `POST /v1/scenes/quay` (cranes 40 m apart along y from 95 m).
